@@ -1,0 +1,65 @@
+//! Ray queries over a scene's geometry, behind one trait.
+//!
+//! The integrator is generic over [`Accelerator`]; each backend answers the same two
+//! queries with the same [`Hit`]s (same primitive ids, same barycentrics), so their results
+//! can be compared ray by ray (see `turboray compare`).
+
+pub mod list;
+
+pub use crate::geometry::{Hit, PrimitiveId};
+use crate::math::Ray;
+
+/// Answers the two ray queries the integrator asks. Implementations must agree on every hit.
+pub trait Accelerator: Send + Sync {
+    /// Closest hit with t in (ray.t_min, ray.t_max), at ray.time.
+    fn intersect(&self, ray: &Ray) -> Option<Hit>;
+    /// Any hit with t in (ray.t_min, ray.t_max), at ray.time: for shadow rays.
+    fn occluded(&self, ray: &Ray) -> bool;
+}
+
+/// The backends the program knows, by their command-line names.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum AcceleratorKind {
+    /// Brute force: every ray against every primitive. The reference.
+    List,
+    /// The thesis' SAH kd-tree.
+    KdTree,
+    /// Intel Embree through FFI.
+    Embree,
+}
+
+impl AcceleratorKind {
+    pub const ALL: [AcceleratorKind; 3] = [AcceleratorKind::List, AcceleratorKind::KdTree, AcceleratorKind::Embree];
+
+    /// The name used on the command line and in scene files.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            AcceleratorKind::List => "list",
+            AcceleratorKind::KdTree => "kdtree",
+            AcceleratorKind::Embree => "embree",
+        }
+    }
+
+    /// Parses a command-line / scene-file name.
+    #[must_use]
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|k| k.name() == name)
+    }
+
+    /// Whether this build of turboray contains the backend.
+    #[must_use]
+    pub fn is_built(self) -> bool {
+        match self {
+            AcceleratorKind::List => true,
+            AcceleratorKind::KdTree => false,
+            AcceleratorKind::Embree => false,
+        }
+    }
+}
+
+impl std::fmt::Display for AcceleratorKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}

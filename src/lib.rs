@@ -1,0 +1,12 @@
+//! turboray: a distributed (stochastic) ray tracer for RAY scenes.
+//!
+//! The data flow is one-way: a `.ray` file is parsed into a [`scene::SceneDescription`]
+//! (plain data with source positions), built into a [`scene::Scene`] (world-space geometry,
+//! materials, lights, camera, settings), handed with an [`accel::Accelerator`] to the
+//! integrator, which fills a [`film::Film`] that is written as PNG or OpenEXR.
+
+pub mod accel;
+pub mod geometry;
+pub mod math;
+pub mod sampling;
+pub mod scene;

@@ -1,0 +1,26 @@
+//! Small geometric types: rays, boxes, rigid transforms and the robust ray-origin offset.
+
+mod aabb;
+mod offset;
+mod ray;
+mod transform;
+
+pub use aabb::Aabb;
+pub use offset::{offset_ray_origin, spawn_ray, spawn_ray_to};
+pub use ray::Ray;
+pub use transform::RigidTransform;
+
+pub use glam::{Vec2, Vec3};
+
+/// Builds two unit vectors that, with the unit vector `n`, form a right-handed orthonormal
+/// frame (Duff et al. 2017, "Building an orthonormal basis, revisited").
+#[must_use]
+pub fn orthonormal_basis(n: Vec3) -> (Vec3, Vec3) {
+    let sign = 1.0_f32.copysign(n.z);
+    let a = -1.0 / (sign + n.z);
+    let b = n.x * n.y * a;
+    (
+        Vec3::new(1.0 + sign * n.x * n.x * a, sign * b, -sign * n.x),
+        Vec3::new(b, sign + n.y * n.y * a, -n.y),
+    )
+}

@@ -1,0 +1,40 @@
+use glam::Vec3;
+
+use super::Ray;
+
+/// Moves a point computed on a surface off that surface along the geometric normal `n`
+/// (pointing to the side the new ray leaves toward), by a few ulps of its coordinates, so
+/// that a ray leaving it cannot hit the same surface again through rounding. This is the
+/// method of Wächter & Binder ("A Fast and Robust Method for Avoiding Self-Intersection",
+/// Ray Tracing Gems, ch. 6): it needs no scene-dependent epsilon and works at any scale.
+#[must_use]
+pub fn offset_ray_origin(p: Vec3, n: Vec3) -> Vec3 {
+    const ORIGIN: f32 = 1.0 / 32.0;
+    const FLOAT_SCALE: f32 = 1.0 / 65536.0;
+    const INT_SCALE: f32 = 256.0;
+    let mut out = [0.0f32; 3];
+    for axis in 0..3 {
+        let of_i = (INT_SCALE * n[axis]) as i32;
+        let bits = p[axis].to_bits() as i32;
+        let moved = f32::from_bits((bits + if p[axis] < 0.0 { -of_i } else { of_i }) as u32);
+        out[axis] = if p[axis].abs() < ORIGIN { p[axis] + FLOAT_SCALE * n[axis] } else { moved };
+    }
+    Vec3::from_array(out)
+}
+
+/// A ray leaving the surface point `p` (geometric normal `geometric_normal`) in `direction`:
+/// the origin is offset to the side `direction` goes to.
+#[must_use]
+pub fn spawn_ray(p: Vec3, geometric_normal: Vec3, direction: Vec3, time: f32) -> Ray {
+    let n = if direction.dot(geometric_normal) < 0.0 { -geometric_normal } else { geometric_normal };
+    Ray { origin: offset_ray_origin(p, n), direction, t_min: 0.0, t_max: f32::INFINITY, time }
+}
+
+/// A shadow ray from the surface point `p` toward `target`, with `t` in (0, 1) scaled so
+/// that `t = 1` is at the target, shortened by a relative 1e-4 so it stops before the target.
+#[must_use]
+pub fn spawn_ray_to(p: Vec3, geometric_normal: Vec3, target: Vec3, time: f32) -> Ray {
+    let n = if (target - p).dot(geometric_normal) < 0.0 { -geometric_normal } else { geometric_normal };
+    let origin = offset_ray_origin(p, n);
+    Ray { origin, direction: target - origin, t_min: 0.0, t_max: 1.0 - 1e-4, time }
+}

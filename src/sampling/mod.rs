@@ -1,0 +1,50 @@
+//! Deterministic random numbers and the warps that turn them into sample points.
+//!
+//! Every random number turboray uses is [`SampleKey::get`]: a pure function of
+//! (seed, pixel, sample index, dimension). No generator state is carried between pixels
+//! or threads, so tile order and thread count cannot change an image.
+
+/// Identifies one sample of one pixel; `get(dimension)` gives its random numbers.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SampleKey {
+    hashed: u64,
+}
+
+impl SampleKey {
+    /// The key of sample `sample` of the pixel (`x`, `y`) under `seed`.
+    #[must_use]
+    #[inline]
+    pub fn new(seed: u64, x: u32, y: u32, sample: u32) -> Self {
+        let pixel = (u64::from(y) << 32) | u64::from(x);
+        let h = mix64(seed ^ 0x9E37_79B9_7F4A_7C15);
+        let h = mix64(h ^ pixel);
+        Self { hashed: mix64(h ^ u64::from(sample).wrapping_mul(0xD1B5_4A32_D192_ED03)) }
+    }
+
+    /// A uniform number in [0, 1) for `dimension`, independent of every other dimension.
+    #[must_use]
+    #[inline]
+    pub fn get(&self, dimension: u32) -> f32 {
+        let bits = mix64(self.hashed ^ u64::from(dimension).wrapping_mul(0xA24B_AED4_963E_E407));
+        // 24 high bits → [0, 1) exactly representable in f32.
+        (bits >> 40) as f32 * (1.0 / (1u64 << 24) as f32)
+    }
+
+    /// A key derived from this one for a nested bundle (for example sample `i` of a shadow
+    /// bundle inside this primary sample), still a pure function of its inputs.
+    #[must_use]
+    #[inline]
+    pub fn child(&self, stream: u32, index: u32) -> Self {
+        let h = mix64(self.hashed ^ (u64::from(stream) << 32 | u64::from(index)).wrapping_mul(0x9FB2_1C65_1E98_DF25));
+        Self { hashed: h }
+    }
+}
+
+/// The finaliser of SplitMix64 / Stafford's Mix13: a bijective 64-bit mixing function.
+#[must_use]
+#[inline]
+pub fn mix64(mut z: u64) -> u64 {
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}

@@ -1,0 +1,3 @@
+//! RAY scene files: parsing ([`format`]), OBJ meshes ([`obj`]) and the built [`Scene`].
+
+pub mod obj;
