@@ -6,7 +6,14 @@
 //! integrator, which fills a [`film::Film`] that is written as PNG or OpenEXR.
 
 pub mod accel;
+pub mod camera;
+pub mod error;
+pub mod film;
+pub mod integrator;
 pub mod geometry;
+pub mod light;
+pub mod material;
 pub mod math;
+pub mod render;
 pub mod sampling;
 pub mod scene;

@@ -1,1 +1,225 @@
-fn main() {}
+//! The `turboray` command line: parse arguments, call the library, print, exit.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+use turboray::accel::list::ListAccelerator;
+use turboray::accel::{Accelerator, AcceleratorKind};
+use turboray::film::ImageFormat;
+use turboray::render::{render, RenderStatistics};
+use turboray::scene::Scene;
+
+/// A distributed ray tracer for RAY scene files.
+#[derive(Parser, Debug)]
+#[command(name = "turboray", version, about, long_about = None)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+struct Cli {
+    #[command(flatten)]
+    render: RenderArgs,
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(clap::Args, Debug)]
+struct RenderArgs {
+    /// The scene file (.ray) to render.
+    #[arg(required = true)]
+    scene: Option<PathBuf>,
+    /// Output image (.png or .exr); also `-o`. Default: the scene's name + .png in the current directory.
+    output_positional: Option<PathBuf>,
+    /// Output image (.png: 8-bit sRGB, .exr: linear float).
+    #[arg(short, long, value_name = "FILE")]
+    output: Option<PathBuf>,
+    /// Accelerator: list (brute force), kdtree or embree. Overrides the scene's <Accelerator>.
+    #[arg(long, value_name = "KIND")]
+    accel: Option<String>,
+    /// Render threads (0 = all cores). Overrides the scene's `threads`.
+    #[arg(short = 't', long, value_name = "N")]
+    threads: Option<usize>,
+    /// Seed of all random numbers. Overrides the scene's `seed`.
+    #[arg(long, value_name = "S")]
+    seed: Option<u64>,
+    /// Image width in pixels (the height follows the scene's aspect unless --height is given).
+    #[arg(long, value_name = "PIXELS")]
+    width: Option<u32>,
+    /// Image height in pixels (the width follows the scene's aspect unless --width is given).
+    #[arg(long, value_name = "PIXELS")]
+    height: Option<u32>,
+    /// No progress bar and no summary line.
+    #[arg(short, long)]
+    quiet: bool,
+    /// Print the summary as one JSON object on the last line of standard output.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {}
+
+/// A failure the user can act on: printed as is, exit status 1.
+struct Failure(String);
+
+impl<E: std::fmt::Display> From<E> for Failure {
+    fn from(e: E) -> Self {
+        Failure(e.to_string())
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        None => run_render(&cli.render),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Failure(message)) => {
+            eprintln!("{message}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// Picks the backend: the command line's, else the scene's, else the kd-tree.
+fn choose_accelerator(requested: Option<&str>, scene: &Scene) -> Result<AcceleratorKind, Failure> {
+    let kind = match requested {
+        Some(name) => AcceleratorKind::from_name(name)
+            .ok_or_else(|| Failure(format!("--accel {name}: unknown accelerator (expected list, kdtree or embree)")))?,
+        None => scene.settings.accelerator.unwrap_or(AcceleratorKind::KdTree),
+    };
+    if !kind.is_built() {
+        let built: Vec<&str> = AcceleratorKind::ALL.iter().filter(|k| k.is_built()).map(|k| k.name()).collect();
+        let why = match kind {
+            AcceleratorKind::Embree => "this turboray was built without Embree (the `embree` feature is off)",
+            _ => "this version of turboray does not have it yet",
+        };
+        return Err(Failure(format!(
+            "accelerator \"{kind}\" is not available: {why}; choose one of: {} (with --accel)",
+            built.join(", ")
+        )));
+    }
+    Ok(kind)
+}
+
+fn default_output(scene_path: &Path) -> PathBuf {
+    let stem = scene_path.file_stem().map_or_else(|| "out".into(), |s| s.to_string_lossy().into_owned());
+    PathBuf::from(format!("{stem}.png"))
+}
+
+fn run_render(args: &RenderArgs) -> Result<(), Failure> {
+    let scene_path = args.scene.as_ref().expect("clap requires the scene");
+    let output = match (&args.output, &args.output_positional) {
+        (Some(_), Some(_)) => return Err(Failure("give the output either as -o FILE or as the second argument, not both".into())),
+        (Some(o), None) | (None, Some(o)) => o.clone(),
+        (None, None) => default_output(scene_path),
+    };
+    if ImageFormat::from_path(&output).is_none() {
+        return Err(Failure(format!("{}: unknown image format (expected a .png or .exr file name)", output.display())));
+    }
+    let mut scene = Scene::load(scene_path)?;
+    if scene.degenerate_triangles > 0 && !args.quiet {
+        eprintln!("warning: skipped {} zero-area triangle(s): they can never be hit", scene.degenerate_triangles);
+    }
+    if let Some(seed) = args.seed {
+        scene.settings.seed = seed;
+    }
+    if args.width.is_some() || args.height.is_some() {
+        let (w0, h0) = (f64::from(scene.settings.width), f64::from(scene.settings.height));
+        let (w, h) = match (args.width, args.height) {
+            (Some(w), Some(h)) => (w, h),
+            (Some(w), None) => (w, ((f64::from(w) * h0 / w0).round() as u32).max(1)),
+            (None, Some(h)) => (((f64::from(h) * w0 / h0).round() as u32).max(1), h),
+            (None, None) => unreachable!(),
+        };
+        if w == 0 || h == 0 || w > turboray::scene::format::MAX_IMAGE_SIDE || h > turboray::scene::format::MAX_IMAGE_SIDE
+            || u64::from(w) * u64::from(h) > turboray::scene::format::MAX_IMAGE_PIXELS
+        {
+            return Err(Failure(format!(
+                "--width/--height {w}×{h}: expected 1 to {} pixels per side and at most {} pixels",
+                turboray::scene::format::MAX_IMAGE_SIDE,
+                turboray::scene::format::MAX_IMAGE_PIXELS
+            )));
+        }
+        scene.set_resolution(w, h);
+    }
+    let threads = args.threads.unwrap_or(scene.settings.threads as usize);
+    let kind = choose_accelerator(args.accel.as_deref(), &scene)?;
+    let (film, statistics) = match kind {
+        AcceleratorKind::List => {
+            let accelerator = ListAccelerator::new(&scene.geometry);
+            render_with(&scene, &accelerator, threads, args)?
+        }
+        AcceleratorKind::KdTree | AcceleratorKind::Embree => unreachable!("refused by choose_accelerator"),
+    };
+    film.write(&output)?;
+    report(&scene, &statistics, &output, kind, args);
+    Ok(())
+}
+
+fn render_with<A: Accelerator>(
+    scene: &Scene,
+    accelerator: &A,
+    threads: usize,
+    args: &RenderArgs,
+) -> Result<(turboray::film::Film, RenderStatistics), Failure> {
+    let show_progress = !args.quiet && std::io::stderr().is_terminal();
+    let bar = if show_progress {
+        let bar = indicatif::ProgressBar::new(1);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} tiles, ETA {eta}")
+                .expect("a valid template"),
+        );
+        Some(bar)
+    } else {
+        None
+    };
+    let progress = |done: usize, total: usize| {
+        if let Some(bar) = &bar {
+            bar.set_length(total as u64);
+            bar.set_position(done as u64);
+        }
+    };
+    let result = render(scene, accelerator, threads, &progress)?;
+    if let Some(bar) = bar {
+        bar.finish_and_clear();
+    }
+    Ok(result)
+}
+
+fn report(scene: &Scene, s: &RenderStatistics, output: &Path, kind: AcceleratorKind, args: &RenderArgs) {
+    let rays = s.rays;
+    let rate = rays.total() as f64 / s.seconds.max(1e-9);
+    if !args.quiet && !args.json {
+        eprintln!(
+            "rendered {}×{} in {:.2} s with {kind} on {} thread(s): {} rays ({} primary, {} shadow, {} secondary), {:.2} Mrays/s → {}",
+            scene.settings.width,
+            scene.settings.height,
+            s.seconds,
+            s.threads,
+            rays.total(),
+            rays.primary,
+            rays.shadow,
+            rays.secondary,
+            rate / 1e6,
+            output.display()
+        );
+    }
+    if args.json {
+        let json = serde_json::json!({
+            "width": scene.settings.width,
+            "height": scene.settings.height,
+            "seconds": s.seconds,
+            "threads": s.threads,
+            "accel": kind.name(),
+            "rays_total": rays.total(),
+            "rays_primary": rays.primary,
+            "rays_shadow": rays.shadow,
+            "rays_secondary": rays.secondary,
+            "rays_per_second": rate,
+            "output": output.display().to_string(),
+        });
+        println!("{json}");
+    }
+}

@@ -1,0 +1,51 @@
+//! The pinhole camera of the RAY format: horizontal field of view on 36 mm film.
+
+use glam::Vec3;
+
+use crate::math::Ray;
+use crate::scene::format::CameraDescription;
+
+/// Maps film positions (in pixels, (0, 0) the top-left corner of the image) to primary rays.
+#[derive(Clone, Copy, Debug)]
+pub struct Camera {
+    pub position: Vec3,
+    /// Unit vectors of the camera frame in world space.
+    pub right: Vec3,
+    pub up: Vec3,
+    pub forward: Vec3,
+    /// Half-extent of the image plane at distance 1: horizontal, vertical.
+    pub half_width: f32,
+    pub half_height: f32,
+    pub width: u32,
+    pub height: u32,
+}
+
+impl Camera {
+    /// A camera for an image of `width` × `height` pixels. The description must have been
+    /// checked by the parser (non-degenerate view, fov in (0, 180)).
+    #[must_use]
+    pub fn new(description: &CameraDescription, width: u32, height: u32) -> Self {
+        let forward = (description.look_at - description.position).normalize();
+        let right = forward.cross(description.up).normalize();
+        let up = right.cross(forward);
+        let half_width = (description.fov.to_radians() / 2.0).tan();
+        let half_height = half_width * height as f32 / width as f32;
+        Self { position: description.position, right, up, forward, half_width, half_height, width, height }
+    }
+
+    /// The direction (unit length) through the film position (`x`, `y`) in pixels.
+    #[must_use]
+    #[inline]
+    pub fn direction(&self, x: f32, y: f32) -> Vec3 {
+        let sx = (2.0 * x / self.width as f32 - 1.0) * self.half_width;
+        let sy = (1.0 - 2.0 * y / self.height as f32) * self.half_height;
+        (self.forward + sx * self.right + sy * self.up).normalize()
+    }
+
+    /// The pinhole ray through the film position (`x`, `y`) in pixels.
+    #[must_use]
+    #[inline]
+    pub fn primary_ray(&self, x: f32, y: f32) -> Ray {
+        Ray::new(self.position, self.direction(x, y))
+    }
+}

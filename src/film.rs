@@ -1,0 +1,138 @@
+//! The image being rendered (linear RGB) and its output as PNG or OpenEXR, written
+//! atomically (a temporary file in the same directory, then a rename).
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use glam::Vec3;
+
+use crate::material::linear_to_srgb;
+
+/// Linear RGB pixels, row 0 at the top.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Film {
+    pub width: u32,
+    pub height: u32,
+    pub pixels: Vec<Vec3>,
+}
+
+/// The image formats turboray writes, chosen by the output's extension.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ImageFormat {
+    /// 8-bit sRGB PNG.
+    Png,
+    /// Linear 32-bit float OpenEXR.
+    Exr,
+}
+
+impl ImageFormat {
+    /// The format for a path's extension (case-insensitive `.png` or `.exr`).
+    #[must_use]
+    pub fn from_path(path: &Path) -> Option<Self> {
+        match path.extension()?.to_str()?.to_ascii_lowercase().as_str() {
+            "png" => Some(Self::Png),
+            "exr" => Some(Self::Exr),
+            _ => None,
+        }
+    }
+}
+
+/// A failure to write an image.
+#[derive(Debug, thiserror::Error)]
+pub enum WriteError {
+    #[error("{}: unknown image format (expected a .png or .exr file name)", .0.display())]
+    UnknownFormat(PathBuf),
+    #[error("cannot write {}: {message}", path.display())]
+    Io { path: PathBuf, message: String },
+}
+
+impl Film {
+    /// A black film.
+    #[must_use]
+    pub fn new(width: u32, height: u32) -> Self {
+        Self { width, height, pixels: vec![Vec3::ZERO; width as usize * height as usize] }
+    }
+
+    #[must_use]
+    #[inline]
+    pub fn pixel(&self, x: u32, y: u32) -> Vec3 {
+        self.pixels[y as usize * self.width as usize + x as usize]
+    }
+
+    /// The 8-bit sRGB encoding of the image, RGB interleaved, rows top to bottom.
+    #[must_use]
+    pub fn to_srgb8(&self) -> Vec<u8> {
+        self.pixels
+            .iter()
+            .flat_map(|p| p.to_array().map(|c| (linear_to_srgb(c) * 255.0 + 0.5) as u8))
+            .collect()
+    }
+
+    /// Writes the image to `path` in the format its extension names. The file appears
+    /// whole or not at all: the image goes to a temporary file beside it, then is renamed.
+    ///
+    /// # Errors
+    /// An unknown extension, or an I/O failure (the temporary file is removed).
+    pub fn write(&self, path: &Path) -> Result<(), WriteError> {
+        let format = ImageFormat::from_path(path).ok_or_else(|| WriteError::UnknownFormat(path.to_path_buf()))?;
+        let io = |e: &dyn std::fmt::Display| WriteError::Io { path: path.to_path_buf(), message: e.to_string() };
+        let directory = match path.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        let name = path.file_name().ok_or_else(|| io(&"the path names no file"))?.to_string_lossy().into_owned();
+        let temporary = directory.join(format!(".{name}.{}.tmp", std::process::id()));
+        let result = (|| -> Result<(), WriteError> {
+            let bytes = match format {
+                ImageFormat::Png => self.encode_png().map_err(|e| io(&e))?,
+                ImageFormat::Exr => self.encode_exr().map_err(|e| io(&e))?,
+            };
+            let mut file = std::fs::File::create(&temporary).map_err(|e| io(&e))?;
+            file.write_all(&bytes).map_err(|e| io(&e))?;
+            file.sync_all().map_err(|e| io(&e))?;
+            std::fs::rename(&temporary, path).map_err(|e| io(&e))
+        })();
+        if result.is_err() {
+            let _ = std::fs::remove_file(&temporary);
+        }
+        result
+    }
+
+    fn encode_png(&self) -> Result<Vec<u8>, image::ImageError> {
+        let mut bytes = Vec::new();
+        let encoder = image::codecs::png::PngEncoder::new(&mut bytes);
+        image::ImageEncoder::write_image(encoder, &self.to_srgb8(), self.width, self.height, image::ExtendedColorType::Rgb8)?;
+        Ok(bytes)
+    }
+
+    fn encode_exr(&self) -> Result<Vec<u8>, exr::error::Error> {
+        use exr::prelude::*;
+        let width = self.width as usize;
+        let channels = SpecificChannels::rgb(|position: Vec2<usize>| {
+            let p = self.pixels[position.y() * width + position.x()];
+            (p.x, p.y, p.z)
+        });
+        let image = Image::from_channels((width, self.height as usize), channels);
+        let mut bytes = std::io::Cursor::new(Vec::new());
+        image.write().non_parallel().to_buffered(&mut bytes)?;
+        Ok(bytes.into_inner())
+    }
+
+    /// Reads a linear RGB OpenEXR file (for references and tests).
+    ///
+    /// # Errors
+    /// When the file cannot be read or has no RGB channels.
+    pub fn read_exr(path: &Path) -> Result<Self, String> {
+        use exr::prelude::*;
+        let image = read_first_rgba_layer_from_file(
+            path,
+            |resolution, _| Film::new(resolution.width() as u32, resolution.height() as u32),
+            |film: &mut Film, position, (r, g, b, _a): (f32, f32, f32, f32)| {
+                let w = film.width as usize;
+                film.pixels[position.y() * w + position.x()] = Vec3::new(r, g, b);
+            },
+        )
+        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        Ok(image.layer_data.channel_data.pixels)
+    }
+}

@@ -1,0 +1,942 @@
+//! The RAY XML format (`shared/spec/ray-format.md`) → [`SceneDescription`]: plain data,
+//! every value checked, every element and attribute accounted for, with the byte offsets
+//! that later errors (unreadable OBJ, unknown material) are reported at.
+
+use std::path::{Path, PathBuf};
+
+use glam::{Vec2, Vec3};
+
+use super::xml::{self, XmlAttribute, XmlElement};
+use crate::accel::AcceleratorKind;
+use crate::error::{SceneError, SourceMap};
+use crate::math::RigidTransform;
+
+/// The largest accepted image side, in pixels.
+pub const MAX_IMAGE_SIDE: u32 = 65_536;
+/// The largest accepted image, in pixels (2^27: a 1.5 GiB film).
+pub const MAX_IMAGE_PIXELS: u64 = 1 << 27;
+
+/// A parsed scene file: what it says, not yet loaded (OBJ files and bitmaps are read when
+/// the scene is built).
+#[derive(Debug, Clone)]
+pub struct SceneDescription {
+    /// The file's text and name, for located errors.
+    pub source: SourceMap,
+    /// Directory that relative `file=` paths start from.
+    pub directory: PathBuf,
+    /// Metres per scene unit (default 0.01: one unit is 1 cm).
+    pub unit: f32,
+    pub materials: Vec<MaterialDescription>,
+    pub objects: Vec<ObjectDescription>,
+    pub lights: Vec<LightDescription>,
+    pub render: RenderDescription,
+}
+
+/// A reflected or transmitted part of a material.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BundleDescription {
+    pub color: Vec3,
+    /// Rays in the distributed bundle (0 or 1: one exact ray).
+    pub samples: u32,
+    /// Edge of the square the bundle is spread over.
+    pub dispersion: f32,
+    /// Extra gain on light sources seen along this path.
+    pub highlight: f32,
+    /// Byte offset of the element (of the material when absent).
+    pub offset: usize,
+}
+
+/// A material: Phong terms, mirror and transmitted parts, and an optional texture.
+#[derive(Debug, Clone)]
+pub struct MaterialDescription {
+    pub name: String,
+    pub offset: usize,
+    pub ambient: Vec3,
+    /// `None` when the file has no `<Diffuse>` (a textured material then has Diffuse 1).
+    pub diffuse: Option<Vec3>,
+    pub specular: Vec3,
+    pub exponent: f32,
+    pub reflection: BundleDescription,
+    pub refraction: BundleDescription,
+    pub index: f32,
+    pub texture: Option<TextureDescription>,
+}
+
+/// A material's texture.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TextureDescription {
+    /// Two colours alternating on a 3-D grid of cubes of edge `scale`.
+    Checker { scale: f32, colors: [Vec3; 2] },
+    /// An image sampled at the surface's texture coordinates.
+    Bitmap { file: PathBuf, offset: usize },
+}
+
+/// A vertex of a `Triangle` or `RectangleLight`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VertexDescription {
+    pub position: Vec3,
+    pub normal: Option<Vec3>,
+    pub uv: Option<Vec2>,
+}
+
+/// Where an object is: a fixed placement or a motion over time.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Placement {
+    Static(RigidTransform),
+    Moving(MotionDescription),
+}
+
+/// `<Motion>`: keys evenly spaced from `start` to `end` (ms).
+#[derive(Debug, Clone, PartialEq)]
+pub struct MotionDescription {
+    pub start: f32,
+    pub end: f32,
+    pub keys: Vec<RigidTransform>,
+    pub offset: usize,
+}
+
+/// The shape of a scene object.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ShapeDescription {
+    Triangle([VertexDescription; 3]),
+    Sphere { radius: f32 },
+    Model { file: PathBuf },
+}
+
+/// A `Triangle`, `Sphere` or `Model`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ObjectDescription {
+    pub shape: ShapeDescription,
+    pub material: String,
+    pub material_offset: usize,
+    pub placement: Placement,
+    pub offset: usize,
+}
+
+/// The kind of a light source.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LightShape {
+    Point,
+    Sphere { radius: f32, samples: u32 },
+    /// Corners A B C D in order.
+    Rectangle { samples: u32, corners: [Vec3; 4] },
+}
+
+/// A light source.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LightDescription {
+    pub shape: LightShape,
+    pub color: Vec3,
+    pub placement: Placement,
+    pub offset: usize,
+}
+
+/// `<Camera>`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CameraDescription {
+    pub position: Vec3,
+    pub look_at: Vec3,
+    pub up: Vec3,
+    /// Horizontal field of view, degrees.
+    pub fov: f32,
+    /// Focal length in millimetres (36 mm film).
+    pub focal: f32,
+    pub offset: usize,
+}
+
+impl Default for CameraDescription {
+    fn default() -> Self {
+        let fov = 50.0f32;
+        Self {
+            position: Vec3::new(0.0, 0.0, 10.0),
+            look_at: Vec3::ZERO,
+            up: Vec3::Y,
+            fov,
+            focal: 18.0 / (fov.to_radians() / 2.0).tan(),
+            offset: 0,
+        }
+    }
+}
+
+/// `<DepthOfField>`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DepthOfFieldDescription {
+    pub distance: f32,
+    pub samples: u32,
+    pub fnumber: f32,
+    pub offset: usize,
+}
+
+/// `<SoftShadows>`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SoftShadowsDescription {
+    pub samples: u32,
+    pub size: f32,
+    pub probes: f32,
+    pub offset: usize,
+}
+
+/// `<BlurryReflection>`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BlurryReflectionDescription {
+    pub samples: u32,
+    pub dispersion: f32,
+    pub offset: usize,
+}
+
+/// `<MotionBlur>`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MotionBlurDescription {
+    pub samples: u32,
+    pub open: f32,
+    pub time: f32,
+    pub ramp: f32,
+    pub mask: bool,
+    pub offset: usize,
+}
+
+/// `<Render>` and its children.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RenderDescription {
+    pub width: u32,
+    pub height: u32,
+    pub antialiasing: bool,
+    pub raytrace5d: bool,
+    /// Byte offset of the `raytrace5d` attribute, when present.
+    pub raytrace5d_offset: usize,
+    pub samples: u32,
+    pub threads: u32,
+    pub depth: u32,
+    pub jitter: bool,
+    pub seed: u64,
+    pub camera: CameraDescription,
+    pub background: Vec3,
+    pub depth_of_field: Option<DepthOfFieldDescription>,
+    pub soft_shadows: Option<SoftShadowsDescription>,
+    pub blurry_reflection: Option<BlurryReflectionDescription>,
+    pub motion_blur: Option<MotionBlurDescription>,
+    pub accelerator: Option<AcceleratorKind>,
+    pub offset: usize,
+}
+
+impl Default for RenderDescription {
+    fn default() -> Self {
+        Self {
+            width: 640,
+            height: 480,
+            antialiasing: false,
+            raytrace5d: false,
+            raytrace5d_offset: 0,
+            samples: 16,
+            threads: 0,
+            depth: 5,
+            jitter: false,
+            seed: 0,
+            camera: CameraDescription::default(),
+            background: Vec3::ZERO,
+            depth_of_field: None,
+            soft_shadows: None,
+            blurry_reflection: None,
+            motion_blur: None,
+            accelerator: None,
+            offset: 0,
+        }
+    }
+}
+
+/// Reads and parses the scene file at `path`.
+///
+/// # Errors
+/// `file:1:1` errors when the file cannot be read; located errors for anything that breaks
+/// the format.
+pub fn parse_file(path: &Path) -> Result<SceneDescription, SceneError> {
+    let bytes = std::fs::read(path).map_err(|e| SceneError {
+        file: path.to_path_buf(),
+        line: 1,
+        column: 1,
+        message: format!("cannot read the scene file: {}", io_reason(&e)),
+    })?;
+    let text = String::from_utf8(bytes).map_err(|e| {
+        let valid = e.utf8_error().valid_up_to();
+        let prefix = String::from_utf8_lossy(&e.as_bytes()[..valid]).into_owned();
+        SourceMap::new(path, &prefix).error(valid, "the file is not valid UTF-8 text")
+    })?;
+    parse_str(&text, path)
+}
+
+/// The reason of an I/O error, without Rust's "(os error N)" suffix.
+#[must_use]
+pub fn io_reason(e: &std::io::Error) -> String {
+    match e.kind() {
+        std::io::ErrorKind::NotFound => "no such file".into(),
+        std::io::ErrorKind::PermissionDenied => "permission denied".into(),
+        _ => {
+            let s = e.to_string();
+            s.split(" (os error").next().unwrap_or(&s).to_owned()
+        }
+    }
+}
+
+/// Parses scene text; `path` names it in errors and anchors relative paths.
+///
+/// # Errors
+/// Located errors for anything that breaks the format.
+pub fn parse_str(text: &str, path: &Path) -> Result<SceneDescription, SceneError> {
+    let source = SourceMap::new(path, text);
+    let root = xml::parse(text, &source)?;
+    let parser = Parser { source: &source };
+    let directory = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    parser.document(&root, directory)
+}
+
+struct Parser<'s> {
+    source: &'s SourceMap,
+}
+
+const COLOR: &[&str] = &["r", "g", "b"];
+const XYZ: &[&str] = &["x", "y", "z"];
+const TRANSFORMS: &[&str] = &["Translate", "RotateX", "RotateY", "RotateZ"];
+
+impl Parser<'_> {
+    fn err(&self, offset: usize, message: impl Into<String>) -> SceneError {
+        self.source.error(offset, message)
+    }
+
+    fn attributes(&self, e: &XmlElement, allowed: &[&str]) -> Result<(), SceneError> {
+        for a in &e.attributes {
+            if !allowed.contains(&a.name.as_str()) {
+                let expected = if allowed.is_empty() {
+                    "it takes no attributes".to_owned()
+                } else {
+                    format!("expected: {}", allowed.join(", "))
+                };
+                return Err(self.err(a.offset, format!("<{}> has no attribute \"{}\" ({expected})", e.name, a.name)));
+            }
+        }
+        Ok(())
+    }
+
+    fn children<'e>(&self, e: &'e XmlElement, allowed: &[&str]) -> Result<&'e [XmlElement], SceneError> {
+        for c in &e.children {
+            if !allowed.contains(&c.name.as_str()) {
+                let expected = if allowed.is_empty() {
+                    "it has no child elements".to_owned()
+                } else {
+                    format!("expected: {}", allowed.join(", "))
+                };
+                return Err(self.err(c.offset, format!("<{}> cannot contain <{}> ({expected})", e.name, c.name)));
+            }
+        }
+        Ok(&e.children)
+    }
+
+    /// At most one child named `name`.
+    fn single<'e>(&self, e: &'e XmlElement, name: &str) -> Result<Option<&'e XmlElement>, SceneError> {
+        let mut found = e.children.iter().filter(|c| c.name == name);
+        let first = found.next();
+        if let Some(second) = found.next() {
+            return Err(self.err(second.offset, format!("<{}> may contain only one <{name}>", e.name)));
+        }
+        Ok(first)
+    }
+
+    fn attribute<'e>(e: &'e XmlElement, name: &str) -> Option<&'e XmlAttribute> {
+        e.attributes.iter().find(|a| a.name == name)
+    }
+
+    fn float(&self, e: &XmlElement, name: &str, default: f32) -> Result<f32, SceneError> {
+        match Self::attribute(e, name) {
+            None => Ok(default),
+            Some(a) => self.parse_float(e, a),
+        }
+    }
+
+    fn parse_float(&self, e: &XmlElement, a: &XmlAttribute) -> Result<f32, SceneError> {
+        let v = a.value.trim();
+        let parsed: Result<f64, _> = v.parse();
+        match parsed {
+            Ok(x) if x.is_finite() && (x as f32).is_finite() => Ok(x as f32),
+            Ok(_) => Err(self.err(
+                a.offset,
+                format!("<{}> {}=\"{}\": expected a finite number (NaN and infinities are not allowed)", e.name, a.name, a.value),
+            )),
+            Err(_) => Err(self.err(a.offset, format!("<{}> {}=\"{}\": expected a number", e.name, a.name, a.value))),
+        }
+    }
+
+    fn required_float(&self, e: &XmlElement, name: &str) -> Result<f32, SceneError> {
+        match Self::attribute(e, name) {
+            None => Err(self.err(e.offset, format!("<{}> needs the attribute \"{name}\"", e.name))),
+            Some(a) => self.parse_float(e, a),
+        }
+    }
+
+    fn non_negative(&self, e: &XmlElement, name: &str, default: f32) -> Result<f32, SceneError> {
+        let v = self.float(e, name, default)?;
+        if v < 0.0 {
+            let a = Self::attribute(e, name).map_or(e.offset, |a| a.offset);
+            return Err(self.err(a, format!("<{}> {name}=\"{v}\": expected a number ≥ 0", e.name)));
+        }
+        Ok(v)
+    }
+
+    fn integer(&self, e: &XmlElement, name: &str, default: u64, max: u64) -> Result<u64, SceneError> {
+        let Some(a) = Self::attribute(e, name) else { return Ok(default) };
+        let v = a.value.trim();
+        match v.parse::<u64>() {
+            Ok(x) if x <= max => Ok(x),
+            Ok(_) => Err(self.err(a.offset, format!("<{}> {name}=\"{}\": expected an integer at most {max}", e.name, a.value))),
+            Err(_) => {
+                let what = if v.starts_with('-') { "expected a non-negative integer" } else { "expected an integer" };
+                Err(self.err(a.offset, format!("<{}> {name}=\"{}\": {what}", e.name, a.value)))
+            }
+        }
+    }
+
+    fn count(&self, e: &XmlElement, name: &str, default: u32) -> Result<u32, SceneError> {
+        Ok(self.integer(e, name, u64::from(default), u64::from(u32::MAX))? as u32)
+    }
+
+    fn flag(&self, e: &XmlElement, name: &str) -> Result<bool, SceneError> {
+        match Self::attribute(e, name) {
+            None => Ok(false),
+            Some(a) => match a.value.trim() {
+                "0" => Ok(false),
+                "1" => Ok(true),
+                _ => Err(self.err(a.offset, format!("<{}> {name}=\"{}\": expected 0 or 1", e.name, a.value))),
+            },
+        }
+    }
+
+    fn string<'e>(&self, e: &'e XmlElement, name: &str) -> Result<&'e XmlAttribute, SceneError> {
+        match Self::attribute(e, name) {
+            Some(a) if !a.value.trim().is_empty() => Ok(a),
+            Some(a) => Err(self.err(a.offset, format!("<{}> {name}=\"\": expected a non-empty value", e.name))),
+            None => Err(self.err(e.offset, format!("<{}> needs the attribute \"{name}\"", e.name))),
+        }
+    }
+
+    fn color(&self, e: &XmlElement) -> Result<Vec3, SceneError> {
+        self.attributes(e, COLOR)?;
+        self.children(e, &[])?;
+        Ok(Vec3::new(self.float(e, "r", 0.0)?, self.float(e, "g", 0.0)?, self.float(e, "b", 0.0)?))
+    }
+
+    fn vector(&self, e: &XmlElement, default: Vec3) -> Result<Vec3, SceneError> {
+        self.attributes(e, XYZ)?;
+        self.children(e, &[])?;
+        Ok(Vec3::new(self.float(e, "x", default.x)?, self.float(e, "y", default.y)?, self.float(e, "z", default.z)?))
+    }
+
+    fn document(&self, root: &XmlElement, directory: PathBuf) -> Result<SceneDescription, SceneError> {
+        if root.name != "TurboRAY" {
+            return Err(self.err(root.offset, format!("the root element is <{}>; expected <TurboRAY>", root.name)));
+        }
+        self.attributes(root, &["unit"])?;
+        let unit = self.float(root, "unit", 0.01)?;
+        if !(unit > 0.0) {
+            let at = Self::attribute(root, "unit").map_or(root.offset, |a| a.offset);
+            return Err(self.err(at, format!("<TurboRAY> unit=\"{unit}\": expected metres per scene unit, a number > 0")));
+        }
+        self.children(root, &["Materials", "Scene", "Render"])?;
+        let mut materials = Vec::new();
+        if let Some(m) = self.single(root, "Materials")? {
+            self.attributes(m, &[])?;
+            for child in self.children(m, &["Material"])? {
+                let material = self.material(child)?;
+                if let Some(previous) = materials.iter().find(|p: &&MaterialDescription| p.name == material.name) {
+                    let (line, column) = self.source.line_column(previous.offset);
+                    return Err(self.err(
+                        child.offset,
+                        format!("a second material named \"{}\" (the first is at line {line}, column {column})", material.name),
+                    ));
+                }
+                materials.push(material);
+            }
+        }
+        let scene = self
+            .single(root, "Scene")?
+            .ok_or_else(|| self.err(root.offset, "<TurboRAY> needs a <Scene> element"))?;
+        self.attributes(scene, &[])?;
+        let mut objects = Vec::new();
+        let mut lights = Vec::new();
+        for child in self.children(
+            scene,
+            &["Triangle", "Sphere", "Model", "PointLight", "SphereLight", "RectangleLight"],
+        )? {
+            match child.name.as_str() {
+                "Triangle" | "Sphere" | "Model" => objects.push(self.object(child, &directory)?),
+                _ => lights.push(self.light(child)?),
+            }
+        }
+        for object in &objects {
+            if !materials.iter().any(|m| m.name == object.material) {
+                let known = if materials.is_empty() {
+                    "the file defines no materials".to_owned()
+                } else {
+                    format!("known: {}", materials.iter().map(|m| m.name.as_str()).collect::<Vec<_>>().join(", "))
+                };
+                return Err(self.err(object.material_offset, format!("unknown material \"{}\" ({known})", object.material)));
+            }
+        }
+        let render = match self.single(root, "Render")? {
+            Some(r) => self.render(r)?,
+            None => RenderDescription::default(),
+        };
+        Ok(SceneDescription { source: self.source.clone(), directory, unit, materials, objects, lights, render })
+    }
+
+    fn material(&self, e: &XmlElement) -> Result<MaterialDescription, SceneError> {
+        self.attributes(e, &["name"])?;
+        let name = self.string(e, "name")?.value.trim().to_owned();
+        let allowed = ["Ambient", "Diffuse", "Specular", "Reflection", "Refraction", "Checker", "Bitmap"];
+        self.children(e, &allowed)?;
+        for n in allowed {
+            self.single(e, n)?;
+        }
+        let ambient = self.single(e, "Ambient")?.map(|c| self.color(c)).transpose()?.unwrap_or(Vec3::ZERO);
+        let diffuse = self.single(e, "Diffuse")?.map(|c| self.color(c)).transpose()?;
+        let (specular, exponent) = match self.single(e, "Specular")? {
+            Some(s) => {
+                self.attributes(s, &["r", "g", "b", "exponent"])?;
+                self.children(s, &[])?;
+                let color = Vec3::new(self.float(s, "r", 0.0)?, self.float(s, "g", 0.0)?, self.float(s, "b", 0.0)?);
+                (color, self.non_negative(s, "exponent", 32.0)?)
+            }
+            None => (Vec3::ZERO, 32.0),
+        };
+        let bundle = |el: Option<&XmlElement>, extra: &[&str]| -> Result<BundleDescription, SceneError> {
+            let Some(b) = el else {
+                return Ok(BundleDescription { color: Vec3::ZERO, samples: 1, dispersion: 0.0, highlight: 0.0, offset: e.offset });
+            };
+            let mut allowed = vec!["r", "g", "b", "samples", "dispersion", "highlight"];
+            allowed.extend_from_slice(extra);
+            self.attributes(b, &allowed)?;
+            self.children(b, &[])?;
+            Ok(BundleDescription {
+                color: Vec3::new(self.float(b, "r", 0.0)?, self.float(b, "g", 0.0)?, self.float(b, "b", 0.0)?),
+                samples: self.count(b, "samples", 1)?,
+                dispersion: self.non_negative(b, "dispersion", 0.0)?,
+                highlight: self.non_negative(b, "highlight", 0.0)?,
+                offset: b.offset,
+            })
+        };
+        let reflection = bundle(self.single(e, "Reflection")?, &[])?;
+        let refraction_element = self.single(e, "Refraction")?;
+        let refraction = bundle(refraction_element, &["index"])?;
+        let index = match refraction_element {
+            Some(r) => {
+                let index = self.float(r, "index", 1.0)?;
+                if !(index > 0.0) {
+                    let at = Self::attribute(r, "index").map_or(r.offset, |a| a.offset);
+                    return Err(self.err(at, format!("<Refraction> index=\"{index}\": expected an index of refraction > 0")));
+                }
+                index
+            }
+            None => 1.0,
+        };
+        let checker = self.single(e, "Checker")?;
+        let bitmap = self.single(e, "Bitmap")?;
+        if let (Some(_), Some(b)) = (checker, bitmap) {
+            return Err(self.err(b.offset, "a material may hold only one texture (<Checker> or <Bitmap>)"));
+        }
+        let texture = if let Some(c) = checker {
+            self.attributes(c, &["scale"])?;
+            let colors = self.children(c, &["Color"])?;
+            let scale = self.float(c, "scale", 1.0)?;
+            if !(scale > 0.0) {
+                let at = Self::attribute(c, "scale").map_or(c.offset, |a| a.offset);
+                return Err(self.err(at, format!("<Checker> scale=\"{scale}\": expected a cell edge > 0")));
+            }
+            if colors.len() != 2 {
+                return Err(self.err(c.offset, format!("<Checker> needs exactly 2 <Color> elements, found {}", colors.len())));
+            }
+            Some(TextureDescription::Checker { scale, colors: [self.color(&colors[0])?, self.color(&colors[1])?] })
+        } else if let Some(b) = bitmap {
+            self.attributes(b, &["file"])?;
+            self.children(b, &[])?;
+            let file = self.string(b, "file")?;
+            Some(TextureDescription::Bitmap { file: PathBuf::from(file.value.trim()), offset: file.offset })
+        } else {
+            None
+        };
+        Ok(MaterialDescription {
+            name,
+            offset: e.offset,
+            ambient,
+            diffuse,
+            specular,
+            exponent,
+            reflection,
+            refraction,
+            index,
+            texture,
+        })
+    }
+
+    fn transform(&self, e: &XmlElement) -> Result<RigidTransform, SceneError> {
+        if e.name == "Translate" {
+            return Ok(RigidTransform::translation(self.vector(e, Vec3::ZERO)?));
+        }
+        self.attributes(e, &["angle"])?;
+        self.children(e, &[])?;
+        let angle = self.float(e, "angle", 0.0)?;
+        let axis = match e.name.as_str() {
+            "RotateX" => 0,
+            "RotateY" => 1,
+            _ => 2,
+        };
+        Ok(RigidTransform::rotation_about_axis(axis, angle))
+    }
+
+    /// The placement of an object from its transform children (or its `<Motion>`); the
+    /// other children are checked by the caller.
+    fn placement(&self, e: &XmlElement) -> Result<Placement, SceneError> {
+        let motion = self.single(e, "Motion")?;
+        let transforms: Vec<&XmlElement> = e.children.iter().filter(|c| TRANSFORMS.contains(&c.name.as_str())).collect();
+        if let Some(m) = motion {
+            if let Some(t) = transforms.first() {
+                return Err(self.err(
+                    t.offset,
+                    format!("<{}> has a <Motion>: its transforms belong inside the motion's <Key> elements", e.name),
+                ));
+            }
+            self.attributes(m, &["start", "end"])?;
+            let start = self.float(m, "start", 0.0)?;
+            let end = self.float(m, "end", 0.0)?;
+            if end < start {
+                let at = Self::attribute(m, "end").map_or(m.offset, |a| a.offset);
+                return Err(self.err(at, format!("<Motion> end=\"{end}\" is before start=\"{start}\"")));
+            }
+            let mut keys = Vec::new();
+            for key in self.children(m, &["Key"])? {
+                self.attributes(key, &[])?;
+                let mut placement = RigidTransform::IDENTITY;
+                for t in self.children(key, TRANSFORMS)? {
+                    placement = self.transform(t)?.after(&placement);
+                }
+                keys.push(placement);
+            }
+            if keys.is_empty() {
+                return Err(self.err(m.offset, "<Motion> has no <Key>: expected at least one key"));
+            }
+            return Ok(Placement::Moving(MotionDescription { start, end, keys, offset: m.offset }));
+        }
+        let mut placement = RigidTransform::IDENTITY;
+        for t in transforms {
+            placement = self.transform(t)?.after(&placement);
+        }
+        Ok(Placement::Static(placement))
+    }
+
+    fn vertex(&self, e: &XmlElement, with_shading: bool) -> Result<VertexDescription, SceneError> {
+        let allowed: &[&str] = if with_shading { &["x", "y", "z", "nx", "ny", "nz", "u", "v"] } else { XYZ };
+        self.attributes(e, allowed)?;
+        self.children(e, &[])?;
+        let position = Vec3::new(self.float(e, "x", 0.0)?, self.float(e, "y", 0.0)?, self.float(e, "z", 0.0)?);
+        let has = |n: &str| Self::attribute(e, n).is_some();
+        let normal = if has("nx") || has("ny") || has("nz") {
+            for n in ["nx", "ny", "nz"] {
+                if !has(n) {
+                    return Err(self.err(e.offset, format!("<Vertex> has a normal but no \"{n}\": give all of nx, ny, nz")));
+                }
+            }
+            let n = Vec3::new(self.float(e, "nx", 0.0)?, self.float(e, "ny", 0.0)?, self.float(e, "nz", 0.0)?);
+            if n.length_squared() == 0.0 {
+                return Err(self.err(e.offset, "<Vertex> normal (0, 0, 0) has no direction"));
+            }
+            Some(n.normalize())
+        } else {
+            None
+        };
+        let uv = if has("u") || has("v") {
+            for n in ["u", "v"] {
+                if !has(n) {
+                    return Err(self.err(e.offset, format!("<Vertex> has texture coordinates but no \"{n}\": give both u and v")));
+                }
+            }
+            Some(Vec2::new(self.float(e, "u", 0.0)?, self.float(e, "v", 0.0)?))
+        } else {
+            None
+        };
+        Ok(VertexDescription { position, normal, uv })
+    }
+
+    fn object(&self, e: &XmlElement, directory: &Path) -> Result<ObjectDescription, SceneError> {
+        let (shape, placement) = match e.name.as_str() {
+            "Triangle" => {
+                self.attributes(e, &["material"])?;
+                let children = self.children(e, &["Vertex", "Motion"])?;
+                let vertices: Vec<&XmlElement> = children.iter().filter(|c| c.name == "Vertex").collect();
+                if vertices.len() != 3 {
+                    return Err(self.err(e.offset, format!("<Triangle> needs exactly 3 <Vertex> elements, found {}", vertices.len())));
+                }
+                let v = [self.vertex(vertices[0], true)?, self.vertex(vertices[1], true)?, self.vertex(vertices[2], true)?];
+                let normals = v.iter().filter(|x| x.normal.is_some()).count();
+                if normals != 0 && normals != 3 {
+                    return Err(self.err(e.offset, "<Triangle>: either all three vertices have normals (nx ny nz) or none"));
+                }
+                let uvs = v.iter().filter(|x| x.uv.is_some()).count();
+                if uvs != 0 && uvs != 3 {
+                    return Err(self.err(e.offset, "<Triangle>: either all three vertices have texture coordinates (u v) or none"));
+                }
+                (ShapeDescription::Triangle(v), self.placement(e)?)
+            }
+            "Sphere" => {
+                self.attributes(e, &["radius", "material"])?;
+                let mut allowed = TRANSFORMS.to_vec();
+                allowed.push("Motion");
+                self.children(e, &allowed)?;
+                let radius = self.required_float(e, "radius")?;
+                if radius < 0.0 {
+                    let at = Self::attribute(e, "radius").map_or(e.offset, |a| a.offset);
+                    return Err(self.err(at, format!("<Sphere> radius=\"{radius}\": expected a radius ≥ 0")));
+                }
+                (ShapeDescription::Sphere { radius }, self.placement(e)?)
+            }
+            _ => {
+                self.attributes(e, &["file", "material"])?;
+                let mut allowed = TRANSFORMS.to_vec();
+                allowed.push("Motion");
+                self.children(e, &allowed)?;
+                let file = self.string(e, "file")?;
+                let path = PathBuf::from(file.value.trim());
+                let path = if path.is_absolute() { path } else { directory.join(path) };
+                (ShapeDescription::Model { file: path }, self.placement(e)?)
+            }
+        };
+        let material = self.string(e, "material")?;
+        Ok(ObjectDescription {
+            shape,
+            material: material.value.trim().to_owned(),
+            material_offset: material.offset,
+            placement,
+            offset: e.offset,
+        })
+    }
+
+    fn light(&self, e: &XmlElement) -> Result<LightDescription, SceneError> {
+        let mut movable = TRANSFORMS.to_vec();
+        movable.extend(["Motion", "Color"]);
+        let (shape, placement) = match e.name.as_str() {
+            "PointLight" => {
+                self.attributes(e, &[])?;
+                self.children(e, &movable)?;
+                (LightShape::Point, self.placement(e)?)
+            }
+            "SphereLight" => {
+                self.attributes(e, &["radius", "samples"])?;
+                self.children(e, &movable)?;
+                let radius = self.required_float(e, "radius")?;
+                if radius < 0.0 {
+                    let at = Self::attribute(e, "radius").map_or(e.offset, |a| a.offset);
+                    return Err(self.err(at, format!("<SphereLight> radius=\"{radius}\": expected a radius ≥ 0")));
+                }
+                (LightShape::Sphere { radius, samples: self.count(e, "samples", 16)? }, self.placement(e)?)
+            }
+            _ => {
+                self.attributes(e, &["samples"])?;
+                let children = self.children(e, &["Vertex", "Color"])?;
+                let vertices: Vec<&XmlElement> = children.iter().filter(|c| c.name == "Vertex").collect();
+                if vertices.len() != 4 {
+                    return Err(self.err(
+                        e.offset,
+                        format!("<RectangleLight> needs exactly 4 <Vertex> elements (A B C D), found {}", vertices.len()),
+                    ));
+                }
+                let mut corners = [Vec3::ZERO; 4];
+                for (corner, v) in corners.iter_mut().zip(&vertices) {
+                    *corner = self.vertex(v, false)?.position;
+                }
+                let [a, b, c, d] = corners;
+                let scale = (b - a).length().max((d - a).length()).max((c - a).length());
+                let parallelogram_error = (a + c - b - d).length();
+                let plane_normal = (b - a).cross(d - a);
+                if !(scale > 0.0) || plane_normal.length() <= 1e-6 * scale * scale {
+                    return Err(self.err(e.offset, "<RectangleLight>: the vertices A B C D span no area"));
+                }
+                if parallelogram_error > 1e-4 * scale {
+                    return Err(self.err(
+                        e.offset,
+                        format!(
+                            "<RectangleLight>: A B C D is not a planar parallelogram (A + C − B − D is {parallelogram_error:.4} long, more than 1e-4 of the light's size); give the vertices in order around the rectangle"
+                        ),
+                    ));
+                }
+                (
+                    LightShape::Rectangle { samples: self.count(e, "samples", 16)?, corners },
+                    Placement::Static(RigidTransform::IDENTITY),
+                )
+            }
+        };
+        let color = match self.single(e, "Color")? {
+            Some(c) => self.color(c)?,
+            None => return Err(self.err(e.offset, format!("<{}> needs a <Color> element", e.name))),
+        };
+        Ok(LightDescription { shape, color, placement, offset: e.offset })
+    }
+
+    fn render(&self, e: &XmlElement) -> Result<RenderDescription, SceneError> {
+        self.attributes(e, &["width", "height", "aa", "raytrace5d", "samples", "threads", "depth", "jitter", "seed"])?;
+        let allowed =
+            ["DepthOfField", "Camera", "Background", "SoftShadows", "BlurryReflection", "MotionBlur", "Accelerator"];
+        self.children(e, &allowed)?;
+        for n in allowed {
+            self.single(e, n)?;
+        }
+        let mut r = RenderDescription { offset: e.offset, ..RenderDescription::default() };
+        r.width = self.count(e, "width", 640)?;
+        r.height = self.count(e, "height", 480)?;
+        for (name, value) in [("width", r.width), ("height", r.height)] {
+            let at = Self::attribute(e, name).map_or(e.offset, |a| a.offset);
+            if value == 0 {
+                return Err(self.err(at, format!("<Render> {name}=\"0\": the image needs at least one pixel")));
+            }
+            if value > MAX_IMAGE_SIDE {
+                return Err(self.err(at, format!("<Render> {name}=\"{value}\": at most {MAX_IMAGE_SIDE} pixels per side")));
+            }
+        }
+        if u64::from(r.width) * u64::from(r.height) > MAX_IMAGE_PIXELS {
+            return Err(self.err(
+                e.offset,
+                format!(
+                    "<Render> {}×{} is {} pixels: at most {MAX_IMAGE_PIXELS} pixels fit in memory",
+                    r.width,
+                    r.height,
+                    u64::from(r.width) * u64::from(r.height)
+                ),
+            ));
+        }
+        r.antialiasing = self.flag(e, "aa")?;
+        r.raytrace5d = self.flag(e, "raytrace5d")?;
+        r.raytrace5d_offset = Self::attribute(e, "raytrace5d").map_or(e.offset, |a| a.offset);
+        r.samples = self.count(e, "samples", 16)?;
+        r.threads = self.count(e, "threads", 0)?;
+        r.depth = self.count(e, "depth", 5)?;
+        r.jitter = self.flag(e, "jitter")?;
+        r.seed = self.integer(e, "seed", 0, u64::MAX)?;
+        if let Some(c) = self.single(e, "Camera")? {
+            r.camera = self.camera(c)?;
+        }
+        if let Some(b) = self.single(e, "Background")? {
+            r.background = self.color(b)?;
+        }
+        if let Some(d) = self.single(e, "DepthOfField")? {
+            self.attributes(d, &["distance", "samples", "fnumber"])?;
+            self.children(d, &[])?;
+            let distance = self.required_float(d, "distance")?;
+            if !(distance > 0.0) {
+                let at = Self::attribute(d, "distance").map_or(d.offset, |a| a.offset);
+                return Err(self.err(at, format!("<DepthOfField> distance=\"{distance}\": expected a focus distance > 0")));
+            }
+            let fnumber = self.float(d, "fnumber", 11.0)?;
+            if !(fnumber > 0.0) {
+                let at = Self::attribute(d, "fnumber").map_or(d.offset, |a| a.offset);
+                return Err(self.err(at, format!("<DepthOfField> fnumber=\"{fnumber}\": expected an f-number > 0")));
+            }
+            r.depth_of_field =
+                Some(DepthOfFieldDescription { distance, samples: self.count(d, "samples", 16)?, fnumber, offset: d.offset });
+        }
+        if let Some(s) = self.single(e, "SoftShadows")? {
+            self.attributes(s, &["samples", "size", "probes"])?;
+            self.children(s, &[])?;
+            let probes = self.non_negative(s, "probes", 0.0)?;
+            if probes > 1.0 {
+                let at = Self::attribute(s, "probes").map_or(s.offset, |a| a.offset);
+                return Err(self.err(at, format!("<SoftShadows> probes=\"{probes}\": expected a fraction in [0, 1]")));
+            }
+            r.soft_shadows = Some(SoftShadowsDescription {
+                samples: self.count(s, "samples", 16)?,
+                size: self.non_negative(s, "size", 1.0)?,
+                probes,
+                offset: s.offset,
+            });
+        }
+        if let Some(b) = self.single(e, "BlurryReflection")? {
+            self.attributes(b, &["samples", "dispersion"])?;
+            self.children(b, &[])?;
+            r.blurry_reflection = Some(BlurryReflectionDescription {
+                samples: self.count(b, "samples", 9)?,
+                dispersion: self.non_negative(b, "dispersion", 0.1)?,
+                offset: b.offset,
+            });
+        }
+        if let Some(m) = self.single(e, "MotionBlur")? {
+            self.attributes(m, &["samples", "open", "time", "ramp", "mask"])?;
+            self.children(m, &[])?;
+            let ramp = self.non_negative(m, "ramp", 0.1)?;
+            if ramp > 0.5 {
+                let at = Self::attribute(m, "ramp").map_or(m.offset, |a| a.offset);
+                return Err(self.err(
+                    at,
+                    format!("<MotionBlur> ramp=\"{ramp}\": expected a fraction in [0, 0.5] (opening and closing take 2·ramp of the time)"),
+                ));
+            }
+            r.motion_blur = Some(MotionBlurDescription {
+                samples: self.count(m, "samples", 16)?,
+                open: self.float(m, "open", 0.0)?,
+                time: self.non_negative(m, "time", 0.0)?,
+                ramp,
+                mask: self.flag(m, "mask")?,
+                offset: m.offset,
+            });
+        }
+        if let Some(a) = self.single(e, "Accelerator")? {
+            self.attributes(a, &["type"])?;
+            self.children(a, &[])?;
+            let t = self.string(a, "type")?;
+            r.accelerator = Some(AcceleratorKind::from_name(t.value.trim()).ok_or_else(|| {
+                self.err(t.offset, format!("<Accelerator> type=\"{}\": expected kdtree, embree or list", t.value))
+            })?);
+        }
+        Ok(r)
+    }
+
+    fn camera(&self, e: &XmlElement) -> Result<CameraDescription, SceneError> {
+        self.attributes(e, &[])?;
+        let allowed = ["Position", "LookAt", "Up", "Lens"];
+        self.children(e, &allowed)?;
+        for n in allowed {
+            self.single(e, n)?;
+        }
+        let mut c = CameraDescription { offset: e.offset, ..CameraDescription::default() };
+        if let Some(p) = self.single(e, "Position")? {
+            c.position = self.vector(p, c.position)?;
+        }
+        if let Some(p) = self.single(e, "LookAt")? {
+            c.look_at = self.vector(p, c.look_at)?;
+        }
+        if let Some(p) = self.single(e, "Up")? {
+            c.up = self.vector(p, c.up)?;
+        }
+        if let Some(l) = self.single(e, "Lens")? {
+            self.attributes(l, &["fov", "focal"])?;
+            self.children(l, &[])?;
+            let fov = self.float(l, "fov", 50.0)?;
+            if !(fov > 0.0 && fov < 180.0) {
+                let at = Self::attribute(l, "fov").map_or(l.offset, |a| a.offset);
+                return Err(self.err(at, format!("<Lens> fov=\"{fov}\": expected a field of view between 0 and 180 degrees")));
+            }
+            c.fov = fov;
+            c.focal = 18.0 / (fov.to_radians() / 2.0).tan();
+            let focal = self.float(l, "focal", c.focal)?;
+            if !(focal > 0.0) {
+                let at = Self::attribute(l, "focal").map_or(l.offset, |a| a.offset);
+                return Err(self.err(at, format!("<Lens> focal=\"{focal}\": expected a focal length > 0 (millimetres)")));
+            }
+            c.focal = focal;
+            // A lens given only by its focal length frames like that lens on 36 mm film.
+            if Self::attribute(l, "fov").is_none() && Self::attribute(l, "focal").is_some() {
+                c.fov = 2.0 * (18.0 / focal).atan().to_degrees();
+            }
+        }
+        let forward = c.look_at - c.position;
+        if forward.length_squared() == 0.0 {
+            return Err(self.err(e.offset, "<Camera>: Position and LookAt are the same point, so the camera looks nowhere"));
+        }
+        if forward.cross(c.up).length_squared() <= 1e-12 * forward.length_squared() * c.up.length_squared() {
+            return Err(self.err(e.offset, "<Camera>: Up is parallel to the viewing direction (or zero), so the image has no up"));
+        }
+        Ok(c)
+    }
+}
