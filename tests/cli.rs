@@ -1,0 +1,138 @@
+//! The `turboray` binary end to end.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use turboray::accel::AcceleratorKind;
+
+fn turboray() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_turboray"))
+}
+
+fn scenes() -> Vec<PathBuf> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    let mut out: Vec<PathBuf> =
+        std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|e| e == "ray")).collect();
+    out.sort();
+    out
+}
+
+/// The fastest backend this build has.
+fn fast_backend() -> &'static str {
+    if AcceleratorKind::KdTree.is_built() {
+        "kdtree"
+    } else {
+        "list"
+    }
+}
+
+#[test]
+fn every_scene_renders_at_a_small_size() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenes = scenes();
+    assert!(scenes.len() >= 3, "scenes/ holds the demo scenes");
+    for scene in scenes {
+        let output = dir.path().join(format!("{}.png", scene.file_stem().unwrap().to_string_lossy()));
+        // The brute-force backend is slow on the bunny: keep its image tiny.
+        let width = if fast_backend() == "list" && scene.ends_with("bunny.ray") { "12" } else { "48" };
+        let run = turboray()
+            .arg(&scene)
+            .arg(&output)
+            .args(["--width", width, "--accel", fast_backend(), "--quiet"])
+            .output()
+            .unwrap();
+        assert!(run.status.success(), "{}: {}", scene.display(), String::from_utf8_lossy(&run.stderr));
+        let image = image::open(&output).unwrap().into_rgb8();
+        assert_eq!(image.width(), width.parse::<u32>().unwrap());
+        assert!(image.pixels().any(|p| p.0 != [0, 0, 0]), "{}: the image is black", scene.display());
+    }
+}
+
+#[test]
+fn a_bad_scene_exits_non_zero_with_its_located_message_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("bad.ray");
+    std::fs::write(
+        &scene,
+        "<TurboRAY>\n  <Materials/>\n  <Scene>\n    <Sphere radus=\"1\" material=\"m\"/>\n  </Scene>\n</TurboRAY>\n",
+    )
+    .unwrap();
+    let output = dir.path().join("bad.png");
+    let run = turboray().arg(&scene).arg("-o").arg(&output).arg("--accel").arg("list").output().unwrap();
+    assert!(!run.status.success());
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(
+        stderr.trim(),
+        format!("{}:4:13: <Sphere> has no attribute \"radus\" (expected: radius, material)", scene.display())
+    );
+    assert!(!output.exists());
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1, "no file but the scene");
+}
+
+#[test]
+fn json_summary_has_the_documented_keys() {
+    let dir = tempfile::tempdir().unwrap();
+    let output = dir.path().join("b.exr");
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/billiard.ray");
+    let run = turboray()
+        .arg(&scene)
+        .args(["--width", "40", "--accel", "list", "--json", "-t", "2", "-o"])
+        .arg(&output)
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    let last = stdout.lines().last().expect("a JSON line");
+    let json: serde_json::Value = serde_json::from_str(last).unwrap();
+    for key in ["width", "height", "seconds", "rays_total", "rays_primary", "rays_shadow", "rays_secondary", "output"] {
+        assert!(json.get(key).is_some(), "missing {key} in {last}");
+    }
+    assert_eq!(json["width"], 40);
+    assert_eq!(json["height"], 30);
+    // 4 × 4 antialiasing.
+    assert_eq!(json["rays_primary"], 40 * 30 * 16);
+    let total = json["rays_primary"].as_u64().unwrap() + json["rays_shadow"].as_u64().unwrap() + json["rays_secondary"].as_u64().unwrap();
+    assert_eq!(json["rays_total"].as_u64().unwrap(), total);
+    assert_eq!(json["output"], output.display().to_string());
+    assert!(output.exists());
+}
+
+#[test]
+fn the_original_two_argument_form_and_the_default_output_name_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/textured.ray");
+    let run = turboray().current_dir(dir.path()).arg(&scene).args(["--width", "16", "--accel", "list", "-q"]).output().unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    assert!(dir.path().join("textured.png").exists(), "default output: the scene's stem + .png in the current directory");
+    let run = turboray().current_dir(dir.path()).arg(&scene).arg("two.png").args(["--width", "16", "--accel", "list", "-q"]).output().unwrap();
+    assert!(run.status.success());
+    assert!(dir.path().join("two.png").exists());
+}
+
+#[test]
+fn unknown_output_formats_and_accelerators_are_refused_before_rendering() {
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/billiard.ray");
+    let run = turboray().arg(&scene).arg("/tmp/out.jpg").output().unwrap();
+    assert!(!run.status.success());
+    assert!(String::from_utf8_lossy(&run.stderr).contains("unknown image format"));
+    let run = turboray().arg(&scene).args(["--accel", "bvh", "-o", "/tmp/never.png"]).output().unwrap();
+    assert!(!run.status.success());
+    assert!(String::from_utf8_lossy(&run.stderr).contains("unknown accelerator"));
+    for kind in AcceleratorKind::ALL.into_iter().filter(|k| !k.is_built()) {
+        let run = turboray().arg(&scene).args(["--accel", kind.name(), "-o", "/tmp/never.png"]).output().unwrap();
+        assert!(!run.status.success());
+        assert!(String::from_utf8_lossy(&run.stderr).contains("is not available"), "{kind}");
+    }
+}
+
+#[test]
+fn version_and_help() {
+    let run = turboray().arg("--version").output().unwrap();
+    assert!(run.status.success());
+    assert!(String::from_utf8_lossy(&run.stdout).starts_with("turboray "));
+    let run = turboray().arg("--help").output().unwrap();
+    let help = String::from_utf8_lossy(&run.stdout);
+    for flag in ["--output", "--accel", "--threads", "--seed", "--quiet", "--json"] {
+        assert!(help.contains(flag), "--help lists {flag}");
+    }
+}
