@@ -18,6 +18,17 @@ pub struct Camera {
     pub half_height: f32,
     pub width: u32,
     pub height: u32,
+    /// The thin lens for depth of field; `None` is a pinhole.
+    pub lens: Option<Lens>,
+}
+
+/// A thin lens: rays start on a disc of `radius` (scene units) around the camera position and
+/// pass through the point where the pinhole ray meets the plane of focus.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Lens {
+    pub radius: f32,
+    /// Distance of the plane of focus along the viewing direction, scene units.
+    pub focus_distance: f32,
 }
 
 impl Camera {
@@ -30,7 +41,7 @@ impl Camera {
         let up = right.cross(forward);
         let half_width = (description.fov.to_radians() / 2.0).tan();
         let half_height = half_width * height as f32 / width as f32;
-        Self { position: description.position, right, up, forward, half_width, half_height, width, height }
+        Self { position: description.position, right, up, forward, half_width, half_height, width, height, lens: None }
     }
 
     /// The direction (unit length) through the film position (`x`, `y`) in pixels.
@@ -47,5 +58,25 @@ impl Camera {
     #[inline]
     pub fn primary_ray(&self, x: f32, y: f32) -> Ray {
         Ray::new(self.position, self.direction(x, y))
+    }
+
+    /// The ray through (`x`, `y`) from the lens point `lens_sample` ∈ [0, 1)² (ignored for a
+    /// pinhole): with α = 2π·u.x, d = R·√u.y, the origin is moved by (d·sin α, d·cos α) in
+    /// the camera's right/up plane and the ray aims at the pinhole ray's point on the plane
+    /// of focus, so that plane stays sharp.
+    #[must_use]
+    #[inline]
+    pub fn lens_ray(&self, x: f32, y: f32, lens_sample: glam::Vec2) -> Ray {
+        let direction = self.direction(x, y);
+        match self.lens {
+            Some(lens) if lens.radius > 0.0 => {
+                let focus = self.position + direction * (lens.focus_distance / direction.dot(self.forward));
+                let alpha = std::f32::consts::TAU * lens_sample.x;
+                let d = lens.radius * lens_sample.y.sqrt();
+                let origin = self.position + d * alpha.sin() * self.right + d * alpha.cos() * self.up;
+                Ray::new(origin, (focus - origin).normalize())
+            }
+            _ => Ray::new(self.position, direction),
+        }
     }
 }

@@ -2,10 +2,14 @@
 
 use glam::Vec3;
 
+use glam::Vec2;
+
 use crate::accel::Accelerator;
 use crate::geometry::SurfacePoint;
-use crate::light::Light;
+use crate::material::Material;
 use crate::math::{spawn_ray, spawn_ray_to, Ray};
+use crate::sampling::warp::{centred_square, jittered_grid};
+use crate::sampling::SampleKey;
 use crate::scene::Scene;
 
 /// Paths whose weight falls below this stop (algorithms.md §1).
@@ -62,30 +66,123 @@ pub fn refract(d: Vec3, n: Vec3, eta: f32) -> Option<Vec3> {
     Some((eta * d + (eta * cos_i - cos_t) * n).normalize())
 }
 
+/// Streams of random numbers inside one primary sample (see [`SampleKey::child`]).
+const STREAM_SHADOW: u32 = 1 << 20;
+const STREAM_REFLECTION: u32 = 2 << 20;
+const STREAM_REFRACTION: u32 = 3 << 20;
+/// A perturbed direction below the surface is redrawn at most this many times, then the
+/// exact direction is used.
+const MAXIMUM_REDRAWS: u32 = 16;
+
+/// Unit axes perpendicular to the unit vector `p` and to each other, built from the
+/// coordinate axis along `p`'s smallest component (algorithms.md §3).
+#[must_use]
+#[inline]
+pub fn perpendicular_axes(p: Vec3) -> (Vec3, Vec3) {
+    let a = p.abs();
+    let axis = if a.x <= a.y && a.x <= a.z {
+        Vec3::X
+    } else if a.y <= a.z {
+        Vec3::Y
+    } else {
+        Vec3::Z
+    };
+    let lx = p.cross(axis).normalize();
+    (lx, p.cross(lx).normalize())
+}
+
+/// Sample `index` of an `n`-ray bundle around the unit direction `p`, spread over the square of
+/// edge `dispersion` perpendicular to `p` (stratified on a jittered grid); `accept` says
+/// whether a direction is on the right side of the surface. A rejected direction is redrawn
+/// uniformly over the square; after [`MAXIMUM_REDRAWS`] the exact direction is returned.
+fn bundle_direction(p: Vec3, dispersion: f32, index: u32, n: u32, key: &SampleKey, accept: impl Fn(Vec3) -> bool) -> Vec3 {
+    let (lx, ly) = perpendicular_axes(p);
+    let (lx, ly) = (lx * dispersion, ly * dispersion);
+    let first = centred_square(jittered_grid(index, n, Vec2::new(key.get(0), key.get(1))));
+    let direction = (p + first.x * lx + first.y * ly).normalize();
+    if accept(direction) {
+        return direction;
+    }
+    for redraw in 1..=MAXIMUM_REDRAWS {
+        let q = centred_square(Vec2::new(key.get(2 * redraw), key.get(2 * redraw + 1)));
+        let direction = (p + q.x * lx + q.y * ly).normalize();
+        if accept(direction) {
+            return direction;
+        }
+    }
+    p
+}
+
 impl<'a, A: Accelerator> Integrator<'a, A> {
     #[must_use]
     pub fn new(scene: &'a Scene, accelerator: &'a A) -> Self {
         Self { scene, accelerator }
     }
 
-    /// The radiance arriving along a primary ray.
-    pub fn trace_primary(&self, ray: &Ray, counts: &mut RayCounts) -> Vec3 {
+    /// The radiance arriving along a primary ray; `key` seeds every random choice below it.
+    pub fn trace_primary(&self, ray: &Ray, key: &SampleKey, counts: &mut RayCounts) -> Vec3 {
         counts.primary += 1;
-        self.trace(ray, 0, 1.0, counts)
-    }
-
-    /// The radiance along `ray` at recursion `depth`; `weight` is the path's weight so far.
-    fn trace(&self, ray: &Ray, depth: u32, weight: f32, counts: &mut RayCounts) -> Vec3 {
         match self.accelerator.intersect(ray) {
             None => self.scene.settings.background,
             Some(hit) => {
                 let surface = self.scene.geometry.surface(ray, &hit);
-                self.shade(ray, &surface, depth, weight, counts)
+                self.shade(ray, &surface, 0, 1.0, key, counts)
             }
         }
     }
 
-    fn shade(&self, ray: &Ray, s: &SurfacePoint, depth: u32, weight: f32, counts: &mut RayCounts) -> Vec3 {
+    /// Direct light at a surface point: each light's terms averaged over its shadow rays.
+    #[allow(clippy::too_many_arguments)]
+    fn direct(
+        &self,
+        s: &SurfacePoint,
+        normal: Vec3,
+        geometric_normal: Vec3,
+        view: Vec3,
+        diffuse: Vec3,
+        material: &Material,
+        time: f32,
+        key: &SampleKey,
+        counts: &mut RayCounts,
+    ) -> Vec3 {
+        let has_specular = material.specular != Vec3::ZERO;
+        let mut color = Vec3::ZERO;
+        for (j, light) in self.scene.lights.iter().enumerate() {
+            let terms = |target: Vec3, counts: &mut RayCounts| -> Vec3 {
+                let l = (target - s.point).normalize_or_zero();
+                let n_dot_l = normal.dot(l);
+                // A sample behind the surface contributes nothing: no shadow ray for it.
+                if n_dot_l <= 0.0 {
+                    return Vec3::ZERO;
+                }
+                counts.shadow += 1;
+                if self.accelerator.occluded(&spawn_ray_to(s.point, geometric_normal, target, time)) {
+                    return Vec3::ZERO;
+                }
+                let mut c = diffuse * n_dot_l;
+                if has_specular {
+                    c += material.specular * reflect(-l, normal).dot(view).max(0.0).powf(material.exponent);
+                }
+                c
+            };
+            if light.is_area() {
+                let n = light.samples;
+                let mut sum = Vec3::ZERO;
+                for i in 0..n {
+                    let k = key.child(STREAM_SHADOW + j as u32, i);
+                    let u = jittered_grid(i, n, Vec2::new(k.get(0), k.get(1)));
+                    sum += terms(light.sample_point(s.point, time, u), counts);
+                }
+                color += light.color * sum / n as f32;
+            } else {
+                color += light.color * terms(light.center(time), counts);
+            }
+        }
+        color
+    }
+
+    #[allow(clippy::too_many_lines)]
+    fn shade(&self, ray: &Ray, s: &SurfacePoint, depth: u32, weight: f32, key: &SampleKey, counts: &mut RayCounts) -> Vec3 {
         let material = &self.scene.materials[s.material as usize];
         let d = ray.direction.normalize();
         let view = -d;
@@ -100,87 +197,102 @@ impl<'a, A: Accelerator> Integrator<'a, A> {
         let texture = material.texture.as_ref().map_or(Vec3::ONE, |t| t.color(s.uv, s.object_point));
         let mut color = material.ambient * texture;
         let diffuse = material.diffuse * texture;
-        let has_specular = material.specular != Vec3::ZERO;
-        if diffuse != Vec3::ZERO || has_specular {
-            for light in &self.scene.lights {
-                let Light::Point { position, color: light_color } = *light;
-                let to_light = position - s.point;
-                let l = to_light.normalize_or_zero();
-                let n_dot_l = normal.dot(l);
-                // A light behind the surface contributes nothing; skip its shadow ray.
-                if n_dot_l <= 0.0 {
-                    continue;
-                }
-                counts.shadow += 1;
-                if self.accelerator.occluded(&spawn_ray_to(s.point, geometric_normal, position, ray.time)) {
-                    continue;
-                }
-                color += light_color * diffuse * n_dot_l;
-                if has_specular {
-                    let r = reflect(-l, normal);
-                    color += light_color * material.specular * r.dot(view).max(0.0).powf(material.exponent);
-                }
-            }
+        if diffuse != Vec3::ZERO || material.specular != Vec3::ZERO {
+            color += self.direct(s, normal, geometric_normal, view, diffuse, material, ray.time, key, counts);
         }
         if depth >= self.scene.settings.depth {
             return color;
         }
         let mut reflected_weight = material.reflection;
-        let mut refracted = Vec3::ZERO;
         if material.refraction != Vec3::ZERO {
             // Entering when the ray meets the outside of the surface.
             let eta = if outside { 1.0 / material.index } else { material.index };
             match refract(d, normal, eta) {
-                Some(t) => {
+                Some(exact) => {
                     let w = weight * material.refraction.max_element();
                     if w >= MINIMUM_WEIGHT {
-                        let child = spawn_ray(s.point, geometric_normal, t, ray.time);
-                        counts.secondary += 1;
-                        refracted =
-                            material.refraction * self.trace_with_highlight(&child, material.refraction_highlight, material.exponent, depth, w, counts);
+                        // The bundle is spread only when entering an object.
+                        let n = if outside && material.refraction_dispersion > 0.0 { material.refraction_samples.max(1) } else { 1 };
+                        let mut sum = Vec3::ZERO;
+                        for i in 0..n {
+                            let k = key.child(STREAM_REFRACTION + depth, i);
+                            let t = if n == 1 {
+                                exact
+                            } else {
+                                bundle_direction(exact, material.refraction_dispersion, i, n, &k, |t| t.dot(geometric_normal) < 0.0)
+                            };
+                            let child = spawn_ray(s.point, geometric_normal, t, ray.time);
+                            counts.secondary += 1;
+                            sum += self.trace_with_highlight(&child, material.refraction_highlight, material.exponent, depth, w, &k, counts);
+                        }
+                        color += material.refraction * sum / n as f32;
                     }
                 }
                 // Total internal reflection: the transmitted energy goes into the mirror ray.
                 None => reflected_weight += material.refraction,
             }
         }
-        let mut reflected = Vec3::ZERO;
         if reflected_weight != Vec3::ZERO {
             let w = weight * reflected_weight.max_element();
             if w >= MINIMUM_WEIGHT {
-                let child = spawn_ray(s.point, geometric_normal, reflect(d, normal), ray.time);
-                counts.secondary += 1;
-                reflected = reflected_weight
-                    * self.trace_with_highlight(&child, material.reflection_highlight, material.exponent, depth, w, counts);
+                let exact = reflect(d, normal);
+                let (samples, dispersion) = match self.scene.settings.blurry_reflection {
+                    Some(over) if material.reflection != Vec3::ZERO => over,
+                    _ => (material.reflection_samples, material.reflection_dispersion),
+                };
+                let n = if dispersion > 0.0 { samples.max(1) } else { 1 };
+                let mut sum = Vec3::ZERO;
+                for i in 0..n {
+                    let k = key.child(STREAM_REFLECTION + depth, i);
+                    let r = if n == 1 {
+                        exact
+                    } else {
+                        bundle_direction(exact, dispersion, i, n, &k, |r| r.dot(geometric_normal) > 0.0)
+                    };
+                    let child = spawn_ray(s.point, geometric_normal, r, ray.time);
+                    counts.secondary += 1;
+                    sum += self.trace_with_highlight(&child, material.reflection_highlight, material.exponent, depth, w, &k, counts);
+                }
+                color += reflected_weight * sum / n as f32;
             }
         }
-        color + reflected + refracted
+        color
     }
 
     /// Traces a secondary ray and adds `highlight` × the light sources it passes before its
-    /// hit: each light whose projection on the ray lies before the hit adds
+    /// hit: each light whose centre projects on the ray before the hit adds
     /// `highlight · color · max(0, d·L)^exponent` (the Phong lobe of the material around the
     /// ray, so a lamp shows as a bright spot in a mirror ball).
-    fn trace_with_highlight(&self, ray: &Ray, highlight: f32, exponent: f32, depth: u32, weight: f32, counts: &mut RayCounts) -> Vec3 {
+    #[allow(clippy::too_many_arguments)]
+    fn trace_with_highlight(
+        &self,
+        ray: &Ray,
+        highlight: f32,
+        exponent: f32,
+        depth: u32,
+        weight: f32,
+        key: &SampleKey,
+        counts: &mut RayCounts,
+    ) -> Vec3 {
         let hit = self.accelerator.intersect(ray);
         let mut color = match &hit {
             None => self.scene.settings.background,
             Some(h) => {
                 let surface = self.scene.geometry.surface(ray, h);
-                self.shade(ray, &surface, depth + 1, weight, counts)
+                self.shade(ray, &surface, depth + 1, weight, key, counts)
             }
         };
         if highlight > 0.0 {
             let d = ray.direction.normalize();
             let hit_distance = hit.map_or(f32::INFINITY, |h| h.t * ray.direction.length());
             for light in &self.scene.lights {
-                let to_light = light.position() - ray.origin;
+                let to_light = light.center(ray.time) - ray.origin;
                 let along = to_light.dot(d);
                 if along <= 0.0 || along >= hit_distance {
                     continue;
                 }
                 let cosine = along / to_light.length();
-                color += highlight * light.color() * cosine.powf(exponent);
+                color += highlight * light.color * cosine.powf(exponent);
             }
         }
         color

@@ -1,26 +1,90 @@
-//! Light sources.
+//! Light sources and where their shadow rays go (algorithms.md §3, "Soft shadows").
 
-use glam::Vec3;
+use glam::{Vec2, Vec3};
+
+use crate::geometry::Motion;
+use crate::math::orthonormal_basis;
+use crate::sampling::warp::uniform_disc;
+
+/// The shape of a light, which decides where its shadow rays aim.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum LightShape {
+    /// A point: one shadow ray.
+    Point,
+    /// A point light turned into a square of edge `size` by `<SoftShadows>`, facing the
+    /// shaded point.
+    Square { size: f32 },
+    /// A sphere of `radius`: its disc that faces the shaded point is sampled uniformly.
+    Sphere { radius: f32 },
+    /// The parallelogram `corner + α·edge_x + β·edge_y`, α, β ∈ [0, 1).
+    Rectangle { corner: Vec3, edge_x: Vec3, edge_y: Vec3 },
+}
 
 /// A light source. Lights do not fall off with distance (algorithms.md §1).
-#[derive(Clone, Copy, Debug)]
-pub enum Light {
-    /// A point light at `position`.
-    Point { position: Vec3, color: Vec3 },
+#[derive(Clone, Debug)]
+pub struct Light {
+    pub shape: LightShape,
+    pub color: Vec3,
+    /// The centre (for a rectangle, the centre of the parallelogram) when static, or the
+    /// centre in the light's own frame (the origin) when `motion` is set.
+    pub position: Vec3,
+    /// Shadow rays per shaded point (1 for point lights).
+    pub samples: u32,
+    pub motion: Option<Motion>,
 }
 
 impl Light {
+    /// A static point light.
     #[must_use]
-    pub fn color(&self) -> Vec3 {
-        match self {
-            Light::Point { color, .. } => *color,
+    pub fn point(position: Vec3, color: Vec3) -> Self {
+        Self { shape: LightShape::Point, color, position, samples: 1, motion: None }
+    }
+
+    /// The centre of the light at `time`.
+    #[must_use]
+    #[inline]
+    pub fn center(&self, time: f32) -> Vec3 {
+        match &self.motion {
+            None => self.position,
+            Some(m) => m.at(time).transform_point(self.position),
         }
     }
 
+    /// Whether the light has an area to sample (and so more than one shadow ray).
     #[must_use]
-    pub fn position(&self) -> Vec3 {
-        match self {
-            Light::Point { position, .. } => *position,
+    pub fn is_area(&self) -> bool {
+        self.samples > 1
+            && match self.shape {
+                LightShape::Point => false,
+                LightShape::Square { size } => size > 0.0,
+                LightShape::Sphere { radius } => radius > 0.0,
+                LightShape::Rectangle { .. } => true,
+            }
+    }
+
+    /// The point a shadow ray from `from` aims at, for the sample `u` ∈ [0, 1)² of the
+    /// light's area (the centre for a point light).
+    ///
+    /// - Sphere of centre C, radius r: with P = C − `from` and unit Lx, Ly ⊥ P,
+    ///   `C + r·(x·Lx + y·Ly)` for (x, y) uniform on the unit disc (d = √ρ, α = 2π·u.x).
+    /// - Square of edge s: `C + s·((u.x − ½)·Lx + (u.y − ½)·Ly)`, Lx, Ly ⊥ P.
+    /// - Rectangle: `A + u.x·(B − A) + u.y·(D − A)`.
+    #[must_use]
+    #[inline]
+    pub fn sample_point(&self, from: Vec3, time: f32, u: Vec2) -> Vec3 {
+        let center = self.center(time);
+        match self.shape {
+            LightShape::Point => center,
+            LightShape::Sphere { radius } => {
+                let (lx, ly) = orthonormal_basis((center - from).normalize_or(Vec3::Z));
+                let d = uniform_disc(u);
+                center + radius * (d.x * lx + d.y * ly)
+            }
+            LightShape::Square { size } => {
+                let (lx, ly) = orthonormal_basis((center - from).normalize_or(Vec3::Z));
+                center + size * ((u.x - 0.5) * lx + (u.y - 0.5) * ly)
+            }
+            LightShape::Rectangle { corner, edge_x, edge_y } => corner + u.x * edge_x + u.y * edge_y,
         }
     }
 }

@@ -16,10 +16,18 @@ pub struct Material {
     pub reflection: Vec3,
     /// Gain on light sources seen in the mirror direction.
     pub reflection_highlight: f32,
+    /// Rays of the blurry-reflection bundle (≤ 1: one exact ray).
+    pub reflection_samples: u32,
+    /// Edge of the square the reflection bundle is spread over (0: exact).
+    pub reflection_dispersion: f32,
     /// Transmission weight.
     pub refraction: Vec3,
     /// Gain on light sources seen through the surface.
     pub refraction_highlight: f32,
+    /// Rays of the translucency bundle (≤ 1: one exact ray).
+    pub refraction_samples: u32,
+    /// Edge of the square the refraction bundle is spread over, on entry (0: exact).
+    pub refraction_dispersion: f32,
     /// Index of refraction of the material (the outside is vacuum, index 1).
     pub index: f32,
     /// Multiplies ambient and diffuse.

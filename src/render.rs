@@ -5,12 +5,13 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 
-use glam::Vec3;
+use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 
 use crate::accel::Accelerator;
 use crate::film::Film;
 use crate::integrator::{Integrator, RayCounts};
+use crate::sampling::warp::{jittered_grid, permute};
 use crate::sampling::SampleKey;
 use crate::scene::Scene;
 
@@ -46,30 +47,83 @@ pub fn tiles(width: u32, height: u32) -> Vec<Tile> {
     out
 }
 
-/// The radiance of pixel (`x`, `y`): one ray through its centre, or the mean of a 4 × 4
-/// grid (each cell's centre, or a random point in it with jitter).
+/// The radiance of pixel (`x`, `y`): the mean over its primary rays.
+///
+/// Nested mode (the original's default): the antialiasing bundle (one ray through the
+/// centre, or a 4 × 4 grid of cell centres or jittered cell points), for each of those the
+/// time bundle (with motion blur, drawn by the shutter's rejection sampler), for each of
+/// those the lens bundle (with depth of field, stratified over the lens). 5-D mode:
+/// `samples` rays, each with its own pixel offset (a jittered grid), lens point and time
+/// (strata of the same size, paired with the pixel strata by independent permutations).
+/// Sample `i` of a pixel takes its random numbers from `SampleKey::new(seed, x, y, i)`.
 pub fn render_pixel<A: Accelerator>(integrator: &Integrator<'_, A>, x: u32, y: u32, counts: &mut RayCounts) -> Vec3 {
     let scene = integrator.scene;
     let settings = &scene.settings;
-    if !settings.antialiasing {
-        let ray = scene.camera.primary_ray(x as f32 + 0.5, y as f32 + 0.5);
-        return integrator.trace_primary(&ray, counts);
+    let camera = &scene.camera;
+    let has_lens = camera.lens.is_some_and(|l| l.radius > 0.0);
+    let seed = settings.seed;
+    if settings.raytrace5d {
+        let n = settings.samples_5d;
+        let pixel_key = SampleKey::new(seed, x, y, u32::MAX);
+        let (lens_permutation, time_permutation) = (pixel_key.bits(0), pixel_key.bits(1));
+        let mut sum = Vec3::ZERO;
+        for i in 0..n {
+            let key = SampleKey::new(seed, x, y, i);
+            let offset = jittered_grid(i, n, Vec2::new(key.get(0), key.get(1)));
+            let lens = if has_lens {
+                jittered_grid(permute(i, n, lens_permutation), n, Vec2::new(key.get(2), key.get(3)))
+            } else {
+                Vec2::ZERO
+            };
+            let time = match settings.motion_blur {
+                Some((_, shutter)) => shutter.sample_inverse((permute(i, n, time_permutation) as f32 + key.get(4)) / n as f32),
+                None => 0.0,
+            };
+            let ray = camera.lens_ray(x as f32 + offset.x, y as f32 + offset.y, lens).at_time(time);
+            sum += integrator.trace_primary(&ray, &key.child(0, 0), counts);
+        }
+        return sum / n as f32;
     }
     const GRID: u32 = 4;
+    let aa = if settings.antialiasing { GRID * GRID } else { 1 };
+    let times = settings.motion_blur.map_or(1, |(n, _)| n);
+    let lenses = if has_lens { settings.lens_samples } else { 1 };
     let mut sum = Vec3::ZERO;
-    for cell in 0..GRID * GRID {
-        let (cx, cy) = (cell % GRID, cell / GRID);
-        let (jx, jy) = if settings.jitter {
-            let key = SampleKey::new(settings.seed, x, y, cell);
-            (key.get(0), key.get(1))
+    for cell in 0..aa {
+        let (fx, fy) = if settings.antialiasing {
+            let (cx, cy) = (cell % GRID, cell / GRID);
+            let (jx, jy) = if settings.jitter {
+                let key = SampleKey::new(seed, x, y, cell);
+                (key.get(0), key.get(1))
+            } else {
+                (0.5, 0.5)
+            };
+            (x as f32 + (cx as f32 + jx) / GRID as f32, y as f32 + (cy as f32 + jy) / GRID as f32)
         } else {
-            (0.5, 0.5)
+            (x as f32 + 0.5, y as f32 + 0.5)
         };
-        let fx = x as f32 + (cx as f32 + jx) / GRID as f32;
-        let fy = y as f32 + (cy as f32 + jy) / GRID as f32;
-        sum += integrator.trace_primary(&scene.camera.primary_ray(fx, fy), counts);
+        for time_index in 0..times {
+            let time = match settings.motion_blur {
+                Some((_, shutter)) => {
+                    let key = SampleKey::new(seed, x, y, cell * times + time_index);
+                    shutter.sample_rejection(|k| key.get(8 + k))
+                }
+                None => 0.0,
+            };
+            for lens_index in 0..lenses {
+                let index = (cell * times + time_index) * lenses + lens_index;
+                let key = SampleKey::new(seed, x, y, index);
+                let ray = if has_lens {
+                    let lens = jittered_grid(lens_index, lenses, Vec2::new(key.get(2), key.get(3)));
+                    camera.lens_ray(fx, fy, lens)
+                } else {
+                    camera.primary_ray(fx, fy)
+                };
+                sum += integrator.trace_primary(&ray.at_time(time), &key.child(0, 0), counts);
+            }
+        }
     }
-    sum / (GRID * GRID) as f32
+    sum / (aa * times * lenses) as f32
 }
 
 /// Renders the scene on `threads` threads (0 = all cores). `progress` is called with the

@@ -21,29 +21,33 @@ impl<'g> ListAccelerator<'g> {
         let mut closest: Option<Hit> = None;
         let mut ray = *ray;
         for (object_index, object) in self.geometry.objects.iter().enumerate() {
+            let mut local = object.local_ray(&ray);
+            let k = if object.motion.is_some() { triangle::WatertightRay::new(local.direction) } else { k };
             match &object.shape {
                 Shape::Mesh(mesh) => {
                     for (index, &[a, b, c]) in mesh.triangles.iter().enumerate() {
                         let (pa, pb, pc) =
                             (mesh.positions[a as usize], mesh.positions[b as usize], mesh.positions[c as usize]);
-                        if let Some((t, u, v)) = triangle::intersect_watertight_prepared(&ray, &k, pa, pb, pc) {
+                        if let Some((t, u, v)) = triangle::intersect_watertight_prepared(&local, &k, pa, pb, pc) {
                             let primitive = PrimitiveId { object: object_index as u32, index: index as u32 };
                             closest = Some(Hit { t, primitive, u, v });
                             if any {
                                 return closest;
                             }
                             ray.t_max = t;
+                            local.t_max = t;
                         }
                     }
                 }
                 Shape::Sphere(s) => {
-                    if let Some(t) = sphere::intersect(&ray, s.center, s.radius) {
+                    if let Some(t) = sphere::intersect(&local, s.center, s.radius) {
                         let primitive = PrimitiveId { object: object_index as u32, index: 0 };
                         closest = Some(Hit { t, primitive, u: 0.0, v: 0.0 });
                         if any {
                             return closest;
                         }
                         ray.t_max = t;
+                        local.t_max = t;
                     }
                 }
             }

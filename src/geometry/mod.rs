@@ -4,8 +4,11 @@
 //! and, for meshes, the index of the triangle. Every backend reports hits with these ids, so
 //! the hits of different backends can be compared directly.
 
+pub mod motion;
 pub mod sphere;
 pub mod triangle;
+
+pub use motion::Motion;
 
 use glam::{Vec2, Vec3};
 
@@ -68,12 +71,47 @@ pub enum Shape {
 }
 
 /// One scene object: a shape and the index of its material.
+///
+/// A static object's shape is in world space. A moving object's shape is in its own object
+/// space and `motion` places it at each instant; rigid motion keeps ray parameters, so a
+/// ray is tested by moving it into object space at its time.
 #[derive(Clone, Debug)]
 pub struct Object {
     pub shape: Shape,
     pub material: u32,
-    /// Object space of the checker texture: `object_from_world` of the file's object.
+    /// Object space of the checker texture: `object_from_world` of the file's object
+    /// (identity for a moving object, whose shape is already in object space).
     pub object_from_world: RigidTransform,
+    pub motion: Option<Motion>,
+}
+
+impl Object {
+    /// `ray` in the frame the shape is stored in: itself for a static object, the object
+    /// space at `ray.time` for a moving one. `t` means the same point in both.
+    #[must_use]
+    #[inline]
+    pub fn local_ray(&self, ray: &Ray) -> Ray {
+        match &self.motion {
+            None => *ray,
+            Some(m) => {
+                let object_from_world = m.at(ray.time).inverse();
+                Ray {
+                    origin: object_from_world.transform_point(ray.origin),
+                    direction: object_from_world.transform_vector(ray.direction),
+                    ..*ray
+                }
+            }
+        }
+    }
+
+    /// Bounds of the primitive `index` in the stored frame (see [`Object::local_ray`]).
+    #[must_use]
+    pub fn local_primitive_bounds(&self, index: u32) -> Aabb {
+        match &self.shape {
+            Shape::Mesh(m) => Aabb::from_points(m.corners(index)),
+            Shape::Sphere(s) => Aabb::new(s.center - Vec3::splat(s.radius), s.center + Vec3::splat(s.radius)),
+        }
+    }
 }
 
 /// Local shading data at a hit, computed once from a [`Hit`].
@@ -98,6 +136,8 @@ pub struct SurfacePoint {
 #[derive(Clone, Debug, Default)]
 pub struct Geometry {
     pub objects: Vec<Object>,
+    /// The instants rays may have (the open shutter); moving objects are bounded over it.
+    pub time_range: (f32, f32),
 }
 
 impl Geometry {
@@ -124,12 +164,25 @@ impl Geometry {
         })
     }
 
-    /// Bounding box of one primitive.
+    /// Whether any object moves.
+    #[must_use]
+    pub fn has_motion(&self) -> bool {
+        self.objects.iter().any(|o| o.motion.is_some())
+    }
+
+    /// World-space bounding box of one primitive; for a moving object, a box that contains
+    /// it at every instant of [`Geometry::time_range`].
     #[must_use]
     pub fn primitive_bounds(&self, id: PrimitiveId) -> Aabb {
-        match &self.objects[id.object as usize].shape {
-            Shape::Mesh(m) => Aabb::from_points(m.corners(id.index)),
-            Shape::Sphere(s) => Aabb::new(s.center - Vec3::splat(s.radius), s.center + Vec3::splat(s.radius)),
+        let object = &self.objects[id.object as usize];
+        let local = object.local_primitive_bounds(id.index);
+        match &object.motion {
+            None => local,
+            Some(m) => {
+                let center = local.center();
+                let radius = 0.5 * local.extent().length();
+                m.bounds(center, radius, self.time_range.0, self.time_range.1)
+            }
         }
     }
 
@@ -144,7 +197,10 @@ impl Geometry {
     #[must_use]
     #[inline]
     pub fn intersect_primitive(&self, id: PrimitiveId, ray: &Ray) -> Option<Hit> {
-        match &self.objects[id.object as usize].shape {
+        let object = &self.objects[id.object as usize];
+        let local = object.local_ray(ray);
+        let ray = &local;
+        match &object.shape {
             Shape::Mesh(m) => {
                 let [a, b, c] = m.corners(id.index);
                 triangle::intersect_watertight(ray, a, b, c)
@@ -159,6 +215,24 @@ impl Geometry {
     /// Shading data for a hit of `ray` reported by any backend.
     #[must_use]
     pub fn surface(&self, ray: &Ray, hit: &Hit) -> SurfacePoint {
+        let object = &self.objects[hit.primitive.object as usize];
+        let local = self.local_surface(&object.local_ray(ray), hit);
+        match &object.motion {
+            None => local,
+            Some(m) => {
+                let world_from_object = m.at(ray.time);
+                SurfacePoint {
+                    point: world_from_object.transform_point(local.point),
+                    geometric_normal: world_from_object.transform_vector(local.geometric_normal),
+                    shading_normal: world_from_object.transform_vector(local.shading_normal),
+                    ..local
+                }
+            }
+        }
+    }
+
+    /// [`Geometry::surface`] in the frame the object's shape is stored in.
+    fn local_surface(&self, ray: &Ray, hit: &Hit) -> SurfacePoint {
         let object = &self.objects[hit.primitive.object as usize];
         match &object.shape {
             Shape::Mesh(m) => {

@@ -4,6 +4,8 @@
 //! (seed, pixel, sample index, dimension). No generator state is carried between pixels
 //! or threads, so tile order and thread count cannot change an image.
 
+pub mod warp;
+
 /// Identifies one sample of one pixel; `get(dimension)` gives its random numbers.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct SampleKey {
@@ -28,6 +30,13 @@ impl SampleKey {
         let bits = mix64(self.hashed ^ u64::from(dimension).wrapping_mul(0xA24B_AED4_963E_E407));
         // 24 high bits → [0, 1) exactly representable in f32.
         (bits >> 40) as f32 * (1.0 / (1u64 << 24) as f32)
+    }
+
+    /// 32 uniformly distributed bits for `dimension` (for permutation keys).
+    #[must_use]
+    #[inline]
+    pub fn bits(&self, dimension: u32) -> u32 {
+        (mix64(self.hashed ^ u64::from(dimension).wrapping_mul(0xA24B_AED4_963E_E407)) >> 32) as u32
     }
 
     /// A key derived from this one for a nested bundle (for example sample `i` of a shadow

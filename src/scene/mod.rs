@@ -15,8 +15,9 @@ use format::{LightShape, Placement, ShapeDescription, TextureDescription};
 use crate::accel::AcceleratorKind;
 use crate::camera::Camera;
 use crate::error::SceneError;
-use crate::geometry::{Geometry, Mesh, Object, Shape, Sphere};
-use crate::light::Light;
+use crate::geometry::{Geometry, Mesh, Motion, Object, Shape, Sphere};
+use crate::light::{Light, LightShape as BuiltLightShape};
+use crate::sampling::warp::Shutter;
 use crate::material::{srgb_to_linear, Bitmap, Material, Texture};
 use crate::math::RigidTransform;
 
@@ -37,6 +38,19 @@ pub struct RenderSettings {
     pub background: Vec3,
     /// The file's `<Accelerator>`, if any.
     pub accelerator: Option<AcceleratorKind>,
+    /// 5-D sampling: each of `samples_5d` primary rays per pixel draws its own pixel offset,
+    /// lens point and time.
+    pub raytrace5d: bool,
+    pub samples_5d: u32,
+    /// Lens rays per primary ray in nested mode (with depth of field).
+    pub lens_samples: u32,
+    /// `<SoftShadows>`: point lights become squares of this edge with this many shadow rays.
+    pub soft_shadows: Option<(u32, f32)>,
+    /// `<BlurryReflection>`: (samples, dispersion) for every reflective material.
+    pub blurry_reflection: Option<(u32, f32)>,
+    /// `<MotionBlur>` when something in the scene moves: time rays per primary ray (nested)
+    /// and the shutter. `None` when nothing moves, so a static scene traces no extra rays.
+    pub motion_blur: Option<(u32, Shutter)>,
 }
 
 /// A scene ready to render: world-space geometry, materials, lights, camera, settings.
@@ -95,23 +109,42 @@ impl Scene {
                 exponent: m.exponent,
                 reflection: m.reflection.color,
                 reflection_highlight: m.reflection.highlight,
+                reflection_samples: m.reflection.samples,
+                reflection_dispersion: m.reflection.dispersion,
                 refraction: m.refraction.color,
                 refraction_highlight: m.refraction.highlight,
+                refraction_samples: m.refraction.samples,
+                refraction_dispersion: m.refraction.dispersion,
                 index: m.index,
                 texture,
             });
         }
-        let mut geometry = Geometry::default();
+        let r = &description.render;
+        let shutter = r.motion_blur.map(|m| Shutter { open: m.open, time: m.time, ramp: m.ramp });
+        // Without <MotionBlur> every ray is at the instant 0 (the shutter is a single instant).
+        let time_range = shutter.map_or((0.0, 0.0), |s| (s.open, s.open + s.time));
+        let mut geometry = Geometry { objects: Vec::new(), time_range };
         let mut degenerate_triangles = 0;
         for o in &description.objects {
             let material = description.materials.iter().position(|m| m.name == o.material).expect("checked by the parser")
                 as u32;
-            let Placement::Static(world_from_object) = &o.placement else { unreachable!("refused by check_supported") };
+            // A moving object keeps its shape in object space; a static one is placed once.
+            let (world_from_object, motion) = match &o.placement {
+                Placement::Static(t) => (*t, None),
+                Placement::Moving(m) => {
+                    let motion = Motion { start: m.start, end: m.end, keys: m.keys.clone() };
+                    if motion.moves() {
+                        (RigidTransform::IDENTITY, Some(motion))
+                    } else {
+                        (m.keys[0], None)
+                    }
+                }
+            };
             let shape = match &o.shape {
                 ShapeDescription::Sphere { radius } => Shape::Sphere(Sphere {
                     center: world_from_object.transform_point(Vec3::ZERO),
                     radius: *radius,
-                    world_from_object: *world_from_object,
+                    world_from_object,
                 }),
                 ShapeDescription::Triangle(v) => {
                     let mut mesh = Mesh {
@@ -132,34 +165,64 @@ impl Scene {
                 ShapeDescription::Model { file } => {
                     let (mut mesh, degenerate) = obj::load_obj(file).map_err(|e| source.error(o.offset, e))?;
                     degenerate_triangles += degenerate;
-                    place_mesh(&mut mesh, world_from_object);
+                    place_mesh(&mut mesh, &world_from_object);
                     Shape::Mesh(mesh)
                 }
             };
             if matches!(&shape, Shape::Mesh(m) if m.triangles.is_empty()) {
                 continue;
             }
-            geometry.objects.push(Object { shape, material, object_from_world: world_from_object.inverse() });
+            geometry.objects.push(Object { shape, material, object_from_world: world_from_object.inverse(), motion });
         }
+        let soft_shadows = r.soft_shadows.map(|s| (s.samples, s.size));
         let lights = description
             .lights
             .iter()
             .map(|l| {
-                let Placement::Static(world_from_light) = &l.placement else { unreachable!("refused by check_supported") };
-                match l.shape {
-                    LightShape::Point => {
-                        Light::Point { position: world_from_light.transform_point(Vec3::ZERO), color: l.color }
+                let (world_from_light, motion) = match &l.placement {
+                    Placement::Static(t) => (*t, None),
+                    Placement::Moving(m) => {
+                        let motion = Motion { start: m.start, end: m.end, keys: m.keys.clone() };
+                        if motion.moves() {
+                            (RigidTransform::IDENTITY, Some(motion))
+                        } else {
+                            (m.keys[0], None)
+                        }
                     }
-                    _ => unreachable!("refused by check_supported"),
-                }
+                };
+                let position = world_from_light.transform_point(Vec3::ZERO);
+                let (shape, samples, position) = match &l.shape {
+                    LightShape::Point => match soft_shadows {
+                        Some((samples, size)) => (BuiltLightShape::Square { size }, samples.max(1), position),
+                        None => (BuiltLightShape::Point, 1, position),
+                    },
+                    LightShape::Sphere { radius, samples } => {
+                        (BuiltLightShape::Sphere { radius: *radius }, (*samples).max(1), position)
+                    }
+                    LightShape::Rectangle { samples, corners } => {
+                        let [a, b, c, d] = *corners;
+                        (
+                            BuiltLightShape::Rectangle { corner: a, edge_x: b - a, edge_y: d - a },
+                            (*samples).max(1),
+                            0.25 * (a + b + c + d),
+                        )
+                    }
+                };
+                Light { shape, color: l.color, position, samples, motion }
             })
-            .collect();
-        let r = &description.render;
+            .collect::<Vec<_>>();
+        let anything_moves = geometry.has_motion() || lights.iter().any(|l: &Light| l.motion.is_some());
+        let mut camera = Camera::new(&r.camera, r.width, r.height);
+        if let Some(dof) = &r.depth_of_field {
+            // R = focal / (2 N) millimetres, in scene units through `unit` (metres per unit).
+            let radius = r.camera.focal / (2.0 * dof.fnumber) * 1e-3 / description.unit;
+            camera.lens = Some(crate::camera::Lens { radius, focus_distance: dof.distance });
+        }
         Ok(Self {
             geometry,
             materials,
             lights,
-            camera: Camera::new(&r.camera, r.width, r.height),
+            camera,
             settings: RenderSettings {
                 width: r.width,
                 height: r.height,
@@ -170,6 +233,15 @@ impl Scene {
                 seed: r.seed,
                 background: r.background,
                 accelerator: r.accelerator,
+                raytrace5d: r.raytrace5d,
+                samples_5d: r.samples.max(1),
+                lens_samples: r.depth_of_field.map_or(1, |d| d.samples.max(1)),
+                soft_shadows,
+                blurry_reflection: r.blurry_reflection.map(|b| (b.samples, b.dispersion)),
+                motion_blur: match (shutter, r.motion_blur) {
+                    (Some(shutter), Some(m)) if anything_moves => Some((m.samples.max(1), shutter)),
+                    _ => None,
+                },
             },
             degenerate_triangles,
         })
@@ -213,60 +285,20 @@ fn load_bitmap(path: &Path) -> Result<Bitmap, String> {
 }
 
 /// Refuses, with a located error naming it, every feature of the format that this build
-/// parses but does not render (the distributed effects): never render something else.
+/// parses but does not implement (the speed optimisations): never render something else.
 fn check_supported(d: &SceneDescription) -> Result<(), SceneError> {
-    const LATER: &str = "this build of turboray parses it but does not render the distributed effects yet";
+    const LATER: &str = "this build of turboray parses it but does not implement it yet";
     let s = &d.source;
-    for m in &d.materials {
-        for (name, b) in [("Reflection", &m.reflection), ("Refraction", &m.refraction)] {
-            if b.samples > 1 && b.dispersion > 0.0 {
-                return Err(s.error(
-                    b.offset,
-                    format!(
-                        "<{name}> samples=\"{}\" dispersion=\"{}\" of material \"{}\" asks for a {} bundle: {LATER}",
-                        b.samples,
-                        b.dispersion,
-                        m.name,
-                        if name == "Reflection" { "blurry-reflection" } else { "translucency" }
-                    ),
-                ));
-            }
-        }
-    }
-    for o in &d.objects {
-        if let Placement::Moving(m) = &o.placement {
-            return Err(s.error(m.offset, format!("<Motion> (motion blur of a moving object): {LATER}")));
-        }
-    }
-    for l in &d.lights {
-        if let Placement::Moving(m) = &l.placement {
-            return Err(s.error(m.offset, format!("<Motion> (a moving light): {LATER}")));
-        }
-        match l.shape {
-            LightShape::Point => {}
-            LightShape::Sphere { .. } => {
-                return Err(s.error(l.offset, format!("<SphereLight> (an area light, soft shadows): {LATER}")))
-            }
-            LightShape::Rectangle { .. } => {
-                return Err(s.error(l.offset, format!("<RectangleLight> (an area light, soft shadows): {LATER}")))
-            }
-        }
-    }
     let r = &d.render;
-    if r.raytrace5d {
-        return Err(s.error(r.raytrace5d_offset, format!("raytrace5d=\"1\" (5D sampling): {LATER}")));
-    }
-    if let Some(x) = &r.depth_of_field {
-        return Err(s.error(x.offset, format!("<DepthOfField>: {LATER}")));
-    }
     if let Some(x) = &r.soft_shadows {
-        return Err(s.error(x.offset, format!("<SoftShadows>: {LATER}")));
-    }
-    if let Some(x) = &r.blurry_reflection {
-        return Err(s.error(x.offset, format!("<BlurryReflection>: {LATER}")));
+        if x.probes > 0.0 {
+            return Err(s.error(x.offset, format!("<SoftShadows> probes=\"{}\" (shadow prediction): {LATER}", x.probes)));
+        }
     }
     if let Some(x) = &r.motion_blur {
-        return Err(s.error(x.offset, format!("<MotionBlur>: {LATER}")));
+        if x.mask {
+            return Err(s.error(x.offset, format!("<MotionBlur> mask=\"1\" (the motion mask): {LATER}")));
+        }
     }
     Ok(())
 }

@@ -1,0 +1,171 @@
+//! Warps from the unit square to the domains the effects sample, and stratification.
+
+use glam::Vec2;
+
+/// The strata of an `n`-sample jittered grid: `rows × columns = n` with `rows` the largest
+/// divisor of `n` not above √n (so 16 → 4 × 4, 48 → 6 × 8, 7 → 1 × 7). Every stratum gets
+/// exactly one sample. `n = 0` is treated as 1.
+#[must_use]
+pub fn grid_shape(n: u32) -> (u32, u32) {
+    let n = n.max(1);
+    let mut rows = (f64::from(n).sqrt() as u32).max(1);
+    while n % rows != 0 {
+        rows -= 1;
+    }
+    (rows, n / rows)
+}
+
+/// Sample `index` of an `n`-sample jittered grid over [0, 1)²: the stratum `index` (row by
+/// row) and the offset `jitter` ∈ [0, 1)² inside it.
+#[must_use]
+#[inline]
+pub fn jittered_grid(index: u32, n: u32, jitter: Vec2) -> Vec2 {
+    let (rows, columns) = grid_shape(n);
+    let index = index % (rows * columns);
+    let (row, column) = (index / columns, index % columns);
+    Vec2::new((column as f32 + jitter.x) / columns as f32, (row as f32 + jitter.y) / rows as f32)
+}
+
+/// The spec's uniform disc warp (algorithms.md §3): α = 2π·u.x, ρ = u.y, d = √ρ;
+/// returns (d·cos α, d·sin α) on the unit disc.
+#[must_use]
+#[inline]
+pub fn uniform_disc(u: Vec2) -> Vec2 {
+    let alpha = std::f32::consts::TAU * u.x;
+    let d = u.y.sqrt();
+    Vec2::new(d * alpha.cos(), d * alpha.sin())
+}
+
+/// The square [−0.5, 0.5)² from [0, 1)².
+#[must_use]
+#[inline]
+pub fn centred_square(u: Vec2) -> Vec2 {
+    u - Vec2::splat(0.5)
+}
+
+/// A pseudo-random permutation of 0..n (Kensler 2013, "Correlated Multi-Jittered
+/// Sampling"): `permute(i, n, key)` is a bijection of 0..n for each `key`. Used to pair the
+/// strata of different dimensions in 5-D sampling without correlation.
+#[must_use]
+pub fn permute(mut i: u32, n: u32, key: u32) -> u32 {
+    if n <= 1 {
+        return 0;
+    }
+    let mut w = n - 1;
+    w |= w >> 1;
+    w |= w >> 2;
+    w |= w >> 4;
+    w |= w >> 8;
+    w |= w >> 16;
+    loop {
+        i ^= key;
+        i = i.wrapping_mul(0xe170_893d);
+        i ^= key >> 16;
+        i ^= (i & w) >> 4;
+        i ^= key >> 8;
+        i = i.wrapping_mul(0x0929_eb3f);
+        i ^= key >> 23;
+        i ^= (i & w) >> 1;
+        i = i.wrapping_mul(1 | key >> 27);
+        i = i.wrapping_mul(0x6935_fa69);
+        i ^= (i & w) >> 11;
+        i = i.wrapping_mul(0x74dc_b303);
+        i ^= (i & w) >> 2;
+        i = i.wrapping_mul(0x9e50_1cc3);
+        i ^= (i & w) >> 2;
+        i = i.wrapping_mul(0xc860_a3df);
+        i &= w;
+        i ^= i >> 5;
+        if i < n {
+            break;
+        }
+    }
+    (i.wrapping_add(key)) % n
+}
+
+/// The trapezoidal shutter of algorithms.md §3: open from `open` for `time` ms, rising
+/// linearly during the first `ramp · time` and falling during the last.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Shutter {
+    pub open: f32,
+    pub time: f32,
+    pub ramp: f32,
+}
+
+impl Shutter {
+    /// The shutter's weight w(t) ∈ [0, 1].
+    #[must_use]
+    pub fn weight(&self, t: f32) -> f32 {
+        let td = self.ramp * self.time;
+        let (t0, t1) = (self.open, self.open + self.time);
+        if t < t0 || t >= t1 {
+            0.0
+        } else if td <= 0.0 {
+            1.0
+        } else if t < t0 + td {
+            (t - t0) / td
+        } else if t > t1 - td {
+            (t1 - t) / td
+        } else {
+            1.0
+        }
+    }
+
+    /// The spec's rejection sampler: `uniform(k)` gives the k-th uniform number in [0, 1).
+    /// Draw t in [t0, t1); accept it inside the fully open part, else accept only if a second
+    /// draw w ≤ w(t); else draw again. A shutter of length 0 returns `open`.
+    #[must_use]
+    pub fn sample_rejection(&self, mut uniform: impl FnMut(u32) -> f32) -> f32 {
+        if !(self.time > 0.0) {
+            return self.open;
+        }
+        let td = self.ramp * self.time;
+        // The acceptance rate is at least 1/2 (ramp ≤ 0.5), so 64 rounds fail with
+        // probability below 2^-64; the last round falls back to the mid-shutter time.
+        for round in 0..64 {
+            let t = self.open + uniform(2 * round) * self.time;
+            if t >= self.open + td && t <= self.open + self.time - td {
+                return t;
+            }
+            if uniform(2 * round + 1) <= self.weight(t) {
+                return t;
+            }
+        }
+        self.open + 0.5 * self.time
+    }
+
+    /// Inverse-CDF sampling of the same trapezoid: maps a (stratified) uniform `u` ∈ [0, 1)
+    /// to a time, monotonically, so strata in `u` stay strata in time.
+    #[must_use]
+    pub fn sample_inverse(&self, u: f32) -> f32 {
+        if !(self.time > 0.0) {
+            return self.open;
+        }
+        let td = self.ramp * self.time;
+        let total = self.time - td; // area of the trapezoid
+        let a = u * total;
+        let ramp_area = 0.5 * td;
+        let t = if td > 0.0 && a < ramp_area {
+            (2.0 * a * td).sqrt()
+        } else if td > 0.0 && a > total - ramp_area {
+            self.time - (2.0 * (total - a) * td).sqrt()
+        } else {
+            td + (a - ramp_area)
+        };
+        self.open + t.clamp(0.0, self.time.next_down_f32())
+    }
+}
+
+trait NextDown {
+    fn next_down_f32(self) -> f32;
+}
+
+impl NextDown for f32 {
+    fn next_down_f32(self) -> f32 {
+        if self > 0.0 {
+            f32::from_bits(self.to_bits() - 1)
+        } else {
+            self
+        }
+    }
+}
