@@ -9,7 +9,9 @@ use clap::{Parser, Subcommand};
 use turboray::accel::list::ListAccelerator;
 use turboray::accel::{Accelerator, AcceleratorKind};
 use turboray::film::ImageFormat;
-use turboray::render::{render, RenderStatistics};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+use turboray::render::{render_until, RenderStatistics};
 use turboray::scene::Scene;
 
 /// A distributed ray tracer for RAY scene files.
@@ -59,6 +61,13 @@ struct RenderArgs {
 #[derive(Subcommand, Debug)]
 enum Command {}
 
+/// Set by the first Ctrl-C: the render stops starting tiles.
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+/// Ctrl-C presses so far; the second ends the program at once.
+static INTERRUPTS: AtomicUsize = AtomicUsize::new(0);
+/// The exit status of a program ended by SIGINT (128 + 2).
+const EXIT_INTERRUPTED: u8 = 130;
+
 /// A failure the user can act on: printed as is, exit status 1.
 struct Failure(String);
 
@@ -70,10 +79,19 @@ impl<E: std::fmt::Display> From<E> for Failure {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // First Ctrl-C: finish the tiles being rendered, write what is done; second: stop now.
+    let _ = ctrlc::set_handler(|| {
+        if INTERRUPTS.fetch_add(1, Ordering::SeqCst) >= 1 {
+            eprintln!("\ninterrupted again: stopping now, nothing written");
+            std::process::exit(i32::from(EXIT_INTERRUPTED));
+        }
+        INTERRUPTED.store(true, Ordering::SeqCst);
+    });
     let result = match cli.command {
         None => run_render(&cli.render),
     };
     match result {
+        Ok(()) if INTERRUPTED.load(Ordering::SeqCst) => ExitCode::from(EXIT_INTERRUPTED),
         Ok(()) => ExitCode::SUCCESS,
         Err(Failure(message)) => {
             eprintln!("{message}");
@@ -101,6 +119,13 @@ fn choose_accelerator(requested: Option<&str>, scene: &Scene) -> Result<Accelera
         )));
     }
     Ok(kind)
+}
+
+/// `out.png` → `out.partial.png`: where an interrupted render's finished tiles go.
+fn partial_path(output: &Path) -> PathBuf {
+    let stem = output.file_stem().map_or_else(|| "out".into(), |s| s.to_string_lossy().into_owned());
+    let extension = output.extension().map_or_else(String::new, |e| e.to_string_lossy().into_owned());
+    output.with_file_name(format!("{stem}.partial.{extension}"))
 }
 
 fn default_output(scene_path: &Path) -> PathBuf {
@@ -153,6 +178,19 @@ fn run_render(args: &RenderArgs) -> Result<(), Failure> {
         }
         AcceleratorKind::KdTree | AcceleratorKind::Embree => unreachable!("refused by choose_accelerator"),
     };
+    if !statistics.is_complete() {
+        let partial = partial_path(&output);
+        film.write(&partial)?;
+        eprintln!(
+            "interrupted: {} of {} tiles ({:.0} %) rendered in {:.2} s; the finished tiles are in {} (the rest is black)",
+            statistics.tiles_done,
+            statistics.tiles_total,
+            100.0 * statistics.tiles_done as f64 / statistics.tiles_total.max(1) as f64,
+            statistics.seconds,
+            partial.display()
+        );
+        return Ok(());
+    }
     film.write(&output)?;
     report(&scene, &statistics, &output, kind, args);
     Ok(())
@@ -181,7 +219,7 @@ fn render_with<A: Accelerator>(
             bar.set_position(done as u64);
         }
     };
-    let result = render(scene, accelerator, threads, &progress)?;
+    let result = render_until(scene, accelerator, threads, &progress, &INTERRUPTED)?;
     if let Some(bar) = bar {
         bar.finish_and_clear();
     }

@@ -1,7 +1,7 @@
 //! Rendering an image: 32 × 32 tiles on rayon's threads, each pixel a pure function of
 //! (seed, pixel, sample), so the thread count never changes the image.
 
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 
@@ -24,6 +24,17 @@ pub struct RenderStatistics {
     pub rays: RayCounts,
     pub seconds: f64,
     pub threads: usize,
+    /// Tiles rendered; below `tiles_total` when the render was cancelled.
+    pub tiles_done: usize,
+    pub tiles_total: usize,
+}
+
+impl RenderStatistics {
+    /// Whether every tile was rendered.
+    #[must_use]
+    pub fn is_complete(&self) -> bool {
+        self.tiles_done == self.tiles_total
+    }
 }
 
 /// A rectangle of pixels `[x0, x1) × [y0, y1)`.
@@ -137,6 +148,21 @@ pub fn render<A: Accelerator>(
     threads: usize,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<(Film, RenderStatistics), rayon::ThreadPoolBuildError> {
+    render_until(scene, accelerator, threads, progress, &AtomicBool::new(false))
+}
+
+/// [`render`] that stops starting new tiles once `cancel` is set: tiles already started
+/// finish, the others stay black, and the statistics say how many were done.
+///
+/// # Errors
+/// When the thread pool cannot be created.
+pub fn render_until<A: Accelerator>(
+    scene: &Scene,
+    accelerator: &A,
+    threads: usize,
+    progress: &(dyn Fn(usize, usize) + Sync),
+    cancel: &AtomicBool,
+) -> Result<(Film, RenderStatistics), rayon::ThreadPoolBuildError> {
     let started = Instant::now();
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
     let (width, height) = (scene.settings.width, scene.settings.height);
@@ -147,6 +173,9 @@ pub fn render<A: Accelerator>(
     let total_counts = Mutex::new(RayCounts::default());
     pool.install(|| {
         all.par_iter().for_each(|tile| {
+            if cancel.load(Ordering::Relaxed) {
+                return;
+            }
             let mut counts = RayCounts::default();
             let mut block = Vec::with_capacity(((tile.x1 - tile.x0) * (tile.y1 - tile.y0)) as usize);
             for y in tile.y0..tile.y1 {
@@ -170,6 +199,8 @@ pub fn render<A: Accelerator>(
         rays: total_counts.into_inner().expect("not poisoned"),
         seconds: started.elapsed().as_secs_f64(),
         threads: pool.current_num_threads(),
+        tiles_done: done.load(Ordering::Relaxed),
+        tiles_total: all.len(),
     };
     Ok((film.into_inner().expect("not poisoned"), statistics))
 }

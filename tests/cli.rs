@@ -136,3 +136,65 @@ fn version_and_help() {
         assert!(help.contains(flag), "--help lists {flag}");
     }
 }
+
+fn interrupt(pid: u32) {
+    let status = Command::new("kill").args(["-INT", &pid.to_string()]).status().unwrap();
+    assert!(status.success());
+}
+
+#[test]
+fn ctrl_c_writes_the_finished_tiles_as_a_partial_image_and_exits_130() {
+    let dir = tempfile::tempdir().unwrap();
+    let output = dir.path().join("slow.png");
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/combined_5d.ray");
+    let mut child = turboray()
+        .arg(&scene)
+        .arg(&output)
+        .args(["--accel", "list", "-t", "1"])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    interrupt(child.id());
+    let run = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(130), "{stderr}");
+    assert!(stderr.contains("interrupted:") && stderr.contains("tiles"), "{stderr}");
+    assert!(!output.exists(), "no complete image after an interrupt");
+    let partial = dir.path().join("slow.partial.png");
+    let image = image::open(&partial).unwrap().into_rgb8();
+    assert_eq!((image.width(), image.height()), (640, 480));
+    // The first tile was finished, the last was never started.
+    assert!(image.get_pixel(16, 470).0 == [0, 0, 0] || image.get_pixel(630, 470).0 == [0, 0, 0]);
+    assert!(image.pixels().any(|p| p.0 != [0, 0, 0]));
+    // Nothing else is left in the directory (no temporary file).
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+}
+
+#[test]
+fn a_second_ctrl_c_stops_at_once_without_writing() {
+    let dir = tempfile::tempdir().unwrap();
+    let output = dir.path().join("slow.png");
+    // So many samples that no tile can finish between the two interrupts.
+    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/combined_5d.ray")).unwrap();
+    let scenes = tempfile::tempdir().unwrap();
+    let scene = scenes.path().join("slower.ray");
+    std::fs::write(&scene, text.replace(r#"samples="64""#, r#"samples="4096""#)).unwrap();
+    let mut child = turboray()
+        .arg(&scene)
+        .arg(&output)
+        .args(["--accel", "list", "-t", "1"])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1000));
+    interrupt(child.id());
+    std::thread::sleep(std::time::Duration::from_millis(50));
+    interrupt(child.id());
+    let started = std::time::Instant::now();
+    let run = child.wait_with_output().unwrap();
+    assert_eq!(run.status.code(), Some(130));
+    assert!(started.elapsed().as_secs() < 5);
+    assert!(String::from_utf8_lossy(&run.stderr).contains("interrupted again"));
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "nothing written");
+}
