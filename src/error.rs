@@ -41,7 +41,11 @@ impl SourceMap {
     pub fn line_column(&self, offset: usize) -> (usize, usize) {
         let offset = offset.min(self.text.len());
         let line = self.line_starts.partition_point(|&s| s <= offset) - 1;
-        let start = self.line_starts[line];
+        let mut start = self.line_starts[line];
+        // A byte order mark is invisible in editors: columns of the first line start after it.
+        if line == 0 && self.text.starts_with('\u{feff}') && offset >= '\u{feff}'.len_utf8() {
+            start = '\u{feff}'.len_utf8();
+        }
         let mut end = offset;
         while !self.text.is_char_boundary(end) {
             end -= 1;

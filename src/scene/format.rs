@@ -344,6 +344,12 @@ impl Parser<'_> {
         e.attributes.iter().find(|a| a.name == name)
     }
 
+    /// The value of attribute `name` as written in the file (`value` when it is absent), for
+    /// messages that quote it.
+    fn shown(e: &XmlElement, name: &str, value: f32) -> String {
+        Self::attribute(e, name).map_or_else(|| value.to_string(), |a| a.value.clone())
+    }
+
     fn float(&self, e: &XmlElement, name: &str, default: f32) -> Result<f32, SceneError> {
         match Self::attribute(e, name) {
             None => Ok(default),
@@ -351,11 +357,16 @@ impl Parser<'_> {
         }
     }
 
+    /// A finite number (never NaN: the range checks below compare with plain `<=`).
     fn parse_float(&self, e: &XmlElement, a: &XmlAttribute) -> Result<f32, SceneError> {
         let v = a.value.trim();
         let parsed: Result<f64, _> = v.parse();
         match parsed {
             Ok(x) if x.is_finite() && (x as f32).is_finite() => Ok(x as f32),
+            Ok(x) if x.is_finite() => Err(self.err(
+                a.offset,
+                format!("<{}> {}=\"{}\": the number is too large (at most about ±3.4e38)", e.name, a.name, a.value),
+            )),
             Ok(_) => Err(self.err(
                 a.offset,
                 format!("<{}> {}=\"{}\": expected a finite number (NaN and infinities are not allowed)", e.name, a.name, a.value),
@@ -375,7 +386,7 @@ impl Parser<'_> {
         let v = self.float(e, name, default)?;
         if v < 0.0 {
             let a = Self::attribute(e, name).map_or(e.offset, |a| a.offset);
-            return Err(self.err(a, format!("<{}> {name}=\"{v}\": expected a number ≥ 0", e.name)));
+            return Err(self.err(a, format!("<{}> {name}=\"{}\": expected a number ≥ 0", e.name, Self::shown(e, name, v))));
         }
         Ok(v)
     }
@@ -386,10 +397,28 @@ impl Parser<'_> {
         match v.parse::<u64>() {
             Ok(x) if x <= max => Ok(x),
             Ok(_) => Err(self.err(a.offset, format!("<{}> {name}=\"{}\": expected an integer at most {max}", e.name, a.value))),
+            Err(error) if *error.kind() == std::num::IntErrorKind::PosOverflow => {
+                Err(self.err(a.offset, format!("<{}> {name}=\"{}\": expected an integer at most {max}", e.name, a.value)))
+            }
             Err(_) => {
                 let what = if v.starts_with('-') { "expected a non-negative integer" } else { "expected an integer" };
                 Err(self.err(a.offset, format!("<{}> {name}=\"{}\": {what}", e.name, a.value)))
             }
+        }
+    }
+
+    /// `width` or `height` of `<Render>`: 1 to [`MAX_IMAGE_SIDE`] pixels.
+    fn image_side(&self, e: &XmlElement, name: &str, default: u32) -> Result<u32, SceneError> {
+        let Some(a) = Self::attribute(e, name) else { return Ok(default) };
+        let written = &a.value;
+        let too_large = || self.err(a.offset, format!("<Render> {name}=\"{written}\": at most {MAX_IMAGE_SIDE} pixels per side"));
+        match written.trim().parse::<u64>() {
+            Ok(0) => Err(self.err(a.offset, format!("<Render> {name}=\"{written}\": the image needs at least one pixel"))),
+            Ok(x) if x > u64::from(MAX_IMAGE_SIDE) => Err(too_large()),
+            Ok(x) => Ok(x as u32),
+            Err(error) if *error.kind() == std::num::IntErrorKind::PosOverflow => Err(too_large()),
+            // Not an integer: the generic message.
+            Err(_) => self.count(e, name, default),
         }
     }
 
@@ -434,9 +463,10 @@ impl Parser<'_> {
         }
         self.attributes(root, &["unit"])?;
         let unit = self.float(root, "unit", 0.01)?;
-        if !(unit > 0.0) {
+        if unit <= 0.0 {
             let at = Self::attribute(root, "unit").map_or(root.offset, |a| a.offset);
-            return Err(self.err(at, format!("<TurboRAY> unit=\"{unit}\": expected metres per scene unit, a number > 0")));
+            let written = Self::shown(root, "unit", unit);
+            return Err(self.err(at, format!("<TurboRAY> unit=\"{written}\": expected metres per scene unit, a number > 0")));
         }
         self.children(root, &["Materials", "Scene", "Render"])?;
         let mut materials = Vec::new();
@@ -527,9 +557,10 @@ impl Parser<'_> {
         let index = match refraction_element {
             Some(r) => {
                 let index = self.float(r, "index", 1.0)?;
-                if !(index > 0.0) {
+                if index <= 0.0 {
                     let at = Self::attribute(r, "index").map_or(r.offset, |a| a.offset);
-                    return Err(self.err(at, format!("<Refraction> index=\"{index}\": expected an index of refraction > 0")));
+                    let written = Self::shown(r, "index", index);
+                    return Err(self.err(at, format!("<Refraction> index=\"{written}\": expected an index of refraction > 0")));
                 }
                 index
             }
@@ -544,9 +575,10 @@ impl Parser<'_> {
             self.attributes(c, &["scale"])?;
             let colors = self.children(c, &["Color"])?;
             let scale = self.float(c, "scale", 1.0)?;
-            if !(scale > 0.0) {
+            if scale <= 0.0 {
                 let at = Self::attribute(c, "scale").map_or(c.offset, |a| a.offset);
-                return Err(self.err(at, format!("<Checker> scale=\"{scale}\": expected a cell edge > 0")));
+                let written = Self::shown(c, "scale", scale);
+                return Err(self.err(at, format!("<Checker> scale=\"{written}\": expected a cell edge > 0")));
             }
             if colors.len() != 2 {
                 return Err(self.err(c.offset, format!("<Checker> needs exactly 2 <Color> elements, found {}", colors.len())));
@@ -606,6 +638,7 @@ impl Parser<'_> {
             let end = self.float(m, "end", 0.0)?;
             if end < start {
                 let at = Self::attribute(m, "end").map_or(m.offset, |a| a.offset);
+                let (end, start) = (Self::shown(m, "end", end), Self::shown(m, "start", start));
                 return Err(self.err(at, format!("<Motion> end=\"{end}\" is before start=\"{start}\"")));
             }
             let mut keys = Vec::new();
@@ -690,7 +723,8 @@ impl Parser<'_> {
                 let radius = self.required_float(e, "radius")?;
                 if radius < 0.0 {
                     let at = Self::attribute(e, "radius").map_or(e.offset, |a| a.offset);
-                    return Err(self.err(at, format!("<Sphere> radius=\"{radius}\": expected a radius ≥ 0")));
+                    let written = Self::shown(e, "radius", radius);
+                    return Err(self.err(at, format!("<Sphere> radius=\"{written}\": expected a radius ≥ 0")));
                 }
                 (ShapeDescription::Sphere { radius }, self.placement(e)?)
             }
@@ -730,7 +764,8 @@ impl Parser<'_> {
                 let radius = self.required_float(e, "radius")?;
                 if radius < 0.0 {
                     let at = Self::attribute(e, "radius").map_or(e.offset, |a| a.offset);
-                    return Err(self.err(at, format!("<SphereLight> radius=\"{radius}\": expected a radius ≥ 0")));
+                    let written = Self::shown(e, "radius", radius);
+                    return Err(self.err(at, format!("<SphereLight> radius=\"{written}\": expected a radius ≥ 0")));
                 }
                 (LightShape::Sphere { radius, samples: self.count(e, "samples", 16)? }, self.placement(e)?)
             }
@@ -748,11 +783,13 @@ impl Parser<'_> {
                 for (corner, v) in corners.iter_mut().zip(&vertices) {
                     *corner = self.vertex(v, false)?.position;
                 }
-                let [a, b, c, d] = corners;
+                // In f64: the products of f32 coordinates neither overflow nor lose the test.
+                let [a, b, c, d] = corners.map(|v| v.as_dvec3());
                 let scale = (b - a).length().max((d - a).length()).max((c - a).length());
                 let parallelogram_error = (a + c - b - d).length();
                 let plane_normal = (b - a).cross(d - a);
-                if !(scale > 0.0) || plane_normal.length() <= 1e-6 * scale * scale {
+                let spans_area = scale > 0.0 && plane_normal.length() > 1e-6 * scale * scale;
+                if !spans_area {
                     return Err(self.err(e.offset, "<RectangleLight>: the vertices A B C D span no area"));
                 }
                 if parallelogram_error > 1e-4 * scale {
@@ -785,17 +822,8 @@ impl Parser<'_> {
             self.single(e, n)?;
         }
         let mut r = RenderDescription { offset: e.offset, ..RenderDescription::default() };
-        r.width = self.count(e, "width", 640)?;
-        r.height = self.count(e, "height", 480)?;
-        for (name, value) in [("width", r.width), ("height", r.height)] {
-            let at = Self::attribute(e, name).map_or(e.offset, |a| a.offset);
-            if value == 0 {
-                return Err(self.err(at, format!("<Render> {name}=\"0\": the image needs at least one pixel")));
-            }
-            if value > MAX_IMAGE_SIDE {
-                return Err(self.err(at, format!("<Render> {name}=\"{value}\": at most {MAX_IMAGE_SIDE} pixels per side")));
-            }
-        }
+        r.width = self.image_side(e, "width", 640)?;
+        r.height = self.image_side(e, "height", 480)?;
         if u64::from(r.width) * u64::from(r.height) > MAX_IMAGE_PIXELS {
             return Err(self.err(
                 e.offset,
@@ -825,14 +853,16 @@ impl Parser<'_> {
             self.attributes(d, &["distance", "samples", "fnumber"])?;
             self.children(d, &[])?;
             let distance = self.required_float(d, "distance")?;
-            if !(distance > 0.0) {
+            if distance <= 0.0 {
                 let at = Self::attribute(d, "distance").map_or(d.offset, |a| a.offset);
-                return Err(self.err(at, format!("<DepthOfField> distance=\"{distance}\": expected a focus distance > 0")));
+                let written = Self::shown(d, "distance", distance);
+                return Err(self.err(at, format!("<DepthOfField> distance=\"{written}\": expected a focus distance > 0")));
             }
             let fnumber = self.float(d, "fnumber", 11.0)?;
-            if !(fnumber > 0.0) {
+            if fnumber <= 0.0 {
                 let at = Self::attribute(d, "fnumber").map_or(d.offset, |a| a.offset);
-                return Err(self.err(at, format!("<DepthOfField> fnumber=\"{fnumber}\": expected an f-number > 0")));
+                let written = Self::shown(d, "fnumber", fnumber);
+                return Err(self.err(at, format!("<DepthOfField> fnumber=\"{written}\": expected an f-number > 0")));
             }
             r.depth_of_field =
                 Some(DepthOfFieldDescription { distance, samples: self.count(d, "samples", 16)?, fnumber, offset: d.offset });
@@ -843,7 +873,8 @@ impl Parser<'_> {
             let probes = self.non_negative(s, "probes", 0.0)?;
             if probes > 1.0 {
                 let at = Self::attribute(s, "probes").map_or(s.offset, |a| a.offset);
-                return Err(self.err(at, format!("<SoftShadows> probes=\"{probes}\": expected a fraction in [0, 1]")));
+                let written = Self::shown(s, "probes", probes);
+                return Err(self.err(at, format!("<SoftShadows> probes=\"{written}\": expected a fraction in [0, 1]")));
             }
             r.soft_shadows = Some(SoftShadowsDescription {
                 samples: self.count(s, "samples", 16)?,
@@ -869,7 +900,10 @@ impl Parser<'_> {
                 let at = Self::attribute(m, "ramp").map_or(m.offset, |a| a.offset);
                 return Err(self.err(
                     at,
-                    format!("<MotionBlur> ramp=\"{ramp}\": expected a fraction in [0, 0.5] (opening and closing take 2·ramp of the time)"),
+                    format!(
+                        "<MotionBlur> ramp=\"{}\": expected a fraction in [0, 0.5] (opening and closing take 2·ramp of the time)",
+                        Self::shown(m, "ramp", ramp)
+                    ),
                 ));
             }
             r.motion_blur = Some(MotionBlurDescription {
@@ -884,10 +918,13 @@ impl Parser<'_> {
         if let Some(a) = self.single(e, "Accelerator")? {
             self.attributes(a, &["type"])?;
             self.children(a, &[])?;
-            let t = self.string(a, "type")?;
-            r.accelerator = Some(AcceleratorKind::from_name(t.value.trim()).ok_or_else(|| {
-                self.err(t.offset, format!("<Accelerator> type=\"{}\": expected kdtree, embree or list", t.value))
-            })?);
+            // `type` defaults to kdtree (spec: Accelerator type, default kdtree).
+            r.accelerator = Some(match Self::attribute(a, "type") {
+                None => AcceleratorKind::KdTree,
+                Some(t) => AcceleratorKind::from_name(t.value.trim()).ok_or_else(|| {
+                    self.err(t.offset, format!("<Accelerator> type=\"{}\": expected kdtree, embree or list", t.value))
+                })?,
+            });
         }
         Ok(r)
     }
@@ -915,14 +952,18 @@ impl Parser<'_> {
             let fov = self.float(l, "fov", 50.0)?;
             if !(fov > 0.0 && fov < 180.0) {
                 let at = Self::attribute(l, "fov").map_or(l.offset, |a| a.offset);
-                return Err(self.err(at, format!("<Lens> fov=\"{fov}\": expected a field of view between 0 and 180 degrees")));
+                return Err(self.err(at, format!(
+                    "<Lens> fov=\"{}\": expected a field of view greater than 0 and less than 180 degrees",
+                    Self::shown(l, "fov", fov)
+                )));
             }
             c.fov = fov;
             c.focal = 18.0 / (fov.to_radians() / 2.0).tan();
             let focal = self.float(l, "focal", c.focal)?;
-            if !(focal > 0.0) {
+            if focal <= 0.0 {
                 let at = Self::attribute(l, "focal").map_or(l.offset, |a| a.offset);
-                return Err(self.err(at, format!("<Lens> focal=\"{focal}\": expected a focal length > 0 (millimetres)")));
+                let written = Self::shown(l, "focal", focal);
+                return Err(self.err(at, format!("<Lens> focal=\"{written}\": expected a focal length > 0 (millimetres)")));
             }
             c.focal = focal;
             // A lens given only by its focal length frames like that lens on 36 mm film.
