@@ -147,36 +147,73 @@ impl<'a, A: Accelerator> Integrator<'a, A> {
     ) -> Vec3 {
         let has_specular = material.specular != Vec3::ZERO;
         let mut color = Vec3::ZERO;
+        let probes = self.scene.settings.shadow_probes;
         for (j, light) in self.scene.lights.iter().enumerate() {
-            let terms = |target: Vec3, counts: &mut RayCounts| -> Vec3 {
+            // The light's diffuse and specular terms toward `target`, before visibility;
+            // `None` when the target is behind the surface (no shadow ray is needed).
+            let unshadowed = |target: Vec3| -> Option<Vec3> {
                 let l = (target - s.point).normalize_or_zero();
                 let n_dot_l = normal.dot(l);
-                // A sample behind the surface contributes nothing: no shadow ray for it.
                 if n_dot_l <= 0.0 {
-                    return Vec3::ZERO;
-                }
-                counts.shadow += 1;
-                if self.accelerator.occluded(&spawn_ray_to(s.point, geometric_normal, target, time)) {
-                    return Vec3::ZERO;
+                    return None;
                 }
                 let mut c = diffuse * n_dot_l;
                 if has_specular {
                     c += material.specular * reflect(-l, normal).dot(view).max(0.0).powf(material.exponent);
                 }
-                c
+                Some(c)
             };
-            if light.is_area() {
-                let n = light.samples;
-                let mut sum = Vec3::ZERO;
-                for i in 0..n {
-                    let k = key.child(STREAM_SHADOW + j as u32, i);
-                    let u = jittered_grid(i, n, Vec2::new(k.get(0), k.get(1)));
-                    sum += terms(light.sample_point(s.point, time, u), counts);
+            let visible = |target: Vec3, counts: &mut RayCounts| -> bool {
+                counts.shadow += 1;
+                !self.accelerator.occluded(&spawn_ray_to(s.point, geometric_normal, target, time))
+            };
+            if !light.is_area() {
+                let target = light.center(time);
+                if let Some(c) = unshadowed(target) {
+                    if visible(target, counts) {
+                        color += light.color * c;
+                    }
                 }
-                color += light.color * sum / n as f32;
-            } else {
-                color += light.color * terms(light.center(time), counts);
+                continue;
             }
+            let n = light.samples;
+            let target = |i: u32| {
+                let k = key.child(STREAM_SHADOW + j as u32, i);
+                light.sample_point(s.point, time, jittered_grid(i, n, Vec2::new(k.get(0), k.get(1))))
+            };
+            let mut sum = Vec3::ZERO;
+            // Shadow prediction: a fraction of the bundle, spread evenly over the strata, goes
+            // first; if those that could be blocked all agree, the rest is not traced.
+            let probe_count = if probes > 0.0 { ((probes * n as f32).round() as u32).clamp(1, n) } else { n };
+            let is_probe = |i: u32| probe_count == n || (i * probe_count) % n < probe_count;
+            let (mut lit, mut blocked) = (0u32, 0u32);
+            for i in (0..n).filter(|&i| is_probe(i)) {
+                let t = target(i);
+                if let Some(c) = unshadowed(t) {
+                    if visible(t, counts) {
+                        lit += 1;
+                        sum += c;
+                    } else {
+                        blocked += 1;
+                    }
+                }
+            }
+            if probe_count < n {
+                let all_lit = blocked == 0 && lit > 0;
+                let all_blocked = lit == 0 && blocked > 0;
+                for i in (0..n).filter(|&i| !is_probe(i)) {
+                    if all_blocked {
+                        break;
+                    }
+                    let t = target(i);
+                    if let Some(c) = unshadowed(t) {
+                        if all_lit || visible(t, counts) {
+                            sum += c;
+                        }
+                    }
+                }
+            }
+            color += light.color * sum / n as f32;
         }
         color
     }

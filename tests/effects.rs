@@ -219,3 +219,28 @@ fn blurry_reflection_override_and_bundle_directions_stay_above_the_surface() {
         assert!((*p - Vec3::ONE).abs().max_element() < 1e-6, "{p:?}");
     }
 }
+
+/// Shadow prediction: probing every ray is the plain bundle; probing half sends fewer shadow
+/// rays where the point is fully lit or fully shadowed, and changes the image little.
+#[test]
+fn shadow_prediction_skips_rays_outside_the_penumbra() {
+    let with = |probes: &str| {
+        effect_scene("soft_shadows.ray", |t| {
+            t.replace("<Render width=\"640\" height=\"480\">", &format!("<Render width=\"640\" height=\"480\"><SoftShadows probes=\"{probes}\"/>"))
+        })
+    };
+    let (plain, plain_stats) = render_list(&effect_scene("soft_shadows.ray", str::to_owned), 2);
+    let (all, all_stats) = render_list(&with("1"), 2);
+    assert_eq!(plain, all);
+    assert_eq!(plain_stats.rays, all_stats.rays);
+    let (reference, _) = render_list(&effect_scene("soft_shadows.ray", |t| t.replace(r#"samples="36""#, r#"samples="1024""#)), 2);
+    let (half, half_stats) = render_list(&with("0.5"), 2);
+    assert!(
+        (half_stats.rays.shadow as f64) < 0.6 * plain_stats.rays.shadow as f64,
+        "{} shadow rays with prediction, {} without",
+        half_stats.rays.shadow,
+        plain_stats.rays.shadow
+    );
+    let (e_plain, e_half) = (rmse(&plain, &reference), rmse(&half, &reference));
+    assert!(e_half < 1.25 * e_plain + 1e-4, "RMSE {e_half} with prediction, {e_plain} without");
+}

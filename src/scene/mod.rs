@@ -46,6 +46,9 @@ pub struct RenderSettings {
     pub lens_samples: u32,
     /// `<SoftShadows>`: point lights become squares of this edge with this many shadow rays.
     pub soft_shadows: Option<(u32, f32)>,
+    /// `<SoftShadows probes>`: the fraction of each area light's shadow rays sent first
+    /// (shadow prediction); 0 = off.
+    pub shadow_probes: f32,
     /// `<BlurryReflection>`: (samples, dispersion) for every reflective material.
     pub blurry_reflection: Option<(u32, f32)>,
     /// `<MotionBlur>` when something in the scene moves: time rays per primary ray (nested)
@@ -237,6 +240,7 @@ impl Scene {
                 samples_5d: r.samples.max(1),
                 lens_samples: r.depth_of_field.map_or(1, |d| d.samples.max(1)),
                 soft_shadows,
+                shadow_probes: r.soft_shadows.map_or(0.0, |s| s.probes),
                 blurry_reflection: r.blurry_reflection.map(|b| (b.samples, b.dispersion)),
                 motion_blur: match (shutter, r.motion_blur) {
                     (Some(shutter), Some(m)) if anything_moves => Some((m.samples.max(1), shutter)),
@@ -290,11 +294,6 @@ fn check_supported(d: &SceneDescription) -> Result<(), SceneError> {
     const LATER: &str = "this build of turboray parses it but does not implement it yet";
     let s = &d.source;
     let r = &d.render;
-    if let Some(x) = &r.soft_shadows {
-        if x.probes > 0.0 {
-            return Err(s.error(x.offset, format!("<SoftShadows> probes=\"{}\" (shadow prediction): {LATER}", x.probes)));
-        }
-    }
     if let Some(x) = &r.motion_blur {
         if x.mask {
             return Err(s.error(x.offset, format!("<MotionBlur> mask=\"1\" (the motion mask): {LATER}")));
