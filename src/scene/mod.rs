@@ -290,10 +290,55 @@ fn load_bitmap(path: &Path) -> Result<Bitmap, String> {
 
 /// Refuses, with a located error naming it, every feature of the format that this build
 /// parses but does not implement (the speed optimisations): never render something else.
+/// The most rays one bundle (shadow, reflection, refraction) may hold.
+pub const MAX_BUNDLE_SAMPLES: u32 = 1 << 16;
+/// The most primary rays one pixel may get (4 × 4 antialiasing × time × lens, or 5D).
+pub const MAX_PRIMARY_SAMPLES_PER_PIXEL: u64 = 1 << 20;
+
 fn check_supported(d: &SceneDescription) -> Result<(), SceneError> {
     const LATER: &str = "this build of turboray parses it but does not implement it yet";
     let s = &d.source;
     let r = &d.render;
+    let too_many = |offset: usize, what: &str, n: u64, max: u64| {
+        s.error(offset, format!("{what} asks for {n} rays: at most {max} are allowed"))
+    };
+    for m in &d.materials {
+        for (name, b) in [("Reflection", &m.reflection), ("Refraction", &m.refraction)] {
+            if b.samples > MAX_BUNDLE_SAMPLES {
+                return Err(too_many(b.offset, &format!("<{name}> samples"), b.samples.into(), MAX_BUNDLE_SAMPLES.into()));
+            }
+        }
+    }
+    for l in &d.lights {
+        let (samples, what) = match l.shape {
+            LightShape::Point => (1, ""),
+            LightShape::Sphere { samples, .. } => (samples, "<SphereLight> samples"),
+            LightShape::Rectangle { samples, .. } => (samples, "<RectangleLight> samples"),
+        };
+        if samples > MAX_BUNDLE_SAMPLES {
+            return Err(too_many(l.offset, what, samples.into(), MAX_BUNDLE_SAMPLES.into()));
+        }
+    }
+    for (offset, samples, what) in [
+        (r.soft_shadows.map(|x| x.offset), r.soft_shadows.map_or(0, |x| x.samples), "<SoftShadows> samples"),
+        (r.blurry_reflection.map(|x| x.offset), r.blurry_reflection.map_or(0, |x| x.samples), "<BlurryReflection> samples"),
+    ] {
+        if let Some(offset) = offset {
+            if samples > MAX_BUNDLE_SAMPLES {
+                return Err(too_many(offset, what, samples.into(), MAX_BUNDLE_SAMPLES.into()));
+            }
+        }
+    }
+    let per_pixel = if r.raytrace5d {
+        u64::from(r.samples)
+    } else {
+        (if r.antialiasing { 16 } else { 1 })
+            * r.motion_blur.map_or(1, |m| u64::from(m.samples.max(1)))
+            * r.depth_of_field.map_or(1, |x| u64::from(x.samples.max(1)))
+    };
+    if per_pixel > MAX_PRIMARY_SAMPLES_PER_PIXEL {
+        return Err(too_many(r.offset, "<Render> (primary rays per pixel)", per_pixel, MAX_PRIMARY_SAMPLES_PER_PIXEL));
+    }
     if let Some(x) = &r.motion_blur {
         if x.mask {
             return Err(s.error(x.offset, format!("<MotionBlur> mask=\"1\" (the motion mask): {LATER}")));
