@@ -16,6 +16,13 @@ pub struct Film {
     pub pixels: Vec<Vec3>,
 }
 
+/// How far an image is from a reference.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ImageError {
+    pub rmse: f64,
+    pub relative_mse: f64,
+}
+
 /// The image formats turboray writes, chosen by the output's extension.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ImageFormat {
@@ -116,6 +123,27 @@ impl Film {
         let mut bytes = std::io::Cursor::new(Vec::new());
         image.write().non_parallel().to_buffered(&mut bytes)?;
         Ok(bytes.into_inner())
+    }
+
+    /// The error of this image against `reference` (same size): the root mean square error
+    /// over all pixels and channels, and the relative mean square error
+    /// `mean((x − r)² / (r² + 0.01))` (which weighs dark pixels fairly). `None` when the sizes
+    /// differ.
+    #[must_use]
+    pub fn error_against(&self, reference: &Film) -> Option<ImageError> {
+        if (self.width, self.height) != (reference.width, reference.height) {
+            return None;
+        }
+        let (mut squared, mut relative) = (0.0f64, 0.0f64);
+        for (p, r) in self.pixels.iter().zip(&reference.pixels) {
+            for c in 0..3 {
+                let d = f64::from(p[c]) - f64::from(r[c]);
+                squared += d * d;
+                relative += d * d / (f64::from(r[c]).powi(2) + 0.01);
+            }
+        }
+        let n = (3 * self.pixels.len()).max(1) as f64;
+        Some(ImageError { rmse: (squared / n).sqrt(), relative_mse: relative / n })
     }
 
     /// Reads a linear RGB OpenEXR file (for references and tests).

@@ -56,6 +56,10 @@ struct RenderArgs {
     /// Print the summary as one JSON object on the last line of standard output.
     #[arg(long)]
     json: bool,
+    /// A converged image of the same scene (linear .exr): adds the RMSE and relative MSE of
+    /// the result to the summary.
+    #[arg(long, value_name = "EXR")]
+    reference: Option<PathBuf>,
 }
 
 #[derive(Subcommand, Debug)]
@@ -169,6 +173,23 @@ fn run_render(args: &RenderArgs) -> Result<(), Failure> {
         }
         scene.set_resolution(w, h);
     }
+    let reference = match &args.reference {
+        None => None,
+        Some(path) => {
+            let film = turboray::film::Film::read_exr(path).map_err(Failure)?;
+            if (film.width, film.height) != (scene.settings.width, scene.settings.height) {
+                return Err(Failure(format!(
+                    "--reference {}: the reference is {}×{}, the image {}×{}",
+                    path.display(),
+                    film.width,
+                    film.height,
+                    scene.settings.width,
+                    scene.settings.height
+                )));
+            }
+            Some(film)
+        }
+    };
     let threads = args.threads.unwrap_or(scene.settings.threads as usize);
     let kind = choose_accelerator(args.accel.as_deref(), &scene)?;
     let (film, statistics) = match kind {
@@ -192,7 +213,8 @@ fn run_render(args: &RenderArgs) -> Result<(), Failure> {
         return Ok(());
     }
     film.write(&output)?;
-    report(&scene, &statistics, &output, kind, args);
+    let error = reference.as_ref().and_then(|r| film.error_against(r));
+    report(&scene, &statistics, &output, kind, error, args);
     Ok(())
 }
 
@@ -226,12 +248,20 @@ fn render_with<A: Accelerator>(
     Ok(result)
 }
 
-fn report(scene: &Scene, s: &RenderStatistics, output: &Path, kind: AcceleratorKind, args: &RenderArgs) {
+fn report(
+    scene: &Scene,
+    s: &RenderStatistics,
+    output: &Path,
+    kind: AcceleratorKind,
+    error: Option<turboray::film::ImageError>,
+    args: &RenderArgs,
+) {
     let rays = s.rays;
     let rate = rays.total() as f64 / s.seconds.max(1e-9);
+    let error_text = error.map_or_else(String::new, |e| format!(", RMSE {:.6} (relative MSE {:.6})", e.rmse, e.relative_mse));
     if !args.quiet && !args.json {
         eprintln!(
-            "rendered {}×{} in {:.2} s with {kind} on {} thread(s): {} rays ({} primary, {} shadow, {} secondary), {:.2} Mrays/s → {}",
+            "rendered {}×{} in {:.2} s with {kind} on {} thread(s): {} rays ({} primary, {} shadow, {} secondary), {:.2} Mrays/s{error_text} → {}",
             scene.settings.width,
             scene.settings.height,
             s.seconds,
@@ -258,6 +288,11 @@ fn report(scene: &Scene, s: &RenderStatistics, output: &Path, kind: AcceleratorK
             "rays_per_second": rate,
             "output": output.display().to_string(),
         });
+        let mut json = json;
+        if let Some(e) = error {
+            json["rmse"] = serde_json::json!(e.rmse);
+            json["relative_mse"] = serde_json::json!(e.relative_mse);
+        }
         println!("{json}");
     }
 }

@@ -198,3 +198,26 @@ fn a_second_ctrl_c_stops_at_once_without_writing() {
     assert!(String::from_utf8_lossy(&run.stderr).contains("interrupted again"));
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "nothing written");
 }
+
+#[test]
+fn reference_adds_the_error_to_the_summary() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/soft_shadows.ray");
+    let reference = dir.path().join("ref.exr");
+    let run = |out: &Path, extra: &[&str]| {
+        let run = turboray().arg(&scene).arg(out).args(["--width", "32", "--accel", "list", "--json"]).args(extra).output().unwrap();
+        assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+        let stdout = String::from_utf8_lossy(&run.stdout).to_string();
+        serde_json::from_str::<serde_json::Value>(stdout.lines().last().unwrap()).unwrap()
+    };
+    run(&reference, &[]);
+    let same = run(&dir.path().join("same.png"), &["--reference", reference.to_str().unwrap()]);
+    assert_eq!(same["rmse"], 0.0);
+    let other = run(&dir.path().join("other.png"), &["--seed", "9", "--reference", reference.to_str().unwrap()]);
+    let rmse = other["rmse"].as_f64().unwrap();
+    assert!(rmse > 0.0 && rmse < 0.05, "another seed: a little noise, {rmse}");
+    assert!(other["relative_mse"].as_f64().unwrap() > 0.0);
+    let wrong = turboray().arg(&scene).arg(dir.path().join("x.png")).args(["--width", "16", "--accel", "list", "--reference"]).arg(&reference).output().unwrap();
+    assert!(!wrong.status.success());
+    assert!(String::from_utf8_lossy(&wrong.stderr).contains("the reference is 32×24, the image 16×12"));
+}
