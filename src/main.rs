@@ -60,6 +60,10 @@ struct RenderArgs {
     /// the result to the summary.
     #[arg(long, value_name = "EXR")]
     reference: Option<PathBuf>,
+    /// Also write the motion mask (white: pixels that get the whole time bundle) to this
+    /// image; needs <MotionBlur mask="1"> in the scene.
+    #[arg(long, value_name = "FILE")]
+    motion_mask: Option<PathBuf>,
 }
 
 #[derive(Subcommand, Debug)]
@@ -241,6 +245,21 @@ fn render_with<A: Accelerator>(
             bar.set_position(done as u64);
         }
     };
+    if let Some(path) = &args.motion_mask {
+        if !scene.settings.motion_mask {
+            return Err(Failure(format!(
+                "--motion-mask {}: the scene has no motion mask (it needs <MotionBlur mask=\"1\"> and something that moves)",
+                path.display()
+            )));
+        }
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+        let mask = pool.install(|| turboray::render::motion_mask(scene, accelerator, &mut Default::default()));
+        let mut film = turboray::film::Film::new(scene.settings.width, scene.settings.height);
+        for (pixel, &marked) in film.pixels.iter_mut().zip(&mask) {
+            *pixel = if marked { glam::Vec3::ONE } else { glam::Vec3::ZERO };
+        }
+        film.write(path)?;
+    }
     let result = render_until(scene, accelerator, threads, &progress, &INTERRUPTED)?;
     if let Some(bar) = bar {
         bar.finish_and_clear();

@@ -68,6 +68,19 @@ pub fn tiles(width: u32, height: u32) -> Vec<Tile> {
 /// (strata of the same size, paired with the pixel strata by independent permutations).
 /// Sample `i` of a pixel takes its random numbers from `SampleKey::new(seed, x, y, i)`.
 pub fn render_pixel<A: Accelerator>(integrator: &Integrator<'_, A>, x: u32, y: u32, counts: &mut RayCounts) -> Vec3 {
+    let times = integrator.scene.settings.motion_blur.map_or(1, |(n, _)| n);
+    render_pixel_with_times(integrator, x, y, times, counts)
+}
+
+/// [`render_pixel`] with `times` time rays per antialiasing ray in nested mode (the motion
+/// mask gives 1 to pixels that see no motion).
+pub fn render_pixel_with_times<A: Accelerator>(
+    integrator: &Integrator<'_, A>,
+    x: u32,
+    y: u32,
+    times: u32,
+    counts: &mut RayCounts,
+) -> Vec3 {
     let scene = integrator.scene;
     let settings = &scene.settings;
     let camera = &scene.camera;
@@ -97,7 +110,6 @@ pub fn render_pixel<A: Accelerator>(integrator: &Integrator<'_, A>, x: u32, y: u
     }
     const GRID: u32 = 4;
     let aa = if settings.antialiasing { GRID * GRID } else { 1 };
-    let times = settings.motion_blur.map_or(1, |(n, _)| n);
     let lenses = if has_lens { settings.lens_samples } else { 1 };
     let mut sum = Vec3::ZERO;
     for cell in 0..aa {
@@ -137,6 +149,77 @@ pub fn render_pixel<A: Accelerator>(integrator: &Integrator<'_, A>, x: u32, y: u
     sum / (aa * times * lenses) as f32
 }
 
+/// Time rays per pixel in the motion mask's pre-pass.
+pub const MASK_TIME_SAMPLES: u32 = 4;
+/// How far the motion mask is dilated, pixels.
+pub const MASK_DILATION: i64 = 4;
+
+/// The motion mask (algorithms.md §5): `true` for pixels that may see a moving object or its
+/// shadow. Each pixel sends [`MASK_TIME_SAMPLES`] rays through its centre at times spread over
+/// the shutter; it is marked when a ray hits a moving object, or when a shadow ray from the
+/// visible point toward a light (its centre and four points of its area) meets a moving
+/// object. A moving light marks every pixel. The mask is then dilated by
+/// [`MASK_DILATION`] pixels. Glossy and transparent surfaces are not followed (the thesis'
+/// limitation: they may show moving objects in unmarked pixels).
+pub fn motion_mask<A: Accelerator>(scene: &Scene, accelerator: &A, counts: &mut RayCounts) -> Vec<bool> {
+    let (width, height) = (scene.settings.width as usize, scene.settings.height as usize);
+    let Some((_, shutter)) = scene.settings.motion_blur else { return vec![false; width * height] };
+    if scene.lights.iter().any(|l| l.motion.is_some()) {
+        return vec![true; width * height];
+    }
+    let moving = |hit: &crate::geometry::Hit| scene.geometry.objects[hit.primitive.object as usize].motion.is_some();
+    let light_points = [Vec2::new(0.5, 0.5), Vec2::new(0.05, 0.05), Vec2::new(0.95, 0.05), Vec2::new(0.05, 0.95), Vec2::new(0.95, 0.95)];
+    let pixel_is_marked = |i: usize, local: &mut RayCounts| -> bool {
+        let (x, y) = ((i % width) as f32 + 0.5, (i / width) as f32 + 0.5);
+        for k in 0..MASK_TIME_SAMPLES {
+            let time = shutter.sample_inverse((k as f32 + 0.5) / MASK_TIME_SAMPLES as f32);
+            let ray = scene.camera.primary_ray(x, y).at_time(time);
+            local.primary += 1;
+            let Some(hit) = accelerator.intersect(&ray) else { continue };
+            if moving(&hit) {
+                return true;
+            }
+            let surface = scene.geometry.surface(&ray, &hit);
+            for light in &scene.lights {
+                let points: &[Vec2] = if light.is_area() { &light_points } else { &light_points[..1] };
+                for &u in points {
+                    let target = light.sample_point(surface.point, time, u);
+                    let shadow = crate::math::spawn_ray_to(surface.point, surface.geometric_normal, target, time);
+                    local.shadow += 1;
+                    if accelerator.intersect(&shadow).is_some_and(|h| moving(&h)) {
+                        return true;
+                    }
+                }
+            }
+        }
+        false
+    };
+    let results: Vec<(bool, RayCounts)> = (0..width * height)
+        .into_par_iter()
+        .map(|i| {
+            let mut local = RayCounts::default();
+            (pixel_is_marked(i, &mut local), local)
+        })
+        .collect();
+    let marked: Vec<bool> = results.iter().map(|(m, _)| *m).collect();
+    for (_, c) in &results {
+        counts.add(c);
+    }
+    let mut dilated = vec![false; width * height];
+    for y in 0..height as i64 {
+        for x in 0..width as i64 {
+            let near = (-MASK_DILATION..=MASK_DILATION).any(|dy| {
+                (-MASK_DILATION..=MASK_DILATION).any(|dx| {
+                    let (nx, ny) = (x + dx, y + dy);
+                    nx >= 0 && ny >= 0 && nx < width as i64 && ny < height as i64 && marked[ny as usize * width + nx as usize]
+                })
+            });
+            dilated[y as usize * width + x as usize] = near;
+        }
+    }
+    dilated
+}
+
 /// Renders the scene on `threads` threads (0 = all cores). `progress` is called with the
 /// number of finished tiles and the total after each tile (from any thread).
 ///
@@ -168,6 +251,13 @@ pub fn render_until<A: Accelerator>(
     let (width, height) = (scene.settings.width, scene.settings.height);
     let integrator = Integrator::new(scene, accelerator);
     let all = tiles(width, height);
+    let mut mask_counts = RayCounts::default();
+    let mask = if scene.settings.motion_mask && !scene.settings.raytrace5d {
+        Some(pool.install(|| motion_mask(scene, accelerator, &mut mask_counts)))
+    } else {
+        None
+    };
+    let full_times = scene.settings.motion_blur.map_or(1, |(n, _)| n);
     let done = AtomicUsize::new(0);
     let film = Mutex::new(Film::new(width, height));
     let total_counts = Mutex::new(RayCounts::default());
@@ -180,7 +270,11 @@ pub fn render_until<A: Accelerator>(
             let mut block = Vec::with_capacity(((tile.x1 - tile.x0) * (tile.y1 - tile.y0)) as usize);
             for y in tile.y0..tile.y1 {
                 for x in tile.x0..tile.x1 {
-                    block.push(render_pixel(&integrator, x, y, &mut counts));
+                    let times = match &mask {
+                        Some(mask) if !mask[y as usize * width as usize + x as usize] => 1,
+                        _ => full_times,
+                    };
+                    block.push(render_pixel_with_times(&integrator, x, y, times, &mut counts));
                 }
             }
             {
@@ -195,8 +289,10 @@ pub fn render_until<A: Accelerator>(
             progress(done.fetch_add(1, Ordering::Relaxed) + 1, all.len());
         });
     });
+    let mut rays = total_counts.into_inner().expect("not poisoned");
+    rays.add(&mask_counts);
     let statistics = RenderStatistics {
-        rays: total_counts.into_inner().expect("not poisoned"),
+        rays,
         seconds: started.elapsed().as_secs_f64(),
         threads: pool.current_num_threads(),
         tiles_done: done.load(Ordering::Relaxed),

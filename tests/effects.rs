@@ -244,3 +244,26 @@ fn shadow_prediction_skips_rays_outside_the_penumbra() {
     let (e_plain, e_half) = (rmse(&plain, &reference), rmse(&half, &reference));
     assert!(e_half < 1.25 * e_plain + 1e-4, "RMSE {e_half} with prediction, {e_plain} without");
 }
+
+/// The motion mask: pixels far from moving objects and their shadows get one time ray, the
+/// rest the whole bundle; the image barely changes.
+#[test]
+fn the_motion_mask_gives_one_time_ray_to_pixels_without_motion() {
+    let plain = effect_scene("motion_blur.ray", str::to_owned);
+    let masked = effect_scene("motion_blur.ray", |t| t.replace(r#"ramp="0.1"/>"#, r#"ramp="0.1" mask="1"/>"#));
+    assert!(masked.settings.motion_mask);
+    let accelerator = turboray::accel::list::ListAccelerator::new(&masked.geometry);
+    let mask = turboray::render::motion_mask(&masked, &accelerator, &mut Default::default());
+    let marked = mask.iter().filter(|&&m| m).count();
+    assert!(marked > 0 && marked * 2 < mask.len(), "{marked} of {} pixels marked", mask.len());
+    let (a, sa) = render_list(&plain, 2);
+    let (b, sb) = render_list(&masked, 2);
+    assert!((sb.rays.primary as f64) < 0.6 * sa.rays.primary as f64, "{} vs {}", sb.rays.primary, sa.rays.primary);
+    let (reference, _) = render_list(&effect_scene("motion_blur.ray", |t| t.replace(r#"samples="24""#, r#"samples="512""#)), 2);
+    let (ea, eb) = (rmse(&a, &reference), rmse(&b, &reference));
+    assert!(eb < 1.1 * ea + 1e-4, "RMSE {eb} with the mask, {ea} without");
+    // An unmarked pixel is exactly the static colour: the same as rendering at one instant.
+    let unmarked = mask.iter().position(|&m| !m).unwrap();
+    let (x, y) = ((unmarked % 48) as u32, (unmarked / 48) as u32);
+    assert!((a.pixel(x, y) - b.pixel(x, y)).abs().max_element() < 1e-5);
+}

@@ -54,6 +54,8 @@ pub struct RenderSettings {
     /// `<MotionBlur>` when something in the scene moves: time rays per primary ray (nested)
     /// and the shutter. `None` when nothing moves, so a static scene traces no extra rays.
     pub motion_blur: Option<(u32, Shutter)>,
+    /// `<MotionBlur mask="1">`: only pixels that can see motion get the time bundle.
+    pub motion_mask: bool,
 }
 
 /// A scene ready to render: world-space geometry, materials, lights, camera, settings.
@@ -242,6 +244,7 @@ impl Scene {
                 soft_shadows,
                 shadow_probes: r.soft_shadows.map_or(0.0, |s| s.probes),
                 blurry_reflection: r.blurry_reflection.map(|b| (b.samples, b.dispersion)),
+                motion_mask: r.motion_blur.is_some_and(|m| m.mask) && anything_moves,
                 motion_blur: match (shutter, r.motion_blur) {
                     (Some(shutter), Some(m)) if anything_moves => Some((m.samples.max(1), shutter)),
                     _ => None,
@@ -296,7 +299,6 @@ pub const MAX_BUNDLE_SAMPLES: u32 = 1 << 16;
 pub const MAX_PRIMARY_SAMPLES_PER_PIXEL: u64 = 1 << 20;
 
 fn check_supported(d: &SceneDescription) -> Result<(), SceneError> {
-    const LATER: &str = "this build of turboray parses it but does not implement it yet";
     let s = &d.source;
     let r = &d.render;
     let too_many = |offset: usize, what: &str, n: u64, max: u64| {
@@ -340,8 +342,11 @@ fn check_supported(d: &SceneDescription) -> Result<(), SceneError> {
         return Err(too_many(r.offset, "<Render> (primary rays per pixel)", per_pixel, MAX_PRIMARY_SAMPLES_PER_PIXEL));
     }
     if let Some(x) = &r.motion_blur {
-        if x.mask {
-            return Err(s.error(x.offset, format!("<MotionBlur> mask=\"1\" (the motion mask): {LATER}")));
+        if x.mask && r.raytrace5d {
+            return Err(s.error(
+                x.offset,
+                "<MotionBlur> mask=\"1\" does nothing with raytrace5d=\"1\" (every 5D ray already has its own time at no extra cost): remove one of them",
+            ));
         }
     }
     Ok(())
