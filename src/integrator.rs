@@ -165,7 +165,7 @@ impl<'a, A: Accelerator> Integrator<'a, A> {
             };
             let visible = |target: Vec3, counts: &mut RayCounts| -> bool {
                 counts.shadow += 1;
-                !self.accelerator.occluded(&spawn_ray_to(s.point, geometric_normal, target, time))
+                !self.accelerator.occluded(&spawn_ray_to(s.point, geometric_normal, s.magnitude, target, time))
             };
             if !light.is_area() {
                 let target = light.center(time);
@@ -258,7 +258,7 @@ impl<'a, A: Accelerator> Integrator<'a, A> {
                             } else {
                                 bundle_direction(exact, material.refraction_dispersion, i, n, &k, |t| t.dot(geometric_normal) < 0.0)
                             };
-                            let child = spawn_ray(s.point, geometric_normal, t, ray.time);
+                            let child = spawn_ray(s.point, geometric_normal, s.magnitude, t, ray.time);
                             counts.secondary += 1;
                             sum += self.trace_with_highlight(&child, material.refraction_highlight, material.exponent, depth, w, &k, counts);
                         }
@@ -286,7 +286,7 @@ impl<'a, A: Accelerator> Integrator<'a, A> {
                     } else {
                         bundle_direction(exact, dispersion, i, n, &k, |r| r.dot(geometric_normal) > 0.0)
                     };
-                    let child = spawn_ray(s.point, geometric_normal, r, ray.time);
+                    let child = spawn_ray(s.point, geometric_normal, s.magnitude, r, ray.time);
                     counts.secondary += 1;
                     sum += self.trace_with_highlight(&child, material.reflection_highlight, material.exponent, depth, w, &k, counts);
                 }

@@ -184,7 +184,7 @@ pub fn motion_mask<A: Accelerator>(scene: &Scene, accelerator: &A, counts: &mut 
                 let points: &[Vec2] = if light.is_area() { &light_points } else { &light_points[..1] };
                 for &u in points {
                     let target = light.sample_point(surface.point, time, u);
-                    let shadow = crate::math::spawn_ray_to(surface.point, surface.geometric_normal, target, time);
+                    let shadow = crate::math::spawn_ray_to(surface.point, surface.geometric_normal, surface.magnitude, target, time);
                     local.shadow += 1;
                     if accelerator.intersect(&shadow).is_some_and(|h| moving(&h)) {
                         return true;

@@ -130,6 +130,10 @@ pub struct SurfacePoint {
     /// The point in the object's own frame (for solid textures).
     pub object_point: Vec3,
     pub material: u32,
+    /// The size of the numbers `point` was computed from (largest absolute vertex or centre
+    /// coordinate, plus the radius): the scale of its rounding error, for
+    /// [`crate::math::offset_ray_origin`].
+    pub magnitude: f32,
 }
 
 /// All shapes of a scene.
@@ -221,10 +225,12 @@ impl Geometry {
             None => local,
             Some(m) => {
                 let world_from_object = m.at(ray.time);
+                let point = world_from_object.transform_point(local.point);
                 SurfacePoint {
-                    point: world_from_object.transform_point(local.point),
+                    point,
                     geometric_normal: world_from_object.transform_vector(local.geometric_normal),
                     shading_normal: world_from_object.transform_vector(local.shading_normal),
+                    magnitude: local.magnitude.max(point.abs().max_element()),
                     ..local
                 }
             }
@@ -260,6 +266,7 @@ impl Geometry {
                     uv,
                     object_point: object.object_from_world.transform_point(point),
                     material: object.material,
+                    magnitude: a.abs().max(b.abs()).max(c.abs()).max_element(),
                 }
             }
             Shape::Sphere(s) => {
@@ -274,6 +281,7 @@ impl Geometry {
                     uv: sphere::longitude_latitude(object_normal),
                     object_point: object.object_from_world.transform_point(point),
                     material: object.material,
+                    magnitude: s.center.abs().max_element() + s.radius,
                 }
             }
         }

@@ -6,35 +6,49 @@ use super::Ray;
 /// (pointing to the side the new ray leaves toward), by a few ulps of its coordinates, so
 /// that a ray leaving it cannot hit the same surface again through rounding. This is the
 /// method of Wächter & Binder ("A Fast and Robust Method for Avoiding Self-Intersection",
-/// Ray Tracing Gems, ch. 6): it needs no scene-dependent epsilon and works at any scale.
+/// Ray Tracing Gems, ch. 6): each coordinate moves by a number of ulps proportional to the
+/// normal's component. Their 256 ulps move a point 1e5 from the origin by 2 units, which
+/// detaches shadows and reflections from objects of unit size there; 16 ulps is the smallest
+/// power of two with no self-hit in `tests/stability.rs` at scales 1e-4, 1 and 1e4 and 1e5 from
+/// the origin (8 re-hits at scale 1e4), so turboray uses 16.
+///
+/// `magnitude` is the size of the numbers the point was computed from (the largest absolute
+/// coordinate of the primitive's vertices): the rounding error of a coordinate near zero
+/// follows those numbers, not the coordinate itself. Wächter & Binder switch to a fixed offset
+/// of 1/65536 for coordinates below 1/32, which assumes magnitudes near 1; both constants are
+/// scaled here by `magnitude`, so the method is the same at any scale (with `magnitude` 1 it is
+/// exactly theirs) and no scene-dependent epsilon is needed.
 #[must_use]
-pub fn offset_ray_origin(p: Vec3, n: Vec3) -> Vec3 {
+pub fn offset_ray_origin(p: Vec3, n: Vec3, magnitude: f32) -> Vec3 {
     const ORIGIN: f32 = 1.0 / 32.0;
     const FLOAT_SCALE: f32 = 1.0 / 65536.0;
-    const INT_SCALE: f32 = 256.0;
+    const INT_SCALE: f32 = 16.0;
+    let magnitude = if magnitude.is_finite() && magnitude > f32::MIN_POSITIVE { magnitude } else { 1.0 };
     let mut out = [0.0f32; 3];
     for axis in 0..3 {
         let of_i = (INT_SCALE * n[axis]) as i32;
         let bits = p[axis].to_bits() as i32;
         let moved = f32::from_bits((bits + if p[axis] < 0.0 { -of_i } else { of_i }) as u32);
-        out[axis] = if p[axis].abs() < ORIGIN { p[axis] + FLOAT_SCALE * n[axis] } else { moved };
+        out[axis] = if p[axis].abs() < ORIGIN * magnitude { p[axis] + FLOAT_SCALE * magnitude * n[axis] } else { moved };
     }
     Vec3::from_array(out)
 }
 
-/// A ray leaving the surface point `p` (geometric normal `geometric_normal`) in `direction`:
-/// the origin is offset to the side `direction` goes to.
+/// A ray leaving the surface point `p` (geometric normal `geometric_normal`, coordinates of
+/// size `magnitude`, see [`offset_ray_origin`]) in `direction`: the origin is offset to the
+/// side `direction` goes to.
 #[must_use]
-pub fn spawn_ray(p: Vec3, geometric_normal: Vec3, direction: Vec3, time: f32) -> Ray {
+pub fn spawn_ray(p: Vec3, geometric_normal: Vec3, magnitude: f32, direction: Vec3, time: f32) -> Ray {
     let n = if direction.dot(geometric_normal) < 0.0 { -geometric_normal } else { geometric_normal };
-    Ray { origin: offset_ray_origin(p, n), direction, t_min: 0.0, t_max: f32::INFINITY, time }
+    Ray { origin: offset_ray_origin(p, n, magnitude), direction, t_min: 0.0, t_max: f32::INFINITY, time }
 }
 
-/// A shadow ray from the surface point `p` toward `target`, with `t` in (0, 1) scaled so
-/// that `t = 1` is at the target, shortened by a relative 1e-4 so it stops before the target.
+/// A shadow ray from the surface point `p` (as in [`spawn_ray`]) toward `target`, with `t` in
+/// (0, 1) scaled so that `t = 1` is at the target, shortened by a relative 1e-4 so it stops
+/// before the target.
 #[must_use]
-pub fn spawn_ray_to(p: Vec3, geometric_normal: Vec3, target: Vec3, time: f32) -> Ray {
+pub fn spawn_ray_to(p: Vec3, geometric_normal: Vec3, magnitude: f32, target: Vec3, time: f32) -> Ray {
     let n = if (target - p).dot(geometric_normal) < 0.0 { -geometric_normal } else { geometric_normal };
-    let origin = offset_ray_origin(p, n);
+    let origin = offset_ray_origin(p, n, magnitude);
     Ray { origin, direction: target - origin, t_min: 0.0, t_max: 1.0 - 1e-4, time }
 }
