@@ -4,7 +4,10 @@
 //! queries with the same [`Hit`]s (same primitive ids, same barycentrics), so their results
 //! can be compared ray by ray (see `turboray compare`).
 
+pub mod conformance;
+pub mod kdtree;
 pub mod list;
+pub mod testscenes;
 
 pub use crate::geometry::{Hit, PrimitiveId};
 use crate::math::Ray;
@@ -52,7 +55,7 @@ impl AcceleratorKind {
     pub fn is_built(self) -> bool {
         match self {
             AcceleratorKind::List => true,
-            AcceleratorKind::KdTree => false,
+            AcceleratorKind::KdTree => true,
             AcceleratorKind::Embree => false,
         }
     }

@@ -1,0 +1,512 @@
+//! The thesis' kd-tree: an axis-aligned BSP tree built by the surface area heuristic with
+//! perfect splits in O(N log N) (Wald & Havran 2006), or by the trivial spatial median;
+//! compact 8-byte nodes in depth-first order; iterative front-to-back traversal with a
+//! fixed-size stack.
+//!
+//! [`KdTree`] owns everything it traverses (triangle corners or the projection test's
+//! coefficients, spheres, primitive ids): it can outlive the [`Geometry`] it was built from.
+//! It reports the same [`Hit`]s as the list backend: the same closest primitive (equal-`t`
+//! ties go to the smallest [`PrimitiveId`], as in the list), the same `t`, `u`, `v` with the
+//! watertight test.
+
+mod build;
+mod node;
+mod traverse;
+
+use std::collections::HashSet;
+use std::time::Instant;
+
+use glam::Vec3;
+
+pub use node::Node;
+
+use crate::accel::Accelerator;
+use crate::geometry::triangle::{self, ProjectionTriangle, WatertightRay};
+use crate::geometry::{Geometry, Hit, PrimitiveId, Shape};
+use crate::math::{Aabb, Ray};
+use build::BuildPrimitive;
+
+/// The deepest tree the traversal stack supports; deeper `max_depth` settings are clamped.
+pub const MAX_DEPTH: usize = 60;
+
+/// How inner nodes choose their split plane.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum SplitMethod {
+    /// The surface area heuristic over the (clipped) primitive bounds, with perfect splits;
+    /// a node becomes a leaf when no split is cheaper than intersecting all its primitives.
+    Sah,
+    /// The thesis' trivial split: the middle of the cell, cycling the axes x, y, z by
+    /// depth; a node becomes a leaf only at the maximum depth or minimum count.
+    SpatialMedian,
+}
+
+/// Which exact ray–triangle test the leaves run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum TriangleTest {
+    /// [`triangle::intersect_watertight_prepared`]: watertight, bit-identical to the list
+    /// backend.
+    Watertight,
+    /// [`triangle::intersect_projection`]: the original's test with precomputed
+    /// coefficients; not watertight, `t`, `u`, `v` differ from the list's by rounding.
+    Projection,
+}
+
+/// Build settings of a [`KdTree`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct KdTreeOptions {
+    /// SAH cost of visiting an inner node (`C_traversal`).
+    pub traversal_cost: f32,
+    /// SAH cost of one primitive test (`C_intersect`).
+    pub intersection_cost: f32,
+    /// Factor (Wald & Havran's λ, in (0, 1]) applied to the cost of a split that leaves
+    /// one child empty; 1 disables the bonus. Planes on the cell's boundary never count.
+    pub empty_bonus: f32,
+    /// Maximum depth; `None` = 8 + 1.3·log2 N (N primitives). Clamped to [`MAX_DEPTH`].
+    pub max_depth: Option<usize>,
+    /// Plane selection.
+    pub split: SplitMethod,
+    /// Triangle test of the leaves.
+    pub triangle_test: TriangleTest,
+    /// A node with at most this many primitives becomes a leaf.
+    pub min_leaf_primitives: usize,
+}
+
+impl Default for KdTreeOptions {
+    /// The settings chosen by measurement (see the crate's ARCHITECTURE notes / bench):
+    /// traversal 15, intersection 20, empty bonus 0.8, automatic depth, SAH, watertight,
+    /// leaves at 1 primitive or fewer.
+    fn default() -> Self {
+        Self {
+            traversal_cost: 15.0,
+            intersection_cost: 20.0,
+            empty_bonus: 0.8,
+            max_depth: None,
+            split: SplitMethod::Sah,
+            triangle_test: TriangleTest::Watertight,
+            min_leaf_primitives: 1,
+        }
+    }
+}
+
+/// Why a kd-tree cannot be built.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum KdTreeError {
+    /// More primitives than the tree's 30-bit primitive indices can name.
+    #[error("the geometry has {0} primitives; the kd-tree supports at most {max}", max = build::MAX_PRIMITIVES)]
+    TooManyPrimitives(usize),
+    /// A setting is out of range (costs must be finite and positive, the bonus in (0, 1]).
+    #[error("invalid kd-tree option: {0}")]
+    InvalidOption(&'static str),
+}
+
+/// Size and shape of a built tree.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct KdTreeStats {
+    /// Inner nodes + leaves.
+    pub nodes: usize,
+    pub leaves: usize,
+    /// Leaves that list no primitive.
+    pub empty_leaves: usize,
+    /// Depth of the deepest leaf (the root has depth 0).
+    pub max_depth: usize,
+    /// Mean depth over all leaves.
+    pub mean_depth: f64,
+    /// Mean number of primitive references over all leaves (empty ones included).
+    pub mean_primitives_per_leaf: f64,
+    /// Primitive references over all leaves (a primitive may be in several leaves).
+    pub references: usize,
+    /// Primitives in the tree.
+    pub primitives: usize,
+    /// Heap bytes owned by the tree (nodes, references, primitive data, ids).
+    pub memory_bytes: usize,
+    /// Wall-clock time of [`KdTree::build`].
+    pub build_seconds: f64,
+}
+
+/// A kd-tree over a copy of a [`Geometry`]'s primitives; see the module documentation.
+pub struct KdTree {
+    nodes: Vec<Node>,
+    references: Vec<u32>,
+    bounds: Aabb,
+    /// Triangle corners, by slot (triangle slots come first in `references`).
+    corners: Vec<[Vec3; 3]>,
+    /// The projection test's coefficients by slot (empty with the watertight test).
+    projection: Vec<ProjectionTriangle>,
+    triangle_ids: Vec<PrimitiveId>,
+    /// (centre, radius) by sphere slot (reference − triangle count).
+    spheres: Vec<(Vec3, f32)>,
+    sphere_ids: Vec<PrimitiveId>,
+    options: KdTreeOptions,
+    max_depth: usize,
+    build_seconds: f64,
+}
+
+impl KdTree {
+    /// Builds the tree over every primitive of `geometry` (triangles with a non-finite
+    /// corner, and spheres with a non-finite centre or a radius that is not finite and
+    /// positive, are left out: no exact test hits them). Empty geometry gives a tree that
+    /// every ray misses.
+    ///
+    /// # Panics
+    /// Only when [`KdTree::try_build`] fails: more than 2³⁰ − 1 primitives, or invalid
+    /// `options`. Use `try_build` for input a user controls.
+    #[must_use]
+    pub fn build(geometry: &Geometry, options: &KdTreeOptions) -> Self {
+        match Self::try_build(geometry, options) {
+            Ok(tree) => tree,
+            Err(e) => panic!("{e}"),
+        }
+    }
+
+    /// [`KdTree::build`], reporting too many primitives or invalid options as an error.
+    ///
+    /// # Errors
+    /// [`KdTreeError`] as described there.
+    pub fn try_build(geometry: &Geometry, options: &KdTreeOptions) -> Result<Self, KdTreeError> {
+        let start = Instant::now();
+        if !(options.traversal_cost.is_finite() && options.traversal_cost >= 0.0) {
+            return Err(KdTreeError::InvalidOption("traversal_cost must be finite and not negative"));
+        }
+        if !(options.intersection_cost.is_finite() && options.intersection_cost > 0.0) {
+            return Err(KdTreeError::InvalidOption("intersection_cost must be finite and positive"));
+        }
+        if !(options.empty_bonus > 0.0 && options.empty_bonus <= 1.0) {
+            return Err(KdTreeError::InvalidOption("empty_bonus must be in (0, 1]"));
+        }
+        let mut corners = Vec::new();
+        let mut triangle_ids = Vec::new();
+        let mut spheres = Vec::new();
+        let mut sphere_ids = Vec::new();
+        for (object_index, object) in geometry.objects.iter().enumerate() {
+            match &object.shape {
+                Shape::Mesh(mesh) => {
+                    for index in 0..mesh.triangles.len() as u32 {
+                        let c = mesh.corners(index);
+                        if c.iter().all(|p| p.is_finite()) {
+                            corners.push(c);
+                            triangle_ids.push(PrimitiveId { object: object_index as u32, index });
+                        }
+                    }
+                }
+                Shape::Sphere(s) => {
+                    if s.center.is_finite() && s.radius.is_finite() && s.radius > 0.0 {
+                        spheres.push((s.center, s.radius));
+                        sphere_ids.push(PrimitiveId { object: object_index as u32, index: 0 });
+                    }
+                }
+            }
+        }
+        let count = corners.len() + spheres.len();
+        if count > build::MAX_PRIMITIVES {
+            return Err(KdTreeError::TooManyPrimitives(count));
+        }
+        let primitives: Vec<BuildPrimitive> = corners
+            .iter()
+            .map(|&c| BuildPrimitive::Triangle(c))
+            .chain(spheres.iter().map(|&(c, r)| BuildPrimitive::Sphere(Aabb::new(c - Vec3::splat(r), c + Vec3::splat(r)))))
+            .collect();
+        let bounds = primitives.iter().fold(Aabb::EMPTY, |b, p| b.union(p.bounds()));
+        let max_depth = options
+            .max_depth
+            .unwrap_or_else(|| (8.0 + 1.3 * (count.max(1) as f64).log2()).round() as usize)
+            .min(MAX_DEPTH);
+        let built = if count == 0 {
+            build::Built { nodes: Vec::new(), references: Vec::new() }
+        } else {
+            build::build(&primitives, bounds, options, max_depth)
+        };
+        let projection = match options.triangle_test {
+            TriangleTest::Watertight => Vec::new(),
+            TriangleTest::Projection => corners.iter().map(|&[a, b, c]| ProjectionTriangle::new(a, b, c)).collect(),
+        };
+        Ok(Self {
+            nodes: built.nodes,
+            references: built.references,
+            bounds,
+            corners,
+            projection,
+            triangle_ids,
+            spheres,
+            sphere_ids,
+            options: *options,
+            max_depth,
+            build_seconds: start.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// The options the tree was built with.
+    #[must_use]
+    pub fn options(&self) -> &KdTreeOptions {
+        &self.options
+    }
+
+    /// The root cell: the bounds of every primitive in the tree (empty for no primitive).
+    #[must_use]
+    pub fn bounds(&self) -> Aabb {
+        self.bounds
+    }
+
+    /// The depth limit the tree was built with (after the automatic rule and clamping).
+    #[must_use]
+    pub fn depth_limit(&self) -> usize {
+        self.max_depth
+    }
+
+    /// Every inner node's split plane as (axis, coordinate), in node order: for tests that
+    /// start rays exactly on the planes.
+    #[must_use]
+    pub fn split_planes(&self) -> Vec<(usize, f32)> {
+        self.nodes.iter().filter(|n| !n.is_leaf()).map(|n| (n.axis(), n.split())).collect()
+    }
+
+    /// Size and shape of the tree.
+    #[must_use]
+    pub fn stats(&self) -> KdTreeStats {
+        let mut leaves = 0;
+        let mut empty_leaves = 0;
+        let mut max_depth = 0;
+        let mut depth_sum = 0usize;
+        let mut stack = vec![(0usize, 0usize)];
+        if self.nodes.is_empty() {
+            stack.clear();
+        }
+        while let Some((index, depth)) = stack.pop() {
+            let n = self.nodes[index];
+            if n.is_leaf() {
+                leaves += 1;
+                empty_leaves += usize::from(n.primitive_count() == 0);
+                max_depth = max_depth.max(depth);
+                depth_sum += depth;
+            } else {
+                stack.push((index + 1, depth + 1));
+                stack.push((n.right_child(), depth + 1));
+            }
+        }
+        let memory_bytes = self.nodes.capacity() * std::mem::size_of::<Node>()
+            + self.references.capacity() * 4
+            + self.corners.capacity() * std::mem::size_of::<[Vec3; 3]>()
+            + self.projection.capacity() * std::mem::size_of::<ProjectionTriangle>()
+            + (self.triangle_ids.capacity() + self.sphere_ids.capacity()) * std::mem::size_of::<PrimitiveId>()
+            + self.spheres.capacity() * std::mem::size_of::<(Vec3, f32)>();
+        KdTreeStats {
+            nodes: self.nodes.len(),
+            leaves,
+            empty_leaves,
+            max_depth,
+            mean_depth: if leaves > 0 { depth_sum as f64 / leaves as f64 } else { 0.0 },
+            mean_primitives_per_leaf: if leaves > 0 { self.references.len() as f64 / leaves as f64 } else { 0.0 },
+            references: self.references.len(),
+            primitives: self.corners.len() + self.spheres.len(),
+            memory_bytes,
+            build_seconds: self.build_seconds,
+        }
+    }
+
+    fn primitive_box(&self, slot: usize) -> Aabb {
+        if slot < self.corners.len() {
+            Aabb::from_points(self.corners[slot])
+        } else {
+            let (c, r) = self.spheres[slot - self.corners.len()];
+            Aabb::new(c - Vec3::splat(r), c + Vec3::splat(r))
+        }
+    }
+
+    /// Checks the tree's invariants and panics with a description of the first violation:
+    /// the depth-first layout (left child at `i + 1`, right child right after the left
+    /// subtree, every node reached once), leaf ranges tiling the reference array, split
+    /// planes strictly inside their cells (so children partition the cell), depth within
+    /// the limit, no primitive twice in a leaf, every referenced primitive's box touching
+    /// the leaf cell, and every primitive that overlaps the inside of a leaf cell (by more
+    /// than a relative 1e-4 of the cell, or by exact clipping for cells flat on an axis)
+    /// referenced by that leaf. Costs about as much as a build; meant for tests.
+    pub fn assert_consistent(&self) {
+        let primitive_count = self.corners.len() + self.spheres.len();
+        assert_eq!(self.triangle_ids.len(), self.corners.len());
+        assert_eq!(self.sphere_ids.len(), self.spheres.len());
+        if self.options.triangle_test == TriangleTest::Projection {
+            assert_eq!(self.projection.len(), self.corners.len());
+        }
+        if self.nodes.is_empty() {
+            assert_eq!(primitive_count, 0, "a tree without nodes must have no primitives");
+            assert!(self.references.is_empty());
+            return;
+        }
+        let all: Vec<u32> = (0..primitive_count as u32).collect();
+        let mut next_reference = 0usize;
+        let end = self.check_node(0, self.bounds, 0, &all, &mut next_reference);
+        assert_eq!(end, self.nodes.len(), "nodes not reached from the root");
+        assert_eq!(next_reference, self.references.len(), "references not owned by any leaf");
+    }
+
+    /// Checks the subtree at `index`; returns the index just after it.
+    fn check_node(&self, index: usize, cell: Aabb, depth: usize, candidates: &[u32], next_reference: &mut usize) -> usize {
+        assert!(index < self.nodes.len(), "node index {index} out of range");
+        assert!(depth <= self.max_depth, "node {index} at depth {depth} beyond the limit {}", self.max_depth);
+        let node = self.nodes[index];
+        if node.is_leaf() {
+            let (offset, count) = (node.primitive_offset(), node.primitive_count());
+            assert_eq!(offset, *next_reference, "leaf {index}: references not in depth-first order");
+            assert!(offset + count <= self.references.len(), "leaf {index}: reference range out of bounds");
+            *next_reference += count;
+            let refs = &self.references[offset..offset + count];
+            let set: HashSet<u32> = refs.iter().copied().collect();
+            assert_eq!(set.len(), refs.len(), "leaf {index} lists a primitive twice");
+            let touch = expand(&cell);
+            for &r in refs {
+                assert!((r as usize) < self.corners.len() + self.spheres.len(), "leaf {index}: bad reference {r}");
+                let b = self.primitive_box(r as usize);
+                assert!(!b.intersection(touch).is_empty(), "leaf {index} lists primitive slot {r} that misses its cell {cell:?}");
+            }
+            let inside = shrink(&cell);
+            for &c in candidates {
+                let slot = c as usize;
+                let overlaps = if slot < self.corners.len() {
+                    build::clip_triangle_bounds(&self.corners[slot], &inside).is_some()
+                } else {
+                    !self.primitive_box(slot).intersection(inside).is_empty()
+                };
+                assert!(
+                    !overlaps || set.contains(&c),
+                    "leaf {index} (cell {cell:?}) misses primitive slot {c} that overlaps it"
+                );
+            }
+            return index + 1;
+        }
+        let axis = node.axis();
+        let split = node.split();
+        assert!(
+            split > cell.min[axis] && split < cell.max[axis],
+            "node {index}: split {split} on axis {axis} not strictly inside its cell {cell:?}"
+        );
+        let mut left = cell;
+        left.max[axis] = split;
+        let mut right = cell;
+        right.min[axis] = split;
+        let filter = |child: &Aabb| -> Vec<u32> {
+            let touch = expand(child);
+            candidates.iter().copied().filter(|&c| !self.primitive_box(c as usize).intersection(touch).is_empty()).collect()
+        };
+        let after_left = self.check_node(index + 1, left, depth + 1, &filter(&left), next_reference);
+        assert_eq!(node.right_child(), after_left, "node {index}: right child is not right after the left subtree");
+        self.check_node(after_left, right, depth + 1, &filter(&right), next_reference)
+    }
+}
+
+/// The cell grown by a relative 1e-4 (and a few ulps) on every side.
+fn expand(cell: &Aabb) -> Aabb {
+    let margin = cell.extent() * 1e-4 + cell.min.abs().max(cell.max.abs()) * (64.0 * f32::EPSILON);
+    Aabb::new(cell.min - margin, cell.max + margin)
+}
+
+/// The cell shrunk by a relative 1e-4 on every axis where it is not flat.
+fn shrink(cell: &Aabb) -> Aabb {
+    let e = cell.extent();
+    let margin = (e * 1e-4 + cell.min.abs().max(cell.max.abs()) * (64.0 * f32::EPSILON)).min(e * 0.25);
+    Aabb::new(cell.min + margin, cell.max - margin)
+}
+
+impl Accelerator for KdTree {
+    fn intersect(&self, ray: &Ray) -> Option<Hit> {
+        match self.options.triangle_test {
+            TriangleTest::Watertight => {
+                let k = WatertightRay::new(ray.direction);
+                self.search::<false>(ray, |slot, r| {
+                    let [a, b, c] = self.corners[slot];
+                    triangle::intersect_watertight_prepared(r, &k, a, b, c)
+                })
+            }
+            TriangleTest::Projection => {
+                self.search::<false>(ray, |slot, r| triangle::intersect_projection(r, &self.projection[slot]))
+            }
+        }
+    }
+
+    fn occluded(&self, ray: &Ray) -> bool {
+        match self.options.triangle_test {
+            TriangleTest::Watertight => {
+                let k = WatertightRay::new(ray.direction);
+                self.search::<true>(ray, |slot, r| {
+                    let [a, b, c] = self.corners[slot];
+                    triangle::intersect_watertight_prepared(r, &k, a, b, c)
+                })
+                .is_some()
+            }
+            TriangleTest::Projection => self
+                .search::<true>(ray, |slot, r| triangle::intersect_projection(r, &self.projection[slot]))
+                .is_some(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::{Mesh, Object};
+    use crate::math::RigidTransform;
+
+    fn mesh_geometry(positions: Vec<Vec3>, triangles: Vec<[u32; 3]>) -> Geometry {
+        Geometry {
+            objects: vec![Object {
+                shape: Shape::Mesh(Mesh { positions, normals: None, uvs: None, triangles }),
+                material: 0,
+                object_from_world: RigidTransform::IDENTITY,
+            }],
+        }
+    }
+
+    #[test]
+    fn empty_geometry_misses_everything() {
+        let tree = KdTree::build(&Geometry::default(), &KdTreeOptions::default());
+        tree.assert_consistent();
+        let ray = Ray::new(Vec3::ZERO, Vec3::X);
+        assert!(tree.intersect(&ray).is_none());
+        assert!(!tree.occluded(&ray));
+        assert_eq!(tree.stats().nodes, 0);
+    }
+
+    #[test]
+    fn invalid_options_are_errors() {
+        let o = KdTreeOptions { empty_bonus: 0.0, ..KdTreeOptions::default() };
+        assert!(matches!(KdTree::try_build(&Geometry::default(), &o), Err(KdTreeError::InvalidOption(_))));
+        let o = KdTreeOptions { intersection_cost: f32::NAN, ..KdTreeOptions::default() };
+        assert!(KdTree::try_build(&Geometry::default(), &o).is_err());
+    }
+
+    #[test]
+    fn a_grid_of_triangles_is_hit_where_expected() {
+        let n = 16u32;
+        let mut positions = Vec::new();
+        for j in 0..=n {
+            for i in 0..=n {
+                positions.push(Vec3::new(i as f32, j as f32, 0.0));
+            }
+        }
+        let mut triangles = Vec::new();
+        for j in 0..n {
+            for i in 0..n {
+                let a = j * (n + 1) + i;
+                triangles.push([a, a + 1, a + n + 2]);
+                triangles.push([a, a + n + 2, a + n + 1]);
+            }
+        }
+        let g = mesh_geometry(positions, triangles);
+        for split in [SplitMethod::Sah, SplitMethod::SpatialMedian] {
+            for triangle_test in [TriangleTest::Watertight, TriangleTest::Projection] {
+                let tree = KdTree::build(&g, &KdTreeOptions { split, triangle_test, ..KdTreeOptions::default() });
+                tree.assert_consistent();
+                let s = tree.stats();
+                assert!(s.leaves > 1, "{s:?}");
+                for j in 0..n {
+                    for i in 0..n {
+                        let ray = Ray::new(Vec3::new(i as f32 + 0.75, j as f32 + 0.25, 2.0), Vec3::new(0.0, -0.0, -1.0));
+                        let hit = tree.intersect(&ray).expect("grid hit");
+                        assert!((hit.t - 2.0).abs() < 1e-5);
+                        assert_eq!(hit.primitive.index, 2 * (j * n + i));
+                        assert!(tree.occluded(&ray));
+                        assert!(!tree.occluded(&ray.with_t_max(1.5)));
+                    }
+                }
+            }
+        }
+    }
+}

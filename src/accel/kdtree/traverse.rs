@@ -1,0 +1,179 @@
+//! Ray traversal: iterative, front to back, with a fixed-size explicit stack (algorithms.md
+//! §5), made conservative so that no cell the ray passes through is skipped by rounding.
+//!
+//! * Every parametric distance computed from a plane is widened by a relative
+//!   `WIDEN` (far more than its rounding error), so the intervals of the visited cells
+//!   cover the exact ones; a ray near a plane visits both sides.
+//! * Direction components of ±0 (or so small that `1/d` is infinite) never enter a
+//!   product with an infinity: the ray is parallel to the plane and its origin decides the
+//!   side; a ray lying in the plane visits both children.
+//! * A hit does not end the search by itself: a stacked cell is skipped only when it begins
+//!   (by its widened bound) after the best hit so far, so a hit found outside its leaf's
+//!   interval cannot hide a closer one.
+//! * Equal-`t` hits are resolved to the smallest `PrimitiveId`, as the list backend does,
+//!   by letting a test accept `t` equal to the best one (`t_max` is set just above it).
+
+use glam::Vec3;
+
+use super::{KdTree, MAX_DEPTH};
+use crate::geometry::{sphere, Hit};
+use crate::math::Ray;
+
+/// Relative widening of every computed plane distance.
+pub(super) const WIDEN: f32 = 1.0e-6;
+const LOW: f32 = 1.0 - WIDEN;
+const HIGH: f32 = 1.0 + WIDEN;
+
+#[derive(Clone, Copy, Default)]
+struct Entry {
+    node: u32,
+    t_near: f32,
+    t_far: f32,
+}
+
+/// `[x·(1 − WIDEN), x·(1 + WIDEN)]` ordered, without NaN for infinite `x`.
+#[inline]
+fn widen(x: f32) -> (f32, f32) {
+    if x >= 0.0 {
+        (x * LOW, x * HIGH)
+    } else {
+        (x * HIGH, x * LOW)
+    }
+}
+
+/// The smallest `f32` greater than `x` (for finite `x`).
+#[inline]
+pub(super) fn next_up(x: f32) -> f32 {
+    if x.is_nan() || x == f32::INFINITY {
+        return x;
+    }
+    if x == 0.0 {
+        return f32::from_bits(1);
+    }
+    let bits = x.to_bits();
+    f32::from_bits(if x > 0.0 { bits + 1 } else { bits - 1 })
+}
+
+impl KdTree {
+    /// The conservative parametric interval of `ray` in the root box, within
+    /// (`t_min`, `t_max`).
+    #[inline]
+    fn clip_root(&self, ray: &Ray, inverse: Vec3) -> Option<(f32, f32)> {
+        let mut t0 = ray.t_min;
+        let mut t1 = ray.t_max;
+        for axis in 0..3 {
+            let o = ray.origin[axis];
+            let (lo, hi) = (self.bounds.min[axis], self.bounds.max[axis]);
+            if !inverse[axis].is_finite() {
+                if o < lo || o > hi {
+                    return None;
+                }
+                continue;
+            }
+            let a = (lo - o) * inverse[axis];
+            let b = (hi - o) * inverse[axis];
+            let (near, far) = if a <= b { (a, b) } else { (b, a) };
+            let near = widen(near).0;
+            let far = widen(far).1;
+            if near > t0 {
+                t0 = near;
+            }
+            if far < t1 {
+                t1 = far;
+            }
+        }
+        (t0 <= t1).then_some((t0, t1))
+    }
+
+    /// Front-to-back search. `test_triangle(slot, ray)` is the exact triangle test. With
+    /// `ANY` the first hit found is returned.
+    #[inline]
+    pub(super) fn search<const ANY: bool>(
+        &self,
+        ray: &Ray,
+        test_triangle: impl Fn(usize, &Ray) -> Option<(f32, f32, f32)>,
+    ) -> Option<Hit> {
+        if self.nodes.is_empty() || !(ray.t_min < ray.t_max) {
+            return None;
+        }
+        let inverse = Vec3::ONE / ray.direction;
+        let (mut t_near, mut t_far) = self.clip_root(ray, inverse)?;
+        let triangle_count = self.triangle_ids.len();
+        let mut local = *ray;
+        let mut best: Option<Hit> = None;
+        let mut stack = [Entry::default(); MAX_DEPTH + 4];
+        let mut top = 0usize;
+        let mut index = 0usize;
+        loop {
+            let node = self.nodes[index];
+            if !node.is_leaf() {
+                let axis = node.axis();
+                let split = node.split();
+                let o = ray.origin[axis];
+                let below = index + 1;
+                let above = node.right_child();
+                let inv = inverse[axis];
+                if !inv.is_finite() {
+                    // Parallel to the plane.
+                    if o < split {
+                        index = below;
+                    } else if o > split {
+                        index = above;
+                    } else {
+                        stack[top] = Entry { node: above as u32, t_near, t_far };
+                        top += 1;
+                        index = below;
+                    }
+                    continue;
+                }
+                let (near, far) = if ray.direction[axis] > 0.0 { (below, above) } else { (above, below) };
+                let (lo, hi) = widen((split - o) * inv);
+                if lo > t_far {
+                    index = near;
+                } else if hi < t_near {
+                    index = far;
+                } else {
+                    stack[top] = Entry { node: far as u32, t_near: t_near.max(lo), t_far };
+                    top += 1;
+                    index = near;
+                    t_far = t_far.min(hi);
+                }
+                continue;
+            }
+            let offset = node.primitive_offset();
+            for &reference in &self.references[offset..offset + node.primitive_count()] {
+                let slot = reference as usize;
+                let (hit, primitive) = if slot < triangle_count {
+                    (test_triangle(slot, &local), self.triangle_ids[slot])
+                } else {
+                    let s = &self.spheres[slot - triangle_count];
+                    (sphere::intersect(&local, s.0, s.1).map(|t| (t, 0.0, 0.0)), self.sphere_ids[slot - triangle_count])
+                };
+                if let Some((t, u, v)) = hit {
+                    if ANY {
+                        return Some(Hit { t, primitive, u, v });
+                    }
+                    if best.map_or(true, |b| t < b.t || (t == b.t && primitive < b.primitive)) {
+                        best = Some(Hit { t, primitive, u, v });
+                        local.t_max = next_up(t).min(ray.t_max);
+                    }
+                }
+            }
+            // Next cell: the nearest stacked one that begins before the best hit.
+            let limit = best.map_or(f32::INFINITY, |b| widen(b.t).1);
+            loop {
+                if top == 0 {
+                    return best;
+                }
+                top -= 1;
+                let e = stack[top];
+                if e.t_near <= limit {
+                    index = e.node as usize;
+                    t_near = e.t_near;
+                    t_far = e.t_far;
+                    break;
+                }
+            }
+        }
+    }
+}
