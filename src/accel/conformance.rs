@@ -8,9 +8,10 @@
 //!   different primitives, e.g. coincident triangles or two triangles meeting at an edge;
 //! * an **edge** case: a reported hit point lies within [`Tolerances::barycentric_edge`]
 //!   (in barycentric terms) of an edge of its triangle, grazes a sphere (line-to-centre
-//!   distance within that relative tolerance of the radius), or lies at `t` within
-//!   tolerance of the ray's `t_min` or `t_max` — places where exact tests legitimately
-//!   round differently;
+//!   distance within that relative tolerance of the radius), comes from a ray running
+//!   (nearly) inside the triangle's plane ([`Tolerances::grazing_cosine`]), lies at the
+//!   ray's origin ([`Tolerances::near_origin`]) or at `t` within tolerance of the ray's
+//!   `t_min` or `t_max` — places where exact tests legitimately round differently;
 //! * a **mismatch**: anything else. A correct backend has none.
 //!
 //! Both queries are compared: closest hit ([`Accelerator::intersect`]) and occlusion
@@ -33,12 +34,20 @@ pub struct Tolerances {
     /// Barycentric distance to an edge (and relative distance to a sphere's silhouette)
     /// within which a hit counts as grazing.
     pub barycentric_edge: f64,
+    /// A ray whose unit direction's cosine with a triangle's unit normal is at most this
+    /// runs (nearly) inside the triangle's plane: every hit on that triangle is grazing.
+    pub grazing_cosine: f64,
+    /// A hit whose point is closer to the ray's origin than this times the larger
+    /// coordinate magnitude (max norm) of the two is "at the start": whether it counts
+    /// depends on rounding of the origin onto the surface (what spawned rays avoid by
+    /// offsetting their origins).
+    pub near_origin: f64,
 }
 
 impl Default for Tolerances {
-    /// `relative_t` 1e-5, `barycentric_edge` 1e-5.
+    /// `relative_t` 1e-5, `barycentric_edge` 1e-5, `grazing_cosine` 1e-4, `near_origin` 1e-5.
     fn default() -> Self {
-        Self { relative_t: 1e-5, barycentric_edge: 1e-5 }
+        Self { relative_t: 1e-5, barycentric_edge: 1e-5, grazing_cosine: 1e-4, near_origin: 1e-5 }
     }
 }
 
@@ -87,7 +96,9 @@ pub struct ComparisonReport {
     pub occlusion_edge: usize,
     /// Occlusion queries that really disagree.
     pub occlusion_mismatches: usize,
-    /// Largest `|Δt| / |t|` over closest hits on the same primitive.
+    /// Largest `|Δt| / (|t| + |origin|∞ / |direction|∞)` (the measure of
+    /// [`Tolerances::relative_t`]) over closest hits on the same primitive that are not
+    /// grazing.
     pub max_rel_t_error: f64,
     /// Up to [`ComparisonReport::MAX_EXAMPLES`] mismatches (and, after them, edge cases).
     pub examples: Vec<Example>,
@@ -283,8 +294,9 @@ fn t_close(ray: &Ray, a: f32, b: f32, tolerances: &Tolerances) -> bool {
     (a - b).abs() <= tolerances.relative_t * (a.abs().max(b.abs()) + t_scale(ray))
 }
 
-/// Classifies one closest-hit answer pair; also returns `|Δt|/|t|` when both name the
-/// same primitive (0 otherwise).
+/// Classifies one closest-hit answer pair; also returns the relative `t` difference (as
+/// in [`ComparisonReport::max_rel_t_error`]) when both name the same primitive and the hit
+/// is not grazing (0 otherwise).
 #[must_use]
 pub fn classify_closest(
     geometry: &Geometry,
@@ -300,12 +312,13 @@ pub fn classify_closest(
                 let rel = if r.t == c.t {
                     0.0
                 } else {
-                    (f64::from(r.t) - f64::from(c.t)).abs() / f64::from(r.t.abs()).max(f64::MIN_POSITIVE)
+                    (f64::from(r.t) - f64::from(c.t)).abs()
+                        / (f64::from(r.t.abs().max(c.t.abs())) + t_scale(ray)).max(f64::MIN_POSITIVE)
                 };
                 if t_close(ray, r.t, c.t, tolerances) {
                     (Outcome::Same, rel)
                 } else if grazing(geometry, ray, &r, tolerances) || grazing(geometry, ray, &c, tolerances) {
-                    (Outcome::Edge, rel)
+                    (Outcome::Edge, 0.0)
                 } else {
                     (Outcome::Mismatch, rel)
                 }
@@ -341,6 +354,10 @@ pub fn grazing(geometry: &Geometry, ray: &Ray, hit: &Hit, tolerances: &Tolerance
     let tol = tolerances.barycentric_edge;
     let o = ray.origin.as_dvec3();
     let d = ray.direction.as_dvec3();
+    let step = f64::from(hit.t) * d;
+    if step.abs().max_element() <= tolerances.near_origin * o.abs().max_element().max((o + step).abs().max_element()) {
+        return true;
+    }
     match &object.shape {
         Shape::Mesh(m) => {
             if hit.primitive.index as usize >= m.triangles.len() {
@@ -351,6 +368,11 @@ pub fn grazing(geometry: &Geometry, ray: &Ray, hit: &Hit, tolerances: &Tolerance
                 return true;
             }
             let [a, b, c] = m.corners(hit.primitive.index).map(|p| p.as_dvec3());
+            let normal = (b - a).cross(c - a);
+            let scale = normal.length() * d.length();
+            if !(scale > 0.0) || normal.dot(d).abs() <= tolerances.grazing_cosine * scale {
+                return true;
+            }
             let p = o + f64::from(hit.t) * d;
             match barycentric(a, b, c, p) {
                 Some(w) => w.min_element().abs() <= tol,

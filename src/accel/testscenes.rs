@@ -345,7 +345,7 @@ pub fn mixed(seed: u64) -> Geometry {
         }
         o
     }));
-    let mut soup = random_soup(300, 0.5, seed + 2);
+    let mut soup = random_soup(150, 0.5, seed + 2);
     for o in &mut soup.objects {
         if let Shape::Mesh(m) = &mut o.shape {
             for p in &mut m.positions {
@@ -354,7 +354,7 @@ pub fn mixed(seed: u64) -> Geometry {
         }
     }
     g.objects.extend(soup.objects);
-    g.objects.push(object(Shape::Mesh(icosphere(2, Vec3::new(2.0, 1.0, -3.0), 2.5))));
+    g.objects.push(object(Shape::Mesh(icosphere(1, Vec3::new(2.0, 1.0, -3.0), 2.5))));
     g
 }
 

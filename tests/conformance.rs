@@ -1,0 +1,173 @@
+//! Every accelerator against the list backend, over the conformance scenes and rays of
+//! `turboray::accel::conformance`. Adding a backend is one more `#[test]` calling
+//! `run_suite`.
+
+use std::path::Path;
+use std::sync::OnceLock;
+
+use turboray::accel::conformance::{self, ComparisonReport, RecordedAnswers, Tolerances};
+use turboray::accel::kdtree::{KdTree, KdTreeOptions, SplitMethod, TriangleTest};
+use turboray::accel::list::ListAccelerator;
+use turboray::accel::testscenes as scenes;
+use turboray::accel::Accelerator;
+use turboray::geometry::Geometry;
+use turboray::math::{Ray, Vec3};
+
+/// A scene with its rays and the list backend's answers, computed once for all backends.
+struct Case {
+    name: &'static str,
+    geometry: Geometry,
+    rays: Vec<Ray>,
+    reference: RecordedAnswers,
+}
+
+const RAYS_PER_SCENE: usize = 135_000;
+
+fn cases() -> &'static [Case] {
+    static CASES: OnceLock<Vec<Case>> = OnceLock::new();
+    CASES.get_or_init(|| {
+        let bunny = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/bunny.obj");
+        let mut scenes: Vec<(&'static str, Geometry, usize)> = vec![
+            ("soup", scenes::random_soup(500, 0.3, 1), RAYS_PER_SCENE),
+            ("integer-boxes", scenes::integer_boxes(40, 2), RAYS_PER_SCENE),
+            ("flat-grid", scenes::flat_grid(15, 0.0), RAYS_PER_SCENE),
+            ("spheres", scenes::random_spheres(200, 0.2, 3), RAYS_PER_SCENE),
+            ("thin-crossing", scenes::thin_crossing_triangles(300, 4), RAYS_PER_SCENE),
+            (
+                "closed-meshes",
+                scenes::geometry_from_meshes(vec![
+                    scenes::icosphere(2, Vec3::new(0.5, 0.25, 0.0), 1.0),
+                    scenes::subdivided_cube(4, Vec3::new(-3.0, -1.0, -1.0), Vec3::new(-1.0, 1.0, 1.0)),
+                ]),
+                RAYS_PER_SCENE,
+            ),
+            ("mixed", scenes::mixed(5), RAYS_PER_SCENE),
+            ("duplicates", duplicated_triangles(), RAYS_PER_SCENE / 2),
+            ("empty", Geometry::default(), 1000),
+        ];
+        scenes.push(("bunny", scenes::load_mesh_geometry(&bunny).expect("bunny"), 4_000));
+        scenes
+            .into_iter()
+            .map(|(name, geometry, count)| {
+                // Rays starting on the planes a kd-tree over this scene actually splits on.
+                let tree = KdTree::build(&geometry, &KdTreeOptions::default());
+                let planes: Vec<(usize, f32)> = tree.split_planes().into_iter().take(512).collect();
+                let rays = conformance::standard_rays(&geometry, &planes, count, 17);
+                let list = ListAccelerator::new(&geometry);
+                let start = std::time::Instant::now();
+                let reference = conformance::record(&list, &rays);
+                println!("list answers for {name}: {} rays in {:.2} s", rays.len(), start.elapsed().as_secs_f64());
+                Case { name, geometry, rays, reference }
+            })
+            .collect()
+    })
+}
+
+/// Coincident triangles (each twice, in different objects) and a fan sharing one vertex.
+fn duplicated_triangles() -> Geometry {
+    let mut g = scenes::random_soup(200, 0.4, 9);
+    g.objects.push(g.objects[0].clone());
+    let mut fan = turboray::geometry::Mesh::default();
+    fan.positions.push(Vec3::ZERO);
+    for i in 0..24 {
+        let a = i as f32 / 24.0 * std::f32::consts::TAU;
+        fan.positions.push(Vec3::new(a.cos(), a.sin(), 0.3 * (3.0 * a).sin()));
+    }
+    for i in 0..24u32 {
+        fan.triangles.push([0, 1 + i, 1 + (i + 1) % 24]);
+    }
+    g.objects.push(scenes::object(turboray::geometry::Shape::Mesh(fan)));
+    g
+}
+
+/// Runs the whole suite for the backend `build` makes; with `exact` every answer must be
+/// identical to the list's (same primitive, same t), otherwise only real mismatches (beyond
+/// `tolerances`) fail.
+fn run_suite(
+    name: &str,
+    exact: bool,
+    tolerances: Tolerances,
+    build: impl for<'g> Fn(&'g Geometry) -> Box<dyn Accelerator + 'g>,
+) {
+    let mut total = ComparisonReport::default();
+    let mut failures = Vec::new();
+    for case in cases() {
+        let backend = build(&case.geometry);
+        let list = ListAccelerator::new(&case.geometry);
+        let report = conformance::compare_with_recorded(
+            &case.geometry,
+            &case.reference,
+            &list,
+            backend.as_ref(),
+            &case.rays,
+            &tolerances,
+        );
+        println!("{name} / {}: {report}", case.name);
+        let exact_ok = !exact || (report.same == report.rays && report.occlusion_same == report.rays);
+        if !report.is_clean() || !exact_ok {
+            failures.push(format!("{}: {report}\n  examples: {:#?}", case.name, report.examples));
+        }
+        total.merge(&report);
+    }
+    println!("{name} total: {total}");
+    assert!(total.rays >= 1_000_000, "the suite must cover at least 1M rays, got {}", total.rays);
+    assert!(failures.is_empty(), "{name} disagrees with the list backend:\n{}", failures.join("\n"));
+}
+
+fn kdtree(split: SplitMethod, triangle_test: TriangleTest) -> impl for<'g> Fn(&'g Geometry) -> Box<dyn Accelerator + 'g> {
+    move |g| {
+        let tree = KdTree::build(g, &KdTreeOptions { split, triangle_test, ..KdTreeOptions::default() });
+        tree.assert_consistent();
+        Box::new(tree)
+    }
+}
+
+/// The projection test rounds its barycentrics and `t` differently from the watertight
+/// reference: on the bunny's small triangles it reports hits up to ~4e-5 (barycentric)
+/// outside an edge; on 1e-3-wide slivers its `t` differs by up to ~2e-5 relative and its
+/// plane is off by up to ~1e-4 (relative to the coordinates) for rays starting on it.
+const PROJECTION_TOLERANCES: Tolerances =
+    Tolerances { relative_t: 1e-4, barycentric_edge: 1e-4, grazing_cosine: 1e-4, near_origin: 1e-3 };
+
+#[test]
+fn kdtree_sah_watertight_matches_list_exactly() {
+    run_suite("kdtree-sah-watertight", true, Tolerances::default(), kdtree(SplitMethod::Sah, TriangleTest::Watertight));
+}
+
+#[test]
+fn kdtree_median_watertight_matches_list_exactly() {
+    run_suite("kdtree-median-watertight", true, Tolerances::default(), kdtree(SplitMethod::SpatialMedian, TriangleTest::Watertight));
+}
+
+#[test]
+fn kdtree_sah_projection_matches_list() {
+    run_suite("kdtree-sah-projection", false, PROJECTION_TOLERANCES, kdtree(SplitMethod::Sah, TriangleTest::Projection));
+}
+
+#[test]
+fn kdtree_median_projection_matches_list() {
+    run_suite("kdtree-median-projection", false, PROJECTION_TOLERANCES, kdtree(SplitMethod::SpatialMedian, TriangleTest::Projection));
+}
+
+#[test]
+fn the_comparison_detects_a_wrong_backend() {
+    // A backend that drops every third primitive's hits must be reported.
+    struct Lossy<'g>(ListAccelerator<'g>, &'g Geometry);
+    impl Accelerator for Lossy<'_> {
+        fn intersect(&self, ray: &Ray) -> Option<Hit> {
+            self.0.intersect(ray).filter(|h| h.primitive.index % 3 != 0)
+        }
+        fn occluded(&self, ray: &Ray) -> bool {
+            self.intersect(ray).is_some()
+        }
+    }
+    use turboray::geometry::Hit;
+    let case = &cases()[0];
+    let list = ListAccelerator::new(&case.geometry);
+    let lossy = Lossy(ListAccelerator::new(&case.geometry), &case.geometry);
+    let _ = lossy.1;
+    let report = conformance::compare_backends(&case.geometry, &list, &lossy, &case.rays[..20_000]);
+    assert!(report.mismatches > 100, "{report}");
+    assert!(!report.is_clean());
+    assert!(!report.examples.is_empty());
+}
