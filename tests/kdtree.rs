@@ -1,0 +1,119 @@
+//! kd-tree structure: invariants on every test scene, statistics, awkward input.
+
+use turboray::accel::kdtree::{KdTree, KdTreeOptions, SplitMethod, TriangleTest};
+use turboray::accel::list::ListAccelerator;
+use turboray::accel::testscenes as scenes;
+use turboray::accel::Accelerator;
+use turboray::accel::conformance;
+use turboray::geometry::{Geometry, Shape, Sphere};
+use turboray::math::{Ray, RigidTransform, Vec3};
+
+fn all_scenes() -> Vec<(&'static str, Geometry)> {
+    vec![
+        ("soup", scenes::random_soup(2000, 0.2, 1)),
+        ("integer-boxes", scenes::integer_boxes(80, 2)),
+        ("flat-grid", scenes::flat_grid(30, 1.0)),
+        ("spheres", scenes::random_spheres(300, 0.2, 3)),
+        ("thin-crossing", scenes::thin_crossing_triangles(500, 4)),
+        ("icosphere", scenes::geometry_from_meshes(vec![scenes::icosphere(3, Vec3::ZERO, 1.0)])),
+        ("lumpy", scenes::geometry_from_meshes(vec![scenes::lumpy_sphere(10_000)])),
+        ("mixed", scenes::mixed(5)),
+    ]
+}
+
+#[test]
+fn every_tree_is_consistent() {
+    for (name, g) in all_scenes() {
+        for split in [SplitMethod::Sah, SplitMethod::SpatialMedian] {
+            let tree = KdTree::build(&g, &KdTreeOptions { split, ..KdTreeOptions::default() });
+            tree.assert_consistent();
+            let s = tree.stats();
+            assert_eq!(s.primitives, g.primitive_count(), "{name}");
+            assert!(s.leaves >= 1 && s.nodes == 2 * s.leaves - 1, "{name}: {s:?}");
+            assert!(s.max_depth <= tree.depth_limit(), "{name}: {s:?}");
+            assert!(s.references >= s.primitives, "{name}: every primitive is in some leaf: {s:?}");
+            assert!(s.memory_bytes >= s.nodes * 8 + s.references * 4, "{name}: {s:?}");
+            assert!(s.mean_depth > 0.0 && s.mean_depth <= s.max_depth as f64, "{name}: {s:?}");
+        }
+    }
+}
+
+#[test]
+fn sah_cuts_away_empty_space_and_agrees_with_the_median_split() {
+    let g = scenes::geometry_from_meshes(vec![scenes::lumpy_sphere(10_000)]);
+    let sah = KdTree::build(&g, &KdTreeOptions::default()).stats();
+    assert!(sah.empty_leaves > 0, "{sah:?}");
+    assert!(sah.mean_primitives_per_leaf < 8.0, "{sah:?}");
+    // Both split methods see the same image.
+    let rays = conformance::camera_rays_at(&g.bounds(), 64, 64);
+    let median = KdTree::build(&g, &KdTreeOptions { split: SplitMethod::SpatialMedian, ..KdTreeOptions::default() });
+    let sah_tree = KdTree::build(&g, &KdTreeOptions::default());
+    let hits = |t: &KdTree| rays.iter().filter(|r| t.intersect(r).is_some()).count();
+    assert_eq!(hits(&median), hits(&sah_tree));
+}
+
+#[test]
+fn depth_and_leaf_size_limits_are_obeyed() {
+    let g = scenes::random_soup(3000, 0.1, 8);
+    for depth in [0usize, 1, 5, 12] {
+        let tree = KdTree::build(&g, &KdTreeOptions { max_depth: Some(depth), ..KdTreeOptions::default() });
+        tree.assert_consistent();
+        assert!(tree.stats().max_depth <= depth);
+    }
+    let tree = KdTree::build(&g, &KdTreeOptions { max_depth: Some(1000), ..KdTreeOptions::default() });
+    assert_eq!(tree.depth_limit(), turboray::accel::kdtree::MAX_DEPTH);
+    tree.assert_consistent();
+    let big_leaves = KdTree::build(
+        &g,
+        &KdTreeOptions { split: SplitMethod::SpatialMedian, min_leaf_primitives: 50, ..KdTreeOptions::default() },
+    );
+    big_leaves.assert_consistent();
+    assert!(big_leaves.stats().leaves < KdTree::build(&g, &KdTreeOptions::default()).stats().leaves);
+}
+
+/// Degenerate and extreme input: identical triangles, zero-area triangles, points,
+/// non-finite corners, spheres of radius 0 or NaN, huge and tiny coordinates.
+#[test]
+fn awkward_geometry_builds_and_agrees_with_the_list() {
+    let mut positions = vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::splat(f32::NAN), Vec3::new(f32::INFINITY, 0.0, 0.0)];
+    let mut triangles = vec![[0, 1, 2]; 50]; // 50 identical
+    triangles.extend([[0, 0, 0], [0, 1, 1], [0, 1, 3], [4, 1, 2]]); // point, segment, NaN, inf
+    let base = positions.len() as u32;
+    positions.extend([Vec3::splat(1e30), Vec3::new(1e30, 2e30, 1e30), Vec3::new(2e30, 1e30, 1e30)]);
+    triangles.push([base, base + 1, base + 2]);
+    let base = positions.len() as u32;
+    positions.extend([Vec3::splat(1e-30), Vec3::new(1e-30, 2e-30, 1e-30), Vec3::new(2e-30, 1e-30, 1e-30)]);
+    triangles.push([base, base + 1, base + 2]);
+    let mut g = scenes::geometry_from_meshes(vec![scenes::mesh(positions, triangles)]);
+    for radius in [0.0, f32::NAN, -1.0, 0.5] {
+        g.objects.push(scenes::object(Shape::Sphere(Sphere {
+            center: Vec3::new(0.2, 0.2, 0.0),
+            radius,
+            world_from_object: RigidTransform::IDENTITY,
+        })));
+    }
+    let list = ListAccelerator::new(&g);
+    for split in [SplitMethod::Sah, SplitMethod::SpatialMedian] {
+        for triangle_test in [TriangleTest::Watertight, TriangleTest::Projection] {
+            let tree = KdTree::build(&g, &KdTreeOptions { split, triangle_test, ..KdTreeOptions::default() });
+            tree.assert_consistent();
+            let mut rays = conformance::random_rays(&turboray::math::Aabb::new(Vec3::splat(-1.0), Vec3::splat(2.0)), 20_000, 3);
+            rays.push(Ray::new(Vec3::new(0.25, 0.25, 5.0), Vec3::new(0.0, 0.0, -1.0)));
+            rays.push(Ray::new(Vec3::new(1.5e30, 1.5e30, 0.0), Vec3::new(0.0, -0.0, 1.0)));
+            let report = conformance::compare_backends(&g, &list, &tree, &rays);
+            assert!(report.is_clean(), "{split:?} {triangle_test:?}: {report}\n{:?}", report.examples);
+            let hit = tree.intersect(&rays[rays.len() - 2]).expect("the duplicated triangle");
+            assert_eq!(hit.primitive.index, 0, "ties go to the smallest id");
+        }
+    }
+}
+
+#[test]
+fn the_tree_owns_its_data() {
+    let tree = {
+        let g = scenes::random_soup(100, 0.5, 4);
+        KdTree::build(&g, &KdTreeOptions::default())
+    };
+    let rays = conformance::random_rays(&tree.bounds(), 1000, 5);
+    assert!(rays.iter().any(|r| tree.intersect(r).is_some()));
+}
