@@ -359,20 +359,26 @@ impl Builder<'_> {
                 Side::Both => straddling.push(prim),
             }
         }
+        // Left events go to new lists; right events are compacted in place.
         let mut left: [Vec<u64>; 3] = Default::default();
-        let mut right: [Vec<u64>; 3] = Default::default();
-        for (axis, list) in events.into_iter().enumerate() {
-            let mut l = Vec::with_capacity(list.len() / 2 + 8);
-            let mut r = Vec::with_capacity(list.len() / 2 + 8);
-            for e in list {
+        let mut right = events;
+        for axis in 0..3 {
+            let list = &mut right[axis];
+            let mut l = Vec::with_capacity(list.len());
+            let mut kept = 0;
+            for i in 0..list.len() {
+                let e = list[i];
                 match self.side[event_primitive(e) as usize] {
                     Side::Left => l.push(e),
-                    Side::Right => r.push(e),
+                    Side::Right => {
+                        list[kept] = e;
+                        kept += 1;
+                    }
                     Side::Both => {}
                 }
             }
+            list.truncate(kept);
             left[axis] = l;
-            right[axis] = r;
         }
         if !straddling.is_empty() {
             let mut left_cell = *cell;
@@ -408,27 +414,25 @@ impl Builder<'_> {
     }
 }
 
-/// Sorts `extra` and merges it into the sorted `list`.
+/// Sorts `extra` and merges it into the sorted `list` (in place, from the back).
 fn merge_into(list: &mut Vec<u64>, extra: &mut [u64]) {
     if extra.is_empty() {
         return;
     }
     extra.sort_unstable();
-    let old = std::mem::take(list);
-    let mut merged = Vec::with_capacity(old.len() + extra.len());
-    let (mut i, mut j) = (0, 0);
-    while i < old.len() && j < extra.len() {
-        if old[i] <= extra[j] {
-            merged.push(old[i]);
-            i += 1;
+    let old_len = list.len();
+    list.resize(old_len + extra.len(), 0);
+    let (mut i, mut j, mut k) = (old_len, extra.len(), list.len());
+    while j > 0 {
+        k -= 1;
+        if i > 0 && list[i - 1] > extra[j - 1] {
+            list[k] = list[i - 1];
+            i -= 1;
         } else {
-            merged.push(extra[j]);
-            j += 1;
+            list[k] = extra[j - 1];
+            j -= 1;
         }
     }
-    merged.extend_from_slice(&old[i..]);
-    merged.extend_from_slice(&extra[j..]);
-    *list = merged;
 }
 
 /// The thesis' trivial split: the middle of the cell, on x, y, z in turn by depth (skipping

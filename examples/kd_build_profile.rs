@@ -1,0 +1,17 @@
+//! Builds the 100k-triangle ladder scene a few times (a target for `perf record`):
+//! `cargo run --release --example kd_build_profile [triangles] [repeats]`.
+
+use turboray::accel::kdtree::{KdTree, KdTreeOptions};
+use turboray::accel::testscenes as scenes;
+
+fn main() {
+    let mut args = std::env::args().skip(1);
+    let n: usize = args.next().and_then(|a| a.parse().ok()).unwrap_or(100_000);
+    let repeats: usize = args.next().and_then(|a| a.parse().ok()).unwrap_or(3);
+    let g = scenes::geometry_from_meshes(vec![scenes::lumpy_sphere(n)]);
+    for _ in 0..repeats {
+        let t = KdTree::build(&g, &KdTreeOptions::default());
+        let s = t.stats();
+        println!("{} triangles: {:.3} s, {} nodes", g.primitive_count(), s.build_seconds, s.nodes);
+    }
+}

@@ -1,0 +1,168 @@
+//! Measurements behind the kd-tree's defaults (single-threaded, wall clock):
+//! `cargo run --release --example kd_measure [build|speed|sweep|all]`.
+
+use std::time::Instant;
+
+use turboray::accel::conformance;
+use turboray::accel::kdtree::{KdTree, KdTreeOptions, SplitMethod, TriangleTest};
+use turboray::accel::list::ListAccelerator;
+use turboray::accel::testscenes as scenes;
+use turboray::accel::Accelerator;
+use turboray::geometry::Geometry;
+use turboray::math::Ray;
+
+/// CPU seconds (user + system) of the calling thread, from /proc (10 ms resolution): less
+/// sensitive than wall-clock time to other processes on a busy machine. Falls back to wall
+/// clock when /proc is unavailable.
+fn thread_cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/thread-self/stat").ok()?;
+    let after = &stat[stat.rfind(')')? + 2..];
+    let fields: Vec<&str> = after.split_whitespace().collect();
+    let utime: f64 = fields.get(11)?.parse().ok()?;
+    let stime: f64 = fields.get(12)?.parse().ok()?;
+    Some((utime + stime) / 100.0)
+}
+
+/// Runs `f`, returning its CPU time (or wall time without /proc) and result.
+fn timed<T>(f: impl FnOnce() -> T) -> (f64, T) {
+    let (cpu0, wall) = (thread_cpu_seconds(), Instant::now());
+    let r = f();
+    match (cpu0, thread_cpu_seconds()) {
+        (Some(a), Some(b)) => (b - a, r),
+        _ => (wall.elapsed().as_secs_f64(), r),
+    }
+}
+
+fn trace(backend: &dyn Accelerator, rays: &[Ray]) -> (f64, usize) {
+    timed(|| rays.iter().filter(|r| backend.intersect(r).is_some()).count())
+}
+
+fn best_of<T>(n: usize, mut f: impl FnMut() -> (f64, T)) -> (f64, T) {
+    let mut best = f();
+    for _ in 1..n {
+        let r = f();
+        if r.0 < best.0 {
+            best = r;
+        }
+    }
+    best
+}
+
+fn bunny() -> Geometry {
+    scenes::load_mesh_geometry(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/bunny.obj"))).expect("bunny")
+}
+
+fn build_times() {
+    println!("== build (one thread, CPU time, best of 3 below 1M) ==");
+    let mut previous: Option<(usize, f64)> = None;
+    for (name, g) in scenes::size_ladder(usize::MAX) {
+        let n = g.primitive_count();
+        let runs = if n >= 1_000_000 { 1 } else { 3 };
+        let (seconds, tree) = best_of(runs, || timed(|| KdTree::build(&g, &KdTreeOptions::default())));
+        let s = tree.stats();
+        let ratio = previous.map(|(pn, ps)| format!(" ({:.1}x time for {:.1}x triangles)", seconds / ps, n as f64 / pn as f64)).unwrap_or_default();
+        println!(
+            "{name}: {n} triangles, build {seconds:.3} s = {:.2} M tri/s{ratio}; {} nodes, {} leaves ({} empty), depth max {} mean {:.1}, {:.2} prims/leaf, {:.1} MB",
+            n as f64 / seconds / 1e6,
+            s.nodes,
+            s.leaves,
+            s.empty_leaves,
+            s.max_depth,
+            s.mean_depth,
+            s.mean_primitives_per_leaf,
+            s.memory_bytes as f64 / 1e6
+        );
+        previous = Some((n, seconds));
+    }
+    let g = bunny();
+    let t = KdTree::build(&g, &KdTreeOptions::default());
+    println!("bunny: {} triangles, build {:.3} s, {:?}", g.primitive_count(), t.stats().build_seconds, t.stats());
+    let t = KdTree::build(&g, &KdTreeOptions { split: SplitMethod::SpatialMedian, ..KdTreeOptions::default() });
+    println!("bunny spatial median: build {:.3} s, {:?}", t.stats().build_seconds, t.stats());
+}
+
+fn speed() {
+    println!("== trace speed (one thread, CPU time, closest hit, best of 3) ==");
+    let g = bunny();
+    let rays = conformance::camera_rays_at(&g.bounds(), 512, 512);
+    let list = ListAccelerator::new(&g);
+    let list_rays = &rays[..4096.min(rays.len())];
+    // An evenly spread subset for the list.
+    let step = rays.len() / 4096;
+    let list_rays: Vec<Ray> = if step > 0 { rays.iter().step_by(step).copied().take(4096).collect() } else { list_rays.to_vec() };
+    let (list_s, list_hits) = trace(&list, &list_rays);
+    let list_rate = list_rays.len() as f64 / list_s;
+    println!("bunny list: {} rays in {list_s:.3} s = {:.0} rays/s ({list_hits} hits)", list_rays.len(), list_rate);
+    for (label, options) in [
+        ("sah watertight", KdTreeOptions::default()),
+        ("sah projection", KdTreeOptions { triangle_test: TriangleTest::Projection, ..KdTreeOptions::default() }),
+        ("median watertight", KdTreeOptions { split: SplitMethod::SpatialMedian, ..KdTreeOptions::default() }),
+        (
+            "median projection",
+            KdTreeOptions { split: SplitMethod::SpatialMedian, triangle_test: TriangleTest::Projection, ..KdTreeOptions::default() },
+        ),
+    ] {
+        let tree = KdTree::build(&g, &options);
+        let (s, hits) = best_of(3, || trace(&tree, &rays));
+        let (ls, _) = trace(&tree, &list_rays);
+        let rate = rays.len() as f64 / s;
+        println!(
+            "bunny kd-tree {label}: {} camera rays in {s:.3} s = {:.2} M rays/s ({hits} hits); vs list on the same {} rays: {:.0}x",
+            rays.len(),
+            rate / 1e6,
+            list_rays.len(),
+            list_s / ls
+        );
+        let (s, n) = timed(|| rays.iter().filter(|r| tree.occluded(r)).count());
+        println!("   occluded: {:.2} M rays/s ({n})", rays.len() as f64 / s / 1e6);
+    }
+    for (name, g) in scenes::size_ladder(1_000_000) {
+        let rays = conformance::camera_rays_at(&g.bounds(), 256, 256);
+        for (label, test) in [("watertight", TriangleTest::Watertight), ("projection", TriangleTest::Projection)] {
+            let tree = KdTree::build(&g, &KdTreeOptions { triangle_test: test, ..KdTreeOptions::default() });
+            let (s, _) = best_of(3, || trace(&tree, &rays));
+            println!("{name} {label}: {:.2} M camera rays/s", rays.len() as f64 / s / 1e6);
+        }
+    }
+}
+
+fn sweep() {
+    println!("== SAH parameter sweep: CPU seconds of build / trace (camera 512² + 262k random rays), one thread ==");
+    let cases: Vec<(String, Geometry)> = vec![("bunny".into(), bunny())]
+        .into_iter()
+        .chain(scenes::size_ladder(100_000).into_iter().skip(2))
+        .chain([("mixed".to_string(), scenes::mixed(5))])
+        .collect();
+    for (name, g) in &cases {
+        let mut rays = conformance::camera_rays_at(&g.bounds(), 512, 512);
+        rays.extend(conformance::random_rays(&g.bounds(), 262_144, 1));
+        for traversal_cost in [10.0, 15.0, 25.0] {
+            for empty_bonus in [0.8, 0.9, 1.0] {
+                for min_leaf_primitives in [1, 2] {
+                    let options = KdTreeOptions { traversal_cost, empty_bonus, min_leaf_primitives, ..KdTreeOptions::default() };
+                    let (build_s, tree) = timed(|| KdTree::build(g, &options));
+                    let (s, _) = best_of(3, || trace(&tree, &rays));
+                    let st = tree.stats();
+                    println!(
+                        "{name} Ct={traversal_cost} Ci=20 bonus={empty_bonus} minleaf={min_leaf_primitives}: build {build_s:.2} s, trace {s:.2} s, {} nodes, {:.1} MB",
+                        st.nodes,
+                        st.memory_bytes as f64 / 1e6
+                    );
+                }
+            }
+        }
+    }
+}
+
+fn main() {
+    let what = std::env::args().nth(1).unwrap_or_else(|| "all".into());
+    if what == "build" || what == "all" {
+        build_times();
+    }
+    if what == "speed" || what == "all" {
+        speed();
+    }
+    if what == "sweep" || what == "all" {
+        sweep();
+    }
+}
