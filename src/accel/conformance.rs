@@ -17,6 +17,9 @@
 //! Both queries are compared: closest hit ([`Accelerator::intersect`]) and occlusion
 //! ([`Accelerator::occluded`]).
 
+// `!(x > 0.0)` is meant: it also rejects NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 
@@ -517,9 +520,8 @@ pub fn rays_on_planes(bounds: &Aabb, planes: &[(usize, f32)], count: usize, seed
             origin[axis] = value;
             let target = rng.point_in(lo, hi);
             let mut d = target - origin;
-            match rng.below(3) {
-                0 => d[axis] = if rng.below(2) == 0 { 0.0 } else { -0.0 },
-                _ => {}
+            if rng.below(3) == 0 {
+                d[axis] = if rng.below(2) == 0 { 0.0 } else { -0.0 };
             }
             if d == Vec3::ZERO || d.abs().max_element() == 0.0 {
                 d[(axis + 1) % 3] = 1.0;

@@ -133,6 +133,7 @@ impl ProjectionTriangle {
     /// double precision and rounded once. A triangle whose projected area is zero (or whose
     /// coordinates are not finite) gets `k = 3` and is never hit.
     #[must_use]
+    #[allow(clippy::neg_cmp_op_on_partial_ord)] // NaN-rejecting on purpose
     pub fn new(a: Vec3, b: Vec3, c: Vec3) -> Self {
         let degenerate = Self { n_u: 0.0, n_v: 0.0, n_d: 0.0, b_u: 0.0, b_v: 0.0, b_d: 0.0, c_u: 0.0, c_v: 0.0, c_d: 0.0, k: 3 };
         let a = a.as_dvec3();
@@ -191,6 +192,7 @@ impl ProjectionTriangle {
 /// to the plane never hits.
 #[must_use]
 #[inline]
+#[allow(clippy::neg_cmp_op_on_partial_ord)] // NaN-rejecting on purpose
 pub fn intersect_projection(ray: &Ray, tri: &ProjectionTriangle) -> Option<(f32, f32, f32)> {
     let (k, u, v) = match tri.k {
         0 => (0, 1, 2),

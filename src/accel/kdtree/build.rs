@@ -7,9 +7,11 @@
 //! the events. Splitting a node partitions its lists in order (primitives entirely on one
 //! side keep their events); primitives that straddle the plane are clipped to both child
 //! cells (Sutherland–Hodgman), their new events sorted and merged in. Nothing is sorted
-//! again, so every level costs linear time.
+//! again, so every level costs linear time. The top levels build their two subtrees in
+//! parallel (rayon); the result does not depend on the number of threads.
 
 use glam::Vec3;
+use rayon::prelude::*;
 
 use super::node::{Node, MAX_NODE_INDEX};
 use super::{KdTreeOptions, SplitMethod};
@@ -204,9 +206,25 @@ pub(super) fn build(primitives: &[BuildPrimitive], root: Aabb, options: &KdTreeO
             count += 1;
         }
     }
-    for list in &mut events {
-        list.sort_unstable();
-    }
+    events.par_iter_mut().for_each(|list| list.sort_unstable());
+    build_subtree(primitives, options, max_depth, events, count, root, 0)
+}
+
+/// Subtrees with more primitives than this are built in parallel (rayon) down to
+/// [`PARALLEL_DEPTH`]; below, one thread builds the whole subtree.
+const PARALLEL_PRIMITIVES: usize = 20_000;
+const PARALLEL_DEPTH: usize = 6;
+
+/// Builds the subtree of a node with local node and reference indices.
+fn build_subtree(
+    primitives: &[BuildPrimitive],
+    options: &KdTreeOptions,
+    max_depth: usize,
+    events: [Vec<u64>; 3],
+    count: usize,
+    cell: Aabb,
+    depth: usize,
+) -> Built {
     let mut builder = Builder {
         primitives,
         options,
@@ -215,13 +233,44 @@ pub(super) fn build(primitives: &[BuildPrimitive], root: Aabb, options: &KdTreeO
         references: Vec::new(),
         side: vec![Side::Both; primitives.len()],
     };
-    builder.node(events, count, root, 0);
-    Built { nodes: builder.nodes, references: builder.references }
+    let parallel = count > PARALLEL_PRIMITIVES && depth < PARALLEL_DEPTH && rayon::current_num_threads() > 1;
+    let plane = if parallel { builder.choose_plane(&events, count, &cell, depth) } else { None };
+    let Some(plane) = plane else {
+        builder.node(events, count, cell, depth);
+        return Built { nodes: builder.nodes, references: builder.references };
+    };
+    let (left_events, left_count, right_events, right_count) = builder.split(events, &cell, plane);
+    drop(builder);
+    let mut left_cell = cell;
+    left_cell.max[plane.axis] = plane.position;
+    let mut right_cell = cell;
+    right_cell.min[plane.axis] = plane.position;
+    let (left, right) = rayon::join(
+        || build_subtree(primitives, options, max_depth, left_events, left_count, left_cell, depth + 1),
+        || build_subtree(primitives, options, max_depth, right_events, right_count, right_cell, depth + 1),
+    );
+    // Concatenate: this node, the left subtree, the right subtree, with indices shifted.
+    let mut nodes = Vec::with_capacity(1 + left.nodes.len() + right.nodes.len());
+    let right_start = 1 + left.nodes.len();
+    nodes.push(Node::inner(plane.axis, plane.position, right_start as u32));
+    let shift = |n: Node, node_offset: usize, reference_offset: usize| {
+        if n.is_leaf() {
+            Node::leaf((n.primitive_offset() + reference_offset) as u32, n.primitive_count() as u32)
+        } else {
+            Node::inner(n.axis(), n.split(), (n.right_child() + node_offset) as u32)
+        }
+    };
+    nodes.extend(left.nodes.iter().map(|&n| shift(n, 1, 0)));
+    nodes.extend(right.nodes.iter().map(|&n| shift(n, right_start, left.references.len())));
+    let mut references = left.references;
+    references.extend_from_slice(&right.references);
+    Built { nodes, references }
 }
 
 impl Builder<'_> {
-    fn node(&mut self, events: [Vec<u64>; 3], count: usize, cell: Aabb, depth: usize) {
-        let plane = if depth >= self.max_depth
+    /// The plane to split a node at, or `None` for a leaf.
+    fn choose_plane(&self, events: &[Vec<u64>; 3], count: usize, cell: &Aabb, depth: usize) -> Option<Plane> {
+        if depth >= self.max_depth
             || count <= self.options.min_leaf_primitives
             || count == 0
             // Keep every index representable (never reached in practice).
@@ -231,10 +280,14 @@ impl Builder<'_> {
             None
         } else {
             match self.options.split {
-                SplitMethod::Sah => self.sah_plane(&events, count, &cell),
-                SplitMethod::SpatialMedian => spatial_median_plane(&cell, depth),
+                SplitMethod::Sah => self.sah_plane(events, count, cell),
+                SplitMethod::SpatialMedian => spatial_median_plane(cell, depth),
             }
-        };
+        }
+    }
+
+    fn node(&mut self, events: [Vec<u64>; 3], count: usize, cell: Aabb, depth: usize) {
+        let plane = self.choose_plane(&events, count, &cell, depth);
         let Some(plane) = plane else {
             self.leaf(&events[0]);
             return;
@@ -286,19 +339,13 @@ impl Builder<'_> {
             let mut i = 0;
             while i < list.len() {
                 let key = list[i] >> 32;
-                let (mut ends, mut planars, mut starts) = (0usize, 0usize, 0usize);
-                while i < list.len() && list[i] >> 32 == key && event_kind(list[i]) == END {
-                    ends += 1;
+                // Counts of end, planar and start events at this position.
+                let mut counts = [0usize; 4];
+                while i < list.len() && list[i] >> 32 == key {
+                    counts[event_kind(list[i]) as usize] += 1;
                     i += 1;
                 }
-                while i < list.len() && list[i] >> 32 == key && event_kind(list[i]) == PLANAR {
-                    planars += 1;
-                    i += 1;
-                }
-                while i < list.len() && list[i] >> 32 == key && event_kind(list[i]) == START {
-                    starts += 1;
-                    i += 1;
-                }
+                let [ends, planars, starts, _] = counts;
                 let position = from_order_bits(key as u32);
                 right -= planars + ends;
                 if position > lo && position < hi {
@@ -330,20 +377,21 @@ impl Builder<'_> {
     /// Splits the node's events by `plane`: (left events, left count, right events, right count).
     fn split(&mut self, events: [Vec<u64>; 3], cell: &Aabb, plane: Plane) -> ([Vec<u64>; 3], usize, [Vec<u64>; 3], usize) {
         let p = plane.position;
-        // Classify: everything straddles until its events on the split axis say otherwise.
-        for &e in &events[plane.axis] {
-            self.side[event_primitive(e) as usize] = Side::Both;
-        }
+        // Classify in one pass: a primitive's start event comes before its end event, so
+        // the start sets "right" or "both" and the end may then say "left".
         for &e in &events[plane.axis] {
             let x = event_position(e);
             let prim = event_primitive(e) as usize;
             match event_kind(e) {
-                END if x <= p => self.side[prim] = Side::Left,
-                START if x >= p => self.side[prim] = Side::Right,
-                PLANAR => {
+                START => self.side[prim] = if x >= p { Side::Right } else { Side::Both },
+                END => {
+                    if x <= p {
+                        self.side[prim] = Side::Left;
+                    }
+                }
+                _ => {
                     self.side[prim] = if x < p || (x == p && plane.planar_left) { Side::Left } else { Side::Right };
                 }
-                _ => {}
             }
         }
         let mut straddling = Vec::new();
@@ -451,7 +499,7 @@ mod tests {
 
     #[test]
     fn event_packing_sorts_by_position_then_kind() {
-        let mut e = vec![
+        let mut e = [
             event(1.0, START, 5),
             event(-2.0, END, 1),
             event(1.0, END, 9),

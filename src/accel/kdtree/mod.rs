@@ -9,6 +9,9 @@
 //! ties go to the smallest [`PrimitiveId`], as in the list), the same `t`, `u`, `v` with the
 //! watertight test.
 
+// `!(x > 0.0)` is meant throughout the tree's code: it also rejects NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 mod build;
 mod node;
 mod traverse;
@@ -72,14 +75,17 @@ pub struct KdTreeOptions {
 }
 
 impl Default for KdTreeOptions {
-    /// The settings chosen by measurement (see the crate's ARCHITECTURE notes / bench):
-    /// traversal 15, intersection 20, empty bonus 0.8, automatic depth, SAH, watertight,
-    /// leaves at 1 primitive or fewer.
+    /// The settings chosen by measurement (`cargo run --release --example kd_measure
+    /// sweep`: CPU time of 262k camera + 262k random rays on the bunny, a 100k-triangle
+    /// mesh and a mixed scene): traversal 25, intersection 20, empty bonus 0.9, automatic
+    /// depth, SAH, watertight test, leaves at 1 primitive or fewer. Against the
+    /// literature's 15 / 20 / 0.8 they trace as fast or slightly faster (within 5 %), build
+    /// about 25 % faster and use 25–45 % less memory (half the nodes).
     fn default() -> Self {
         Self {
-            traversal_cost: 15.0,
+            traversal_cost: 25.0,
             intersection_cost: 20.0,
-            empty_bonus: 0.8,
+            empty_bonus: 0.9,
             max_depth: None,
             split: SplitMethod::Sah,
             triangle_test: TriangleTest::Watertight,
