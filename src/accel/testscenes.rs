@@ -61,13 +61,13 @@ impl TestRng {
 /// An object holding `shape` with material 0 and the identity texture space.
 #[must_use]
 pub fn object(shape: Shape) -> Object {
-    Object { shape, material: 0, object_from_world: RigidTransform::IDENTITY }
+    Object { shape, material: 0, object_from_world: RigidTransform::IDENTITY, motion: None }
 }
 
 /// A geometry of one object per mesh.
 #[must_use]
 pub fn geometry_from_meshes(meshes: Vec<Mesh>) -> Geometry {
-    Geometry { objects: meshes.into_iter().map(|m| object(Shape::Mesh(m))).collect() }
+    Geometry { objects: meshes.into_iter().map(|m| object(Shape::Mesh(m))).collect(), ..Geometry::default() }
 }
 
 /// A mesh without normals or texture coordinates.
@@ -157,7 +157,7 @@ pub fn random_spheres(count: usize, max_radius: f32, seed: u64) -> Geometry {
             object(Shape::Sphere(Sphere { center, radius, world_from_object: RigidTransform::translation(center) }))
         })
         .collect();
-    Geometry { objects }
+    Geometry { objects, ..Geometry::default() }
 }
 
 /// `count` long, thin triangles crossing the cube [−1, 1]³ in random directions (each
