@@ -4,6 +4,8 @@
 //! queries with the same [`Hit`]s (same primitive ids, same barycentrics), so their results
 //! can be compared ray by ray (see `turboray compare`).
 
+#[cfg(any(feature = "embree", feature = "embree4"))]
+pub mod embree;
 pub mod list;
 
 pub use crate::geometry::{Hit, PrimitiveId};
@@ -53,7 +55,7 @@ impl AcceleratorKind {
         match self {
             AcceleratorKind::List => true,
             AcceleratorKind::KdTree => false,
-            AcceleratorKind::Embree => false,
+            AcceleratorKind::Embree => cfg!(any(feature = "embree", feature = "embree4")),
         }
     }
 }
