@@ -757,7 +757,7 @@ impl Accelerator for EmbreeAccelerator {
                 return None;
             }
             let t = rayhit.ray.tfar;
-            if !(t < ray.t_max) {
+            if t >= ray.t_max || t.is_nan() {
                 return None;
             }
             if t > ray.t_min {
@@ -773,7 +773,8 @@ impl Accelerator for EmbreeAccelerator {
     fn occluded(&self, ray: &Ray) -> bool {
         let Some((t_min, t_max)) = Self::segment(ray) else { return false };
         let (tnear, tfar) = (next_up(t_min), next_down(t_max));
-        if !(tnear <= tfar) {
+        // Neither is NaN (`segment` checked the interval).
+        if tnear > tfar {
             return false;
         }
         let mut embree_ray = Self::embree_ray(ray, tnear, tfar);
