@@ -29,8 +29,13 @@ mod embree3 {
                            or point EMBREE_DIR at an Embree 3 prefix, or build without Embree \
                            using `--no-default-features`";
 
-    /// Prints the one-sentence reason and stops the build script with a failure.
-    fn fail(sentence: &str) -> ! {
+    /// Prints the one-sentence reason (and, on a line of its own, the underlying tool's
+    /// detail, cut to 300 characters) and stops the build script with a failure.
+    fn fail(sentence: &str, detail: Option<&str>) -> ! {
+        if let Some(detail) = detail {
+            let short: String = detail.chars().take(300).collect();
+            eprintln!("detail: {short}");
+        }
         println!("cargo:warning={sentence}");
         eprintln!("error: {sentence}");
         std::process::exit(1);
@@ -76,10 +81,13 @@ mod embree3 {
         let header = include_dir.join("embree3").join("rtcore.h");
         println!("cargo:rerun-if-changed={}", header.display());
         if !header.is_file() {
-            fail(&format!(
-                "turboray's `embree` feature needs the Embree 3 headers, but {} does not exist: {INSTALL}.",
-                header.display()
-            ));
+            fail(
+                &format!(
+                    "turboray's `embree` feature needs the Embree 3 headers, but {} does not exist: {INSTALL}.",
+                    header.display()
+                ),
+                None,
+            );
         }
         if let Some(prefix) = &prefix {
             let lib_dir = prefix.join("lib");
@@ -115,25 +123,25 @@ mod embree3 {
         std::panic::set_hook(previous_hook);
         let bindings = match generated {
             Ok(Ok(bindings)) => bindings,
-            Ok(Err(error)) => fail(&format!(
-                "bindgen could not read the Embree 3 headers in {} ({error}): {INSTALL}.",
-                include_dir.display()
-            )),
+            Ok(Err(error)) => fail(
+                &format!("bindgen could not read the Embree 3 headers in {}: {INSTALL}.", include_dir.display()),
+                Some(&error.to_string()),
+            ),
             Err(panic) => {
                 let reason = panic
                     .downcast_ref::<String>()
                     .cloned()
                     .or_else(|| panic.downcast_ref::<&str>().map(|s| (*s).to_owned()))
                     .unwrap_or_else(|| "unknown reason".to_owned());
-                fail(&format!(
-                    "bindgen could not run because libclang is missing ({}): {INSTALL}.",
-                    reason.lines().next().unwrap_or_default()
-                ))
+                fail(
+                    &format!("bindgen could not load libclang, which it needs to read the Embree 3 headers: {INSTALL}."),
+                    Some(&reason),
+                )
             }
         };
         let out = PathBuf::from(std::env::var_os("OUT_DIR").unwrap_or_default()).join("embree3_bindings.rs");
         if let Err(error) = bindings.write_to_file(&out) {
-            fail(&format!("could not write the Embree 3 bindings to {} ({error}).", out.display()));
+            fail(&format!("could not write the Embree 3 bindings to {}.", out.display()), Some(&error.to_string()));
         }
     }
 }
