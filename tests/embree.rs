@@ -591,6 +591,44 @@ fn a_triangle_naming_a_missing_vertex_is_an_error_not_a_crash() {
     );
 }
 
+/// Shapes the list backend can never hit (zero-area and non-finite triangles, spheres with
+/// a non-finite centre or a radius of 0) build without error and are never hit by Embree
+/// either, while the valid shapes next to them still are.
+#[test]
+fn degenerate_and_non_finite_shapes_are_never_hit() {
+    let nan = f32::NAN;
+    let inf = f32::INFINITY;
+    let objects = vec![
+        mesh_object(
+            vec![
+                Vec3::new(-1.0, -1.0, 1.0), Vec3::new(1.0, -1.0, 1.0), Vec3::new(0.0, 1.0, 1.0),
+                Vec3::new(-1.0, -1.0, 0.5), Vec3::new(1.0, 1.0, 0.5), Vec3::new(0.0, 0.0, 0.5),
+                Vec3::new(nan, 0.0, 0.7), Vec3::new(inf, 1.0, 0.7), Vec3::new(-1.0, -1.0, 0.7),
+            ],
+            vec![[0, 1, 2], [3, 4, 5], [6, 7, 8]],
+        ),
+        sphere_object(Vec3::new(nan, 0.0, 0.3), 0.5),
+        sphere_object(Vec3::new(0.0, 0.0, 0.3), 0.0),
+        sphere_object(Vec3::new(3.0, 0.0, 0.0), 0.5),
+    ];
+    let (geometry, embree) = build(objects);
+    let list = ListAccelerator::new(&geometry);
+    let mut rng = Rng(8);
+    for _ in 0..20_000 {
+        let ray = Ray::new(Vec3::new(rng.range(-1.0, 4.0), rng.range(-1.0, 1.0), -1.0), Vec3::Z + 0.1 * rng.unit_vector());
+        let (l, e) = (list.intersect(&ray), embree.intersect(&ray));
+        compare_hit(&geometry, &ray, l, e).unwrap_or_else(|why| panic!("{ray:?}: {why}"));
+        if let Some(hit) = e {
+            assert!(
+                hit.primitive == PrimitiveId { object: 0, index: 0 } || hit.primitive.object == 3,
+                "hit a degenerate shape: {hit:?}"
+            );
+        }
+    }
+    let straight = Ray::new(Vec3::new(0.0, -0.25, -1.0), Vec3::Z);
+    assert_eq!(embree.intersect(&straight).map(|h| h.primitive), Some(PrimitiveId { object: 0, index: 0 }));
+}
+
 #[test]
 fn queries_from_rayon_threads_match_single_threaded_ones() {
     let mut rng = Rng(7);

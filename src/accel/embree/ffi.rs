@@ -164,24 +164,41 @@ pub const fn soa_index(field: usize, n: usize, lane: usize) -> usize {
     field * n + lane
 }
 
-/// Field numbers for [`soa_index`].
+/// Field numbers for [`soa_index`], named after the `RTCRayHit` members they stand for.
 pub mod field {
+    /// `ray.org_x` (f32)
     pub const ORG_X: usize = 0;
+    /// `ray.org_y` (f32)
     pub const ORG_Y: usize = 1;
+    /// `ray.org_z` (f32)
     pub const ORG_Z: usize = 2;
+    /// `ray.tnear` (f32)
     pub const TNEAR: usize = 3;
+    /// `ray.dir_x` (f32)
     pub const DIR_X: usize = 4;
+    /// `ray.dir_y` (f32)
     pub const DIR_Y: usize = 5;
+    /// `ray.dir_z` (f32)
     pub const DIR_Z: usize = 6;
+    /// `ray.time` (f32)
     pub const TIME: usize = 7;
+    /// `ray.tfar` (f32)
     pub const TFAR: usize = 8;
+    /// `hit.Ng_x` (f32)
     pub const NG_X: usize = 12;
+    /// `hit.Ng_y` (f32)
     pub const NG_Y: usize = 13;
+    /// `hit.Ng_z` (f32)
     pub const NG_Z: usize = 14;
+    /// `hit.u` (f32)
     pub const U: usize = 15;
+    /// `hit.v` (f32)
     pub const V: usize = 16;
+    /// `hit.primID` (u32)
     pub const PRIM_ID: usize = 17;
+    /// `hit.geomID` (u32)
     pub const GEOM_ID: usize = 18;
+    /// `hit.instID[0]` (u32)
     pub const INST_ID: usize = 19;
 }
 
