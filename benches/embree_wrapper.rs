@@ -7,13 +7,16 @@
 //! interval post-check). After criterion's two benchmarks, `main` also times both loops
 //! alternately (median of 15 rounds) and prints the ratio wrapper / raw.
 //!
+//! A third benchmark shows what `TriangleTest::Watertight` (Embree's BVH, turboray's own
+//! triangle test in user-geometry callbacks) costs against Embree's native triangles.
+//!
 //! Run: `cargo bench --bench embree_wrapper`.
 
 use std::hint::black_box;
 use std::time::Instant;
 
 use criterion::{criterion_group, Criterion, Throughput};
-use turboray::accel::embree::{ffi, EmbreeAccelerator};
+use turboray::accel::embree::{ffi, Device, EmbreeAccelerator, TriangleTest};
 use turboray::accel::Accelerator;
 use turboray::geometry::{Geometry, Object, Shape};
 use turboray::math::{Ray, RigidTransform, Vec3};
@@ -22,6 +25,7 @@ const SIDE: usize = 256;
 
 struct Setup {
     accelerator: EmbreeAccelerator,
+    geometry: Geometry,
     rays: Vec<Ray>,
 }
 
@@ -44,7 +48,7 @@ fn setup() -> Setup {
             rays.push(Ray::new(eye, center + sx * right + sy * up - eye));
         }
     }
-    Setup { accelerator, rays }
+    Setup { accelerator, geometry, rays }
 }
 
 /// The safe path: returns the number of hits and the sum of their t (so nothing is elided).
@@ -102,7 +106,9 @@ fn raw(scene: ffi::RTCScene, rays: &[Ray]) -> (usize, f32) {
 }
 
 fn bench(c: &mut Criterion) {
-    let Setup { accelerator, rays } = setup();
+    let Setup { accelerator, geometry, rays } = setup();
+    let watertight = EmbreeAccelerator::build_with(&Device::new().expect("device"), &geometry, TriangleTest::Watertight)
+        .expect("Embree builds the bunny as user geometry");
     let scene = accelerator.raw_scene();
     let (w, r) = (wrapper(&accelerator, &rays), raw(scene, &rays));
     assert_eq!(w.0, r.0, "both paths must hit the same rays");
@@ -111,6 +117,7 @@ fn bench(c: &mut Criterion) {
     group.throughput(Throughput::Elements(rays.len() as u64));
     group.bench_function("wrapper_intersect", |b| b.iter(|| wrapper(&accelerator, &rays)));
     group.bench_function("raw_rtcIntersect1", |b| b.iter(|| raw(scene, &rays)));
+    group.bench_function("wrapper_intersect_watertight_user_geometry", |b| b.iter(|| wrapper(&watertight, &rays)));
     group.finish();
 }
 
@@ -118,7 +125,7 @@ fn bench(c: &mut Criterion) {
 /// other processes hits both alike) and prints the ratio wrapper / raw: of the fastest
 /// runs, and the median of the per-pair ratios.
 fn ratio() {
-    let Setup { accelerator, rays } = setup();
+    let Setup { accelerator, rays, .. } = setup();
     let scene = accelerator.raw_scene();
     let time = |f: &dyn Fn() -> (usize, f32)| {
         let start = Instant::now();

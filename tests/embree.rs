@@ -21,7 +21,7 @@
 #![cfg(feature = "embree")]
 
 use rayon::prelude::*;
-use turboray::accel::embree::{Device, EmbreeAccelerator, EmbreeError};
+use turboray::accel::embree::{Device, EmbreeAccelerator, EmbreeError, TriangleTest};
 use turboray::accel::list::ListAccelerator;
 use turboray::accel::Accelerator;
 use turboray::geometry::{Geometry, Hit, Mesh, Object, PrimitiveId, Shape, Sphere};
@@ -457,6 +457,49 @@ fn axis_aligned_boxes_and_signed_zero_directions_agree_with_list() {
     assert!(tally.hits > rays.len() / 10, "{tally:?}");
 }
 
+/// With [`TriangleTest::Watertight`] Embree runs the list backend's own tests: every hit
+/// must be identical (t, primitive, barycentrics, bit for bit) up to exact ties, and every
+/// occlusion answer equal, on random and on axis-aligned rays, with finite intervals.
+#[test]
+fn the_watertight_test_matches_the_list_backend_exactly() {
+    let mut rng = Rng(9);
+    let mut objects = triangle_soup(&mut rng, 600, 2);
+    objects.extend(random_spheres(&mut rng, 60));
+    for i in 0..3 {
+        let min = Vec3::new(i as f32 - 1.5, -0.25, -0.25);
+        let mesh = box_mesh(min, min + Vec3::splat(0.5));
+        objects.push(mesh_object(mesh.positions, mesh.triangles));
+    }
+    let geometry = Geometry { objects };
+    let device = Device::new().expect("device");
+    let embree = EmbreeAccelerator::build_with(&device, &geometry, TriangleTest::Watertight).expect("build");
+    let list = ListAccelerator::new(&geometry);
+    let mut rays = rays_toward(&mut rng, 40_000, 3.0, 1.0);
+    for ray in rays_toward(&mut rng, 20_000, 3.0, 1.0) {
+        let t_min = rng.range(0.0, 0.6);
+        rays.push(Ray { t_min, t_max: t_min + rng.range(0.0, 1.0), ..ray });
+    }
+    let axes = [Vec3::X, Vec3::Y, Vec3::Z, -Vec3::X, -Vec3::Y, -Vec3::Z];
+    for _ in 0..20_000 {
+        rays.push(Ray::new((rng.point(-2.0, 2.0) * 4.0).round() / 4.0, axes[rng.index(6)]));
+    }
+    let mismatches: Vec<String> = rays
+        .par_iter()
+        .filter_map(|ray| {
+            let (l, e) = (list.intersect(ray), embree.intersect(ray));
+            let same = match (l, e) {
+                (None, None) => true,
+                (Some(l), Some(e)) if l.primitive == e.primitive => l == e,
+                (Some(l), Some(e)) => geometry.intersect_primitive(e.primitive, ray) == Some(e) && e.t == l.t,
+                _ => false,
+            };
+            let occluded_same = list.occluded(ray) == embree.occluded(ray);
+            (!same || !occluded_same).then(|| format!("{ray:?}: list {l:?} embree {e:?}, occluded same: {occluded_same}"))
+        })
+        .collect();
+    assert!(mismatches.is_empty(), "{} mismatches, first: {:#?}", mismatches.len(), &mismatches[..mismatches.len().min(5)]);
+}
+
 #[test]
 fn open_interval_ends_are_excluded_and_hits_behind_them_found() {
     // Two parallel squares at z = 1 and z = 2, a sphere hit at t = 4 and t = 6 along the ray.
@@ -512,12 +555,29 @@ fn open_interval_ends_are_excluded_and_hits_behind_them_found() {
 /// that rate instead of pretending it is zero.
 #[test]
 fn rays_from_inside_closed_meshes_never_escape_through_edges() {
+    let (vertex_escapes, vertex_rays) = leak_test(TriangleTest::Embree);
+    // Measured: 19 of 41 088 (icosphere), 0 of 512 (box). Allow 0.2%.
+    assert!(vertex_escapes * 500 <= vertex_rays, "{vertex_escapes} of {vertex_rays} vertex rays escaped");
+}
+
+/// With the watertight triangle test no ray escapes, not even through a vertex.
+#[test]
+fn with_the_watertight_test_rays_never_escape_even_through_vertices() {
+    let (vertex_escapes, vertex_rays) = leak_test(TriangleTest::Watertight);
+    assert_eq!(vertex_escapes, 0, "{vertex_escapes} of {vertex_rays} vertex rays escaped");
+}
+
+/// Shoots the rays, asserts that none escapes through an edge, returns (vertex escapes,
+/// vertex rays).
+fn leak_test(triangle_test: TriangleTest) -> (usize, usize) {
     const EDGE_RAYS_PER_ORIGIN: usize = 8_000;
     let sphere = icosphere(3, 1.0);
     let cube = box_mesh(Vec3::splat(-1.0), Vec3::new(1.0, 2.0, 3.0));
     let (mut edge_rays, mut vertex_rays, mut vertex_escapes) = (0usize, 0usize, 0usize);
     for mesh in [sphere, cube] {
-        let (geometry, embree) = build(vec![object(Shape::Mesh(mesh.clone()))]);
+        let geometry = Geometry { objects: vec![object(Shape::Mesh(mesh.clone()))] };
+        let device = Device::new().expect("device");
+        let embree = EmbreeAccelerator::build_with(&device, &geometry, triangle_test).expect("build");
         let mut edges: Vec<(u32, u32)> = mesh
             .triangles
             .iter()
@@ -547,7 +607,7 @@ fn rays_from_inside_closed_meshes_never_escape_through_edges() {
             })
             .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
         eprintln!(
-            "closed mesh of {} triangles: {edge_escapes} of {} edge rays and {vertex_escaped} of {} vertex rays escaped",
+            "{triangle_test:?}: closed mesh of {} triangles: {edge_escapes} of {} edge rays and {vertex_escaped} of {} vertex rays escaped",
             mesh.triangles.len(),
             origins.len() * EDGE_RAYS_PER_ORIGIN,
             origins.len() * mesh.positions.len()
@@ -558,8 +618,7 @@ fn rays_from_inside_closed_meshes_never_escape_through_edges() {
         vertex_escapes += vertex_escaped;
     }
     assert!(edge_rays >= 1_000_000, "only {edge_rays} rays");
-    // Measured: 19 of 41 088 (icosphere), 0 of 512 (box). Allow 0.2%.
-    assert!(vertex_escapes * 500 <= vertex_rays, "{vertex_escapes} of {vertex_rays} vertex rays escaped");
+    (vertex_escapes, vertex_rays)
 }
 
 // ---------------------------------------------------------------------------------------

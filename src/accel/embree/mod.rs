@@ -5,9 +5,10 @@
 //! * [`SceneBuilder`] owns a scene that is being built; [`SceneBuilder::commit`] turns it
 //!   into an [`EmbreeAccelerator`], a committed scene that can only be queried. The two are
 //!   different types, so a scene is never queried before it is committed nor changed after.
-//! * Triangle meshes become Embree triangle geometry over copies of their buffers; spheres
-//!   become one user geometry whose callbacks run [`crate::geometry::sphere::intersect`], the
-//!   sphere test every backend shares.
+//! * Triangle meshes become Embree triangle geometry over copies of their buffers (or, with
+//!   [`TriangleTest::Watertight`], user geometry running the list backend's watertight test);
+//!   spheres become one user geometry whose callbacks run
+//!   [`crate::geometry::sphere::intersect`], the sphere test every backend shares.
 //! * Hits come back as turboray [`PrimitiveId`]s (`geomID`/`primID` are mapped back to
 //!   object and triangle index), so they can be compared with the list backend directly.
 //!
@@ -39,7 +40,7 @@ use std::sync::{Arc, Mutex};
 use glam::Vec3;
 
 use crate::accel::Accelerator;
-use crate::geometry::{sphere, Geometry, Hit, Mesh, PrimitiveId, Shape};
+use crate::geometry::{sphere, triangle, Geometry, Hit, Mesh, PrimitiveId, Shape};
 use crate::math::Ray;
 
 /// How many times [`EmbreeAccelerator::intersect`] re-asks Embree when the closest hit it
@@ -301,6 +302,36 @@ impl Drop for GeometryHandle {
     }
 }
 
+/// How the triangles of meshes are intersected.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum TriangleTest {
+    /// Embree's own triangle geometry in robust mode: the fast path. Watertight across
+    /// shared edges; a ray aimed exactly at a shared vertex can slip through (Embree 3.13.5:
+    /// 19 of 41 088 such rays from inside a closed icosphere, 0 of over a million aimed at
+    /// its edges). Hits agree with the list backend to rounding.
+    #[default]
+    Embree,
+    /// User geometry whose callbacks run [`crate::geometry::triangle::intersect_watertight`],
+    /// the list backend's test: the same t and barycentrics as the list backend, watertight
+    /// at vertices too, but slower (Embree's BVH, Rust's per-triangle test).
+    Watertight,
+}
+
+/// A mesh of the watertight user geometry, as its callbacks see it.
+#[derive(Debug)]
+struct WatertightMesh {
+    positions: Vec<Vec3>,
+    triangles: Vec<[u32; 3]>,
+}
+
+impl WatertightMesh {
+    #[inline]
+    fn corners(&self, index: u32) -> [Vec3; 3] {
+        let [a, b, c] = self.triangles[index as usize];
+        [self.positions[a as usize], self.positions[b as usize], self.positions[c as usize]]
+    }
+}
+
 /// One sphere of the user geometry, as its callbacks see it.
 #[derive(Clone, Copy, Debug)]
 struct SpherePrimitive {
@@ -325,6 +356,11 @@ pub struct SceneBuilder {
     scene: SceneHandle,
     geometries: Vec<Option<GeometryKind>>,
     spheres: Vec<SpherePrimitive>,
+    // Boxed on purpose: Embree holds pointers to each mesh, which must not move when the
+    // vector grows.
+    #[allow(clippy::vec_box)]
+    watertight_meshes: Vec<Box<WatertightMesh>>,
+    triangle_test: TriangleTest,
     device: Device,
 }
 
@@ -333,6 +369,7 @@ impl std::fmt::Debug for SceneBuilder {
         f.debug_struct("SceneBuilder")
             .field("geometries", &self.geometries.len())
             .field("spheres", &self.spheres.len())
+            .field("triangle_test", &self.triangle_test)
             .finish_non_exhaustive()
     }
 }
@@ -355,12 +392,28 @@ impl SceneBuilder {
         // SAFETY: a live scene that is not being committed.
         unsafe { ffi::rtcSetSceneFlags(scene.0, ffi::RTCSceneFlags::ROBUST) };
         device.check()?;
-        Ok(Self { scene, geometries: Vec::new(), spheres: Vec::new(), device: device.clone() })
+        Ok(Self {
+            scene,
+            geometries: Vec::new(),
+            spheres: Vec::new(),
+            watertight_meshes: Vec::new(),
+            triangle_test: TriangleTest::default(),
+            device: device.clone(),
+        })
+    }
+
+    /// Sets how the meshes added from now on are intersected (default
+    /// [`TriangleTest::Embree`]).
+    #[must_use]
+    pub fn with_triangle_test(mut self, test: TriangleTest) -> Self {
+        self.triangle_test = test;
+        self
     }
 
     /// Adds the triangles of `mesh` as object `object`: hits on triangle `i` are reported as
-    /// `PrimitiveId { object, index: i }` with Embree's (= turboray's) barycentrics. The
-    /// vertex and index data are copied; a mesh without triangles adds nothing.
+    /// `PrimitiveId { object, index: i }` with Embree's (= turboray's) barycentrics, by the
+    /// builder's [`TriangleTest`]. The vertex and index data are copied; a mesh without
+    /// triangles adds nothing.
     ///
     /// # Errors
     /// [`EmbreeError::VertexIndexOutOfRange`] if a triangle names a missing vertex,
@@ -381,6 +434,9 @@ impl SceneBuilder {
         }
         if u32::try_from(mesh.triangles.len()).is_err() {
             return Err(EmbreeError::TooMany { object, count: mesh.triangles.len(), what: "triangles" });
+        }
+        if self.triangle_test == TriangleTest::Watertight {
+            return self.add_watertight_mesh(object, mesh);
         }
         let device = self.device.clone();
         // SAFETY: a live device; the geometry type exists in every version.
@@ -409,6 +465,50 @@ impl SceneBuilder {
         self.attach(geometry, GeometryKind::Mesh { object })
     }
 
+    /// A mesh as user geometry over a copy of its data (validated by `add_mesh`).
+    fn add_watertight_mesh(&mut self, object: u32, mesh: &Mesh) -> Result<(), EmbreeError> {
+        let data = Box::new(WatertightMesh { positions: mesh.positions.clone(), triangles: mesh.triangles.clone() });
+        let count = data.triangles.len() as u32; // checked to fit by `add_mesh`
+        let user = std::ptr::from_ref::<WatertightMesh>(&data).cast_mut().cast::<c_void>();
+        let geometry = self.new_user_geometry(count, user, Some(triangle_bounds), Some(triangle_intersect), Some(triangle_occluded))?;
+        // The box moves into the list; its heap data, which `user` points to, does not.
+        self.watertight_meshes.push(data);
+        self.attach(geometry, GeometryKind::Mesh { object })
+    }
+
+    /// A user geometry of `count` primitives with the three callbacks and `user` as their
+    /// data.
+    fn new_user_geometry(
+        &self,
+        count: u32,
+        user: *mut c_void,
+        bounds: ffi::RTCBoundsFunction,
+        intersect: ffi::RTCIntersectFunctionN,
+        occluded: ffi::RTCOccludedFunctionN,
+    ) -> Result<GeometryHandle, EmbreeError> {
+        let device = &self.device;
+        // SAFETY: a live device.
+        let raw = unsafe { ffi::rtcNewGeometry(device.raw(), ffi::RTCGeometryType::USER) };
+        device.check()?;
+        if raw.is_null() {
+            return Err(EmbreeError::NullHandle { what: "user geometry" });
+        }
+        let geometry = GeometryHandle(raw);
+        // SAFETY: a live geometry. The caller guarantees that `user` points to data that
+        // the accelerator keeps alive (and unchanged) for as long as the scene exists; the
+        // callbacks only read it. Bounds, intersect and occluded callbacks are all set (a
+        // user geometry without a bounds callback crashes Embree's build).
+        unsafe {
+            ffi::rtcSetGeometryUserPrimitiveCount(geometry.0, count);
+            ffi::rtcSetGeometryUserData(geometry.0, user);
+            ffi::rtcSetGeometryBoundsFunction(geometry.0, bounds, user);
+            ffi::rtcSetGeometryIntersectFunction(geometry.0, intersect);
+            ffi::rtcSetGeometryOccludedFunction(geometry.0, occluded);
+        }
+        device.check()?;
+        Ok(geometry)
+    }
+
     /// Adds a sphere as object `object` (hits reported as `PrimitiveId { object, index: 0 }`,
     /// u = v = 0), intersected by [`crate::geometry::sphere::intersect`].
     pub fn add_sphere(&mut self, object: u32, center: Vec3, radius: f32) {
@@ -427,34 +527,18 @@ impl SceneBuilder {
                 count: spheres.len(),
                 what: "spheres",
             })?;
-            let device = self.device.clone();
-            // SAFETY: a live device.
-            let raw = unsafe { ffi::rtcNewGeometry(device.raw(), ffi::RTCGeometryType::USER) };
-            device.check()?;
-            if raw.is_null() {
-                return Err(EmbreeError::NullHandle { what: "user geometry" });
-            }
-            let geometry = GeometryHandle(raw);
+            // The boxed slice is kept by the accelerator, unchanged, as long as the scene.
             let user = spheres.as_ptr().cast_mut().cast::<c_void>();
-            // SAFETY: a live geometry. The user pointer is the boxed sphere slice, which the
-            // accelerator keeps alive (and unchanged) for as long as the scene exists; the
-            // callbacks only read it. Bounds, intersect and occluded callbacks are all set
-            // (a user geometry without a bounds callback crashes Embree's build).
-            unsafe {
-                ffi::rtcSetGeometryUserPrimitiveCount(geometry.0, count);
-                ffi::rtcSetGeometryUserData(geometry.0, user);
-                ffi::rtcSetGeometryBoundsFunction(geometry.0, Some(sphere_bounds), user);
-                ffi::rtcSetGeometryIntersectFunction(geometry.0, Some(sphere_intersect));
-                ffi::rtcSetGeometryOccludedFunction(geometry.0, Some(sphere_occluded));
-            }
-            device.check()?;
+            let geometry =
+                self.new_user_geometry(count, user, Some(sphere_bounds), Some(sphere_intersect), Some(sphere_occluded))?;
             self.attach(geometry, GeometryKind::Spheres)?;
         }
         // SAFETY: a live scene with committed geometries, committed from one thread.
         unsafe { ffi::rtcCommitScene(self.scene.0) };
         self.device.check()?;
         let geometries = std::mem::take(&mut self.geometries);
-        Ok(EmbreeAccelerator { scene: self.scene, spheres, geometries, device: self.device })
+        let watertight_meshes = std::mem::take(&mut self.watertight_meshes);
+        Ok(EmbreeAccelerator { scene: self.scene, spheres, watertight_meshes, geometries, device: self.device })
     }
 
     /// Commits `geometry`, attaches it to the scene and records what its id stands for.
@@ -593,6 +677,85 @@ unsafe extern "C" fn sphere_occluded(args: *const ffi::RTCOccludedFunctionNArgum
     }
 }
 
+/// Bounds callback of the watertight triangle user geometry: the triangle's box, grown by a
+/// few ulps (as for spheres).
+unsafe extern "C" fn triangle_bounds(args: *const ffi::RTCBoundsFunctionArguments) {
+    // SAFETY: Embree passes valid arguments; the user pointer is a `WatertightMesh` (see
+    // `SceneBuilder::add_watertight_mesh`) and primID is below its triangle count.
+    unsafe {
+        let args = &*args;
+        let mesh = &*args.geometryUserPtr.cast::<WatertightMesh>();
+        let [a, b, c] = mesh.corners(args.primID);
+        let (lower, upper) = (a.min(b).min(c), a.max(b).max(c));
+        let pad = (upper - lower).max_element() * 4.0 * f32::EPSILON
+            + lower.abs().max(upper.abs()).max_element() * 4.0 * f32::EPSILON;
+        let bounds = &mut *args.bounds_o;
+        bounds.lower_x = lower.x - pad;
+        bounds.lower_y = lower.y - pad;
+        bounds.lower_z = lower.z - pad;
+        bounds.upper_x = upper.x + pad;
+        bounds.upper_y = upper.y + pad;
+        bounds.upper_z = upper.z + pad;
+    }
+}
+
+/// Intersect callback of the watertight triangle user geometry: for each active ray, the
+/// list backend's watertight test; a hit updates tfar, Ng (by winding, unnormalised), u, v
+/// (weights of the second and third vertex), primID, geomID and instID.
+unsafe extern "C" fn triangle_intersect(args: *const ffi::RTCIntersectFunctionNArguments) {
+    use ffi::field::{GEOM_ID, INST_ID, NG_X, NG_Y, NG_Z, PRIM_ID, TFAR, U, V};
+    // SAFETY: as in `sphere_intersect`, with the user pointer a `WatertightMesh`.
+    unsafe {
+        let args = &*args;
+        let n = args.N as usize;
+        let mesh = &*args.geometryUserPtr.cast::<WatertightMesh>();
+        let [a, b, c] = mesh.corners(args.primID);
+        let inst_id = (*args.context).instID[0];
+        let floats = args.rayhit.cast::<f32>();
+        let words = args.rayhit.cast::<u32>();
+        for lane in 0..n {
+            if *args.valid.add(lane) != -1 {
+                continue;
+            }
+            let ray = read_ray(floats, n, lane);
+            if let Some((t, u, v)) = triangle::intersect_watertight(&ray, a, b, c) {
+                let normal = (b - a).cross(c - a);
+                *floats.add(ffi::soa_index(TFAR, n, lane)) = t;
+                *floats.add(ffi::soa_index(NG_X, n, lane)) = normal.x;
+                *floats.add(ffi::soa_index(NG_Y, n, lane)) = normal.y;
+                *floats.add(ffi::soa_index(NG_Z, n, lane)) = normal.z;
+                *floats.add(ffi::soa_index(U, n, lane)) = u;
+                *floats.add(ffi::soa_index(V, n, lane)) = v;
+                *words.add(ffi::soa_index(PRIM_ID, n, lane)) = args.primID;
+                *words.add(ffi::soa_index(GEOM_ID, n, lane)) = args.geomID;
+                *words.add(ffi::soa_index(INST_ID, n, lane)) = inst_id;
+            }
+        }
+    }
+}
+
+/// Occluded callback of the watertight triangle user geometry: tfar = −∞ on a hit.
+unsafe extern "C" fn triangle_occluded(args: *const ffi::RTCOccludedFunctionNArguments) {
+    use ffi::field::TFAR;
+    // SAFETY: as in `sphere_occluded`, with the user pointer a `WatertightMesh`.
+    unsafe {
+        let args = &*args;
+        let n = args.N as usize;
+        let mesh = &*args.geometryUserPtr.cast::<WatertightMesh>();
+        let [a, b, c] = mesh.corners(args.primID);
+        let floats = args.ray.cast::<f32>();
+        for lane in 0..n {
+            if *args.valid.add(lane) != -1 {
+                continue;
+            }
+            let ray = read_ray(floats, n, lane);
+            if triangle::intersect_watertight(&ray, a, b, c).is_some() {
+                *floats.add(ffi::soa_index(TFAR, n, lane)) = f32::NEG_INFINITY;
+            }
+        }
+    }
+}
+
 /// The next float above `x` (`x` itself for +∞ and NaN).
 #[must_use]
 #[inline]
@@ -617,18 +780,21 @@ fn next_down(x: f32) -> f32 {
 /// A committed Embree scene over a turboray [`Geometry`]: answers ray queries from any
 /// number of threads and reports the same [`PrimitiveId`]s as the list backend.
 pub struct EmbreeAccelerator {
-    // Field order is drop order: the scene (whose callbacks read `spheres`) goes first,
-    // the device last.
+    // Field order is drop order: the scene (whose callbacks read `spheres` and
+    // `watertight_meshes`) goes first, the device last.
     scene: SceneHandle,
     spheres: Box<[SpherePrimitive]>,
+    // Boxed on purpose (see `SceneBuilder`).
+    #[allow(clippy::vec_box)]
+    watertight_meshes: Vec<Box<WatertightMesh>>,
     geometries: Vec<Option<GeometryKind>>,
     device: Device,
 }
 
 // SAFETY: after rtcCommitScene an Embree scene may be queried (rtcIntersect1/rtcOccluded1)
 // from any number of threads at once; this type offers nothing but queries and drop. Each
-// query builds its own ray and context on its own stack. The sphere data the callbacks read
-// is immutable, and `Device` is Send + Sync.
+// query builds its own ray and context on its own stack. The sphere and mesh data the
+// callbacks read is immutable, and `Device` is Send + Sync.
 unsafe impl Send for EmbreeAccelerator {}
 // SAFETY: see `Send`.
 unsafe impl Sync for EmbreeAccelerator {}
@@ -638,6 +804,7 @@ impl std::fmt::Debug for EmbreeAccelerator {
         f.debug_struct("EmbreeAccelerator")
             .field("geometries", &self.geometries.len())
             .field("spheres", &self.spheres.len())
+            .field("watertight_meshes", &self.watertight_meshes.len())
             .field("device", &self.device)
             .finish_non_exhaustive()
     }
@@ -654,12 +821,20 @@ impl EmbreeAccelerator {
         Self::build_on(&Device::new()?, geometry)
     }
 
-    /// [`build`](Self::build) on an existing device.
+    /// [`build`](Self::build) on an existing device, with Embree's own triangle test.
     ///
     /// # Errors
     /// As for [`build`](Self::build).
     pub fn build_on(device: &Device, geometry: &Geometry) -> Result<Self, EmbreeError> {
-        let mut builder = SceneBuilder::new(device)?;
+        Self::build_with(device, geometry, TriangleTest::Embree)
+    }
+
+    /// [`build`](Self::build) on an existing device, meshes intersected by `triangle_test`.
+    ///
+    /// # Errors
+    /// As for [`build`](Self::build).
+    pub fn build_with(device: &Device, geometry: &Geometry, triangle_test: TriangleTest) -> Result<Self, EmbreeError> {
+        let mut builder = SceneBuilder::new(device)?.with_triangle_test(triangle_test);
         for (index, object) in geometry.objects.iter().enumerate() {
             let object_index = u32::try_from(index).map_err(|_| EmbreeError::TooMany {
                 object: u32::MAX,
