@@ -15,15 +15,17 @@
 //! # Ray interval
 //!
 //! The trait promises hits with `t` in the open interval (`t_min`, `t_max`); Embree tests a
-//! closed interval `[tnear, tfar]` and "makes no guarantees" for hits exactly at or very
-//! close to its ends. So:
-//! * [`Accelerator::intersect`] asks Embree about a slightly wider interval (by 2⁻²⁰
-//!   relative at each end) and post-checks the closest hit: at or beyond `t_max` means no
-//!   hit; at or before `t_min` means the query is repeated with `tnear` just past that hit
-//!   (at most [`RETRIES`] times), so a valid hit behind it is still found.
-//! * [`Accelerator::occluded`] cannot post-check (Embree returns no distance), so it asks
-//!   for the float-exact closed equivalent of the open interval, `[next_up(t_min),
-//!   next_down(t_max)]`; within an ulp or so of the ends, Embree's own rounding decides.
+//! closed interval `[tnear, tfar]`. Both queries hand Embree the float-exact closed
+//! equivalent of the open interval, `[next_up(t_min), next_down(t_max)]` (t is a float, so
+//! no float lies strictly between `t_min` and `next_up(t_min)`):
+//! * Embree 3's robust triangle test (the Plücker test selected by the robust scene flag)
+//!   compares the very float t it reports with tnear and tfar, and the user-geometry
+//!   callbacks here implement the closed interval exactly, so every reported t is inside.
+//! * Embree's manual still "makes no guarantees" for hits at or very near the ends, so
+//!   [`Accelerator::intersect`] also post-checks: a closest hit at or beyond `t_max` means
+//!   no hit; one at or before `t_min` repeats the query with tnear just past it (at most
+//!   [`RETRIES`] times). With Embree 3.13.5 neither ever triggers; it is a safety net.
+//! * [`Accelerator::occluded`] cannot post-check (Embree returns no distance).
 //! * Embree accepts no interval that starts behind the origin: a negative `t_min` is
 //!   treated as 0 (hits at t ≤ 0 are not reported).
 //! * A ray with a non-finite or zero direction, a non-finite origin, or an empty interval
@@ -44,13 +46,10 @@ use crate::geometry::{sphere, triangle, Geometry, Hit, Mesh, PrimitiveId, Shape}
 use crate::math::Ray;
 
 /// How many times [`EmbreeAccelerator::intersect`] re-asks Embree when the closest hit it
-/// reports lies at or before `t_min` (see the module docs). Each retry moves `tnear` strictly
+/// reports lies at or before `t_min` despite the interval it was given (see the module
+/// docs; a safety net that Embree 3.13.5 never needs). Each retry moves tnear strictly
 /// forward; after the last one the ray counts as a miss.
-pub const RETRIES: usize = 16;
-
-/// The relative amount by which [`EmbreeAccelerator::intersect`] widens the interval it hands
-/// to Embree at each end before post-checking (2⁻²⁰ ≈ 9.5·10⁻⁷).
-const WIDEN: f32 = 1.0 / 1_048_576.0;
+pub const RETRIES: usize = 4;
 
 /// An error code Embree reported (`RTCError`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -913,9 +912,12 @@ impl Accelerator for EmbreeAccelerator {
     /// closed interval is made open, and for negative `t_min`).
     fn intersect(&self, ray: &Ray) -> Option<Hit> {
         let (t_min, t_max) = Self::segment(ray)?;
-        let mut tnear = t_min - t_min * WIDEN;
-        let tfar = t_max + t_max * WIDEN;
+        let (mut tnear, tfar) = (next_up(t_min), next_down(t_max));
         for _ in 0..=RETRIES {
+            // Neither is NaN (`segment` checked the interval).
+            if tnear > tfar {
+                return None;
+            }
             let mut rayhit = ffi::RTCRayHit {
                 ray: Self::embree_ray(ray, tnear, tfar),
                 hit: ffi::RTCHit {
