@@ -5,6 +5,8 @@
 //! can be compared ray by ray (see `turboray compare`).
 
 pub mod conformance;
+#[cfg(any(feature = "embree", feature = "embree4"))]
+pub mod embree;
 pub mod kdtree;
 pub mod list;
 pub mod testscenes;
@@ -56,7 +58,7 @@ impl AcceleratorKind {
         match self {
             AcceleratorKind::List => true,
             AcceleratorKind::KdTree => true,
-            AcceleratorKind::Embree => false,
+            AcceleratorKind::Embree => cfg!(any(feature = "embree", feature = "embree4")),
         }
     }
 }
