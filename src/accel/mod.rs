@@ -5,6 +5,7 @@
 //! can be compared ray by ray (see `turboray compare`).
 
 pub mod list;
+pub mod motion;
 
 pub use crate::geometry::{Hit, PrimitiveId};
 use crate::math::Ray;

@@ -1,0 +1,116 @@
+//! Moving objects inside any accelerator, in two levels.
+//!
+//! [`WithMotion`] holds the backend built over the static objects and, for each moving object,
+//! the box that contains it over the whole shutter and the same backend built over the object
+//! in its own frame. A ray is clipped against a moving object's box first; only when it
+//! crosses the box is it moved into the object's frame at the ray's time (the exact rigid
+//! placement, interpolated between motion keys) and traced there. Rigid motion keeps ray
+//! parameters, so `t` is the same in both frames and the hits compare directly with the
+//! `list` backend's. A scene where nothing moves pays one empty-list check per ray.
+
+use crate::accel::Accelerator;
+use crate::geometry::{Geometry, Hit, Mesh, Motion, PrimitiveId, Shape};
+use crate::math::{Aabb, Ray};
+
+/// One moving object: its index in the scene, its motion, its bounds over the shutter, and a
+/// backend over its shape in object space.
+struct MovingObject<A> {
+    object: u32,
+    /// The instants `bounds` holds for; rays at other times skip the box test.
+    time_range: (f32, f32),
+    motion: Motion,
+    bounds: Aabb,
+    inner: A,
+}
+
+/// A backend `A` over the static objects plus one `A` per moving object.
+pub struct WithMotion<A> {
+    static_part: A,
+    moving: Vec<MovingObject<A>>,
+}
+
+impl<A: Accelerator> WithMotion<A> {
+    /// Builds `A` with `build` over the static objects and over each moving object alone.
+    /// Object indices in hits are those of `geometry`.
+    ///
+    /// # Errors
+    /// The first error of `build`.
+    pub fn build<E>(geometry: &Geometry, mut build: impl FnMut(&Geometry) -> Result<A, E>) -> Result<Self, E> {
+        if !geometry.has_motion() {
+            return Ok(Self { static_part: build(geometry)?, moving: Vec::new() });
+        }
+        // Moving objects are left as empty meshes so that static object indices stay put.
+        let mut static_geometry = Geometry { objects: Vec::with_capacity(geometry.objects.len()), time_range: geometry.time_range };
+        let mut moving = Vec::new();
+        for (index, object) in geometry.objects.iter().enumerate() {
+            match &object.motion {
+                None => static_geometry.objects.push(object.clone()),
+                Some(motion) => {
+                    let mut empty = object.clone();
+                    empty.shape = Shape::Mesh(Mesh::default());
+                    empty.motion = None;
+                    static_geometry.objects.push(empty);
+                    let mut alone = object.clone();
+                    alone.motion = None;
+                    let local = Geometry { objects: vec![alone], time_range: geometry.time_range };
+                    let bounds = geometry
+                        .primitives()
+                        .filter(|id| id.object == index as u32)
+                        .fold(Aabb::EMPTY, |b, id| b.union(geometry.primitive_bounds(id)));
+                    moving.push(MovingObject { object: index as u32, time_range: geometry.time_range, motion: motion.clone(), bounds, inner: build(&local)? });
+                }
+            }
+        }
+        Ok(Self { static_part: build(&static_geometry)?, moving })
+    }
+
+    /// The backend over the static objects.
+    #[must_use]
+    pub fn static_part(&self) -> &A {
+        &self.static_part
+    }
+
+    /// Number of moving objects.
+    #[must_use]
+    pub fn moving_objects(&self) -> usize {
+        self.moving.len()
+    }
+
+    /// Whether `ray` may meet the moving object: it crosses the object's box, or its time lies
+    /// outside the interval the box was made for.
+    fn may_hit(moving: &MovingObject<A>, ray: &Ray) -> bool {
+        let (t0, t1) = moving.time_range;
+        !(ray.time >= t0 && ray.time <= t1) || moving.bounds.clip_ray(ray).is_some()
+    }
+
+    fn local_ray(moving: &MovingObject<A>, ray: &Ray) -> Ray {
+        let object_from_world = moving.motion.at(ray.time).inverse();
+        Ray {
+            origin: object_from_world.transform_point(ray.origin),
+            direction: object_from_world.transform_vector(ray.direction),
+            ..*ray
+        }
+    }
+}
+
+impl<A: Accelerator> Accelerator for WithMotion<A> {
+    fn intersect(&self, ray: &Ray) -> Option<Hit> {
+        let mut closest = self.static_part.intersect(ray);
+        for m in &self.moving {
+            let limit = closest.map_or(ray.t_max, |h| h.t);
+            let bounded = ray.with_t_max(limit);
+            if !Self::may_hit(m, &bounded) {
+                continue;
+            }
+            if let Some(hit) = m.inner.intersect(&Self::local_ray(m, &bounded)) {
+                closest = Some(Hit { primitive: PrimitiveId { object: m.object, index: hit.primitive.index }, ..hit });
+            }
+        }
+        closest
+    }
+
+    fn occluded(&self, ray: &Ray) -> bool {
+        self.static_part.occluded(ray)
+            || self.moving.iter().any(|m| Self::may_hit(m, ray) && m.inner.occluded(&Self::local_ray(m, ray)))
+    }
+}
