@@ -9,6 +9,7 @@ pub mod conformance;
 pub mod embree;
 pub mod kdtree;
 pub mod list;
+pub mod motion;
 pub mod testscenes;
 
 pub use crate::geometry::{Hit, PrimitiveId};
