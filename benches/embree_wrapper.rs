@@ -33,7 +33,8 @@ fn setup() -> Setup {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/bunny.obj");
     let (mesh, _) = turboray::scene::obj::load_obj(&path).expect("scenes/bunny.obj loads");
     let geometry = Geometry {
-        objects: vec![Object { shape: Shape::Mesh(mesh), material: 0, object_from_world: RigidTransform::IDENTITY }],
+        objects: vec![Object { shape: Shape::Mesh(mesh), material: 0, object_from_world: RigidTransform::IDENTITY, motion: None }],
+        ..Geometry::default()
     };
     let accelerator = EmbreeAccelerator::build(&geometry).expect("Embree builds the bunny");
     let bounds = geometry.bounds();

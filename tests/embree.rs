@@ -75,7 +75,7 @@ impl Rng {
 }
 
 fn object(shape: Shape) -> Object {
-    Object { shape, material: 0, object_from_world: RigidTransform::IDENTITY }
+    Object { shape, material: 0, object_from_world: RigidTransform::IDENTITY, motion: None }
 }
 
 fn sphere_object(center: Vec3, radius: f32) -> Object {
@@ -178,7 +178,7 @@ fn rays_toward(rng: &mut Rng, count: usize, outer: f32, inner: f32) -> Vec<Ray> 
 }
 
 fn build(objects: Vec<Object>) -> (Geometry, EmbreeAccelerator) {
-    let geometry = Geometry { objects };
+    let geometry = Geometry { objects, ..Geometry::default() };
     let embree = EmbreeAccelerator::build(&geometry).expect("Embree builds the scene");
     (geometry, embree)
 }
@@ -470,7 +470,7 @@ fn the_watertight_test_matches_the_list_backend_exactly() {
         let mesh = box_mesh(min, min + Vec3::splat(0.5));
         objects.push(mesh_object(mesh.positions, mesh.triangles));
     }
-    let geometry = Geometry { objects };
+    let geometry = Geometry { objects, ..Geometry::default() };
     let device = Device::new().expect("device");
     let embree = EmbreeAccelerator::build_with(&device, &geometry, TriangleTest::Watertight).expect("build");
     let list = ListAccelerator::new(&geometry);
@@ -575,7 +575,7 @@ fn leak_test(triangle_test: TriangleTest) -> (usize, usize) {
     let cube = box_mesh(Vec3::splat(-1.0), Vec3::new(1.0, 2.0, 3.0));
     let (mut edge_rays, mut vertex_rays, mut vertex_escapes) = (0usize, 0usize, 0usize);
     for mesh in [sphere, cube] {
-        let geometry = Geometry { objects: vec![object(Shape::Mesh(mesh.clone()))] };
+        let geometry = Geometry { objects: vec![object(Shape::Mesh(mesh.clone()))], ..Geometry::default() };
         let device = Device::new().expect("device");
         let embree = EmbreeAccelerator::build_with(&device, &geometry, triangle_test).expect("build");
         let mut edges: Vec<(u32, u32)> = mesh
@@ -643,6 +643,7 @@ fn a_triangle_naming_a_missing_vertex_is_an_error_not_a_crash() {
             sphere_object(Vec3::ZERO, 1.0),
             mesh_object(vec![Vec3::ZERO, Vec3::X, Vec3::Y], vec![[0, 1, 2], [0, 2, 3]]),
         ],
+        ..Geometry::default()
     };
     assert_eq!(
         EmbreeAccelerator::build(&geometry).unwrap_err(),

@@ -456,7 +456,9 @@ mod tests {
                 shape: Shape::Mesh(Mesh { positions, normals: None, uvs: None, triangles }),
                 material: 0,
                 object_from_world: RigidTransform::IDENTITY,
+                motion: None,
             }],
+            ..Geometry::default()
         }
     }
 
