@@ -6,7 +6,8 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-use turboray::accel::list::ListAccelerator;
+use turboray::accel::backend::Backend;
+use turboray::accel::kdtree::KdTreeOptions;
 use turboray::accel::{Accelerator, AcceleratorKind};
 use turboray::film::ImageFormat;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -67,7 +68,53 @@ struct RenderArgs {
 }
 
 #[derive(Subcommand, Debug)]
-enum Command {}
+enum Command {
+    /// Trace the same rays through several backends and classify every difference.
+    ///
+    /// Rays: the scene camera's rays through every pixel centre, N random rays through the
+    /// scene's bounds, and shadow rays from the first backend's hits to every light; both the
+    /// closest-hit and the occlusion query for each. The first backend is the reference.
+    /// Exits with status 1 when any difference is a real mismatch.
+    Compare {
+        /// The scene file (.ray).
+        scene: PathBuf,
+        /// Backends to compare, comma-separated, the reference first (default: every built one).
+        #[arg(long, value_name = "A,B,...", value_delimiter = ',')]
+        accel: Vec<String>,
+        /// Random rays through the scene's bounds.
+        #[arg(long, default_value_t = 100_000, value_name = "N")]
+        rays: usize,
+        /// Seed of the random rays.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Print one JSON object per compared backend instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Build each backend and trace identical ray sets on one thread: Mrays/s per set.
+    ///
+    /// Sets: the scene camera's primary rays (closest hit), shadow rays from those hits to
+    /// every light (occlusion), and N incoherent rays inside the scene's bounds (closest hit).
+    Bench {
+        /// The scene file (.ray).
+        scene: PathBuf,
+        /// Backends, comma-separated; ratios are to the first (default: every built one).
+        #[arg(long, value_name = "A,B,...", value_delimiter = ',')]
+        accel: Vec<String>,
+        /// Incoherent rays.
+        #[arg(long, default_value_t = 200_000, value_name = "N")]
+        rays: usize,
+        /// Runs per ray set; the fastest counts.
+        #[arg(long, default_value_t = 3, value_name = "R")]
+        repeats: usize,
+        /// Image width for the primary rays (the height keeps the scene's aspect).
+        #[arg(long, value_name = "PIXELS")]
+        width: Option<u32>,
+        /// Print one JSON object per backend instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+}
 
 /// Set by the first Ctrl-C: the render stops starting tiles.
 static INTERRUPTED: AtomicBool = AtomicBool::new(false);
@@ -95,8 +142,12 @@ fn main() -> ExitCode {
         }
         INTERRUPTED.store(true, Ordering::SeqCst);
     });
-    let result = match cli.command {
+    let result = match &cli.command {
         None => run_render(&cli.render),
+        Some(Command::Compare { scene, accel, rays, seed, json }) => run_compare(scene, accel, *rays, *seed, *json),
+        Some(Command::Bench { scene, accel, rays, repeats, width, json }) => {
+            run_bench(scene, accel, *rays, *repeats, *width, *json)
+        }
     };
     match result {
         Ok(()) if INTERRUPTED.load(Ordering::SeqCst) => ExitCode::from(EXIT_INTERRUPTED),
@@ -196,12 +247,13 @@ fn run_render(args: &RenderArgs) -> Result<(), Failure> {
     };
     let threads = args.threads.unwrap_or(scene.settings.threads as usize);
     let kind = choose_accelerator(args.accel.as_deref(), &scene)?;
-    let (film, statistics) = match kind {
-        AcceleratorKind::List => {
-            let accelerator = ListAccelerator::new(&scene.geometry);
-            render_with(&scene, &accelerator, threads, args)?
-        }
-        AcceleratorKind::KdTree | AcceleratorKind::Embree => unreachable!("refused by choose_accelerator"),
+    // One monomorphised render per backend: no dynamic dispatch on the hot path.
+    let backend = Backend::build(kind, &scene.geometry, &KdTreeOptions::default()).map_err(Failure)?;
+    let (film, statistics) = match &backend {
+        Backend::List(a) => render_with(&scene, a, threads, args)?,
+        Backend::KdTree(a) => render_with(&scene, a, threads, args)?,
+        #[cfg(any(feature = "embree", feature = "embree4"))]
+        Backend::Embree(a) => render_with(&scene, a, threads, args)?,
     };
     if !statistics.is_complete() {
         let partial = partial_path(&output);
@@ -314,4 +366,161 @@ fn report(
         }
         println!("{json}");
     }
+}
+
+/// The backends named on the command line (all built ones when none is named).
+fn parse_backends(names: &[String]) -> Result<Vec<AcceleratorKind>, Failure> {
+    if names.is_empty() {
+        return Ok(AcceleratorKind::ALL.into_iter().filter(|k| k.is_built()).collect());
+    }
+    names
+        .iter()
+        .map(|name| {
+            let kind = AcceleratorKind::from_name(name.trim())
+                .ok_or_else(|| Failure(format!("--accel {name}: unknown accelerator (expected list, kdtree or embree)")))?;
+            if kind.is_built() {
+                Ok(kind)
+            } else {
+                Err(Failure(format!("--accel {name}: this turboray was built without it")))
+            }
+        })
+        .collect()
+}
+
+fn run_compare(scene_path: &Path, accel: &[String], rays: usize, seed: u64, json: bool) -> Result<(), Failure> {
+    let kinds = parse_backends(accel)?;
+    let scene = Scene::load(scene_path)?;
+    let result = turboray::tools::compare::compare(&scene, &kinds, rays, seed).map_err(Failure)?;
+    let total = result.camera_rays + result.random_rays + result.shadow_rays;
+    if json {
+        for row in &result.rows {
+            let r = &row.report;
+            println!(
+                "{}",
+                serde_json::json!({
+                    "reference": row.reference.name(),
+                    "accel": row.candidate.name(),
+                    "rays": r.rays,
+                    "same": r.same,
+                    "ties": r.ties,
+                    "edge": r.edge,
+                    "mismatches": r.mismatches + r.occlusion_mismatches,
+                    "closest_mismatches": r.mismatches,
+                    "occlusion_same": r.occlusion_same,
+                    "occlusion_edge": r.occlusion_edge,
+                    "occlusion_mismatches": r.occlusion_mismatches,
+                    "max_rel_t_error": r.max_rel_t_error,
+                })
+            );
+        }
+    } else {
+        let t = &result.tolerances;
+        println!(
+            "{}: {total} rays ({} camera, {} random through the scene's bounds, {} shadow), both queries each",
+            scene_path.display(),
+            result.camera_rays,
+            result.random_rays,
+            result.shadow_rays
+        );
+        println!(
+            "tolerances: t within {:.0e} relative; an edge is within {:.0e} (barycentric) of a triangle's edge or a sphere's silhouette, a ray within cos {:.0e} of a triangle's plane, or a hit within {:.0e} of the origin",
+            t.relative_t, t.barycentric_edge, t.grazing_cosine, t.near_origin
+        );
+        println!(
+            "{:<16} {:>10} {:>10} {:>8} {:>8} {:>10} | {:>10} {:>8} {:>10} | {:>12}",
+            "reference→accel", "rays", "same", "ties", "edge", "mismatches", "occl same", "occl edge", "occl mism", "max rel t err"
+        );
+        for row in &result.rows {
+            let r = &row.report;
+            println!(
+                "{:<16} {:>10} {:>10} {:>8} {:>8} {:>10} | {:>10} {:>8} {:>10} | {:>12.2e}",
+                format!("{}→{}", row.reference, row.candidate),
+                r.rays,
+                r.same,
+                r.ties,
+                r.edge,
+                r.mismatches,
+                r.occlusion_same,
+                r.occlusion_edge,
+                r.occlusion_mismatches,
+                r.max_rel_t_error
+            );
+            for e in r.examples.iter().take(3) {
+                println!("    example: {:?} ray {:?}: {:?} vs {:?}", e.query, e.ray, e.reference, e.candidate);
+            }
+        }
+    }
+    if result.is_clean() {
+        Ok(())
+    } else {
+        Err(Failure("compare: real mismatches found (see above)".into()))
+    }
+}
+
+fn run_bench(scene_path: &Path, accel: &[String], rays: usize, repeats: usize, width: Option<u32>, json: bool) -> Result<(), Failure> {
+    let kinds = parse_backends(accel)?;
+    let mut scene = Scene::load(scene_path)?;
+    if let Some(w) = width {
+        let h = ((f64::from(w) * f64::from(scene.settings.height) / f64::from(scene.settings.width)).round() as u32).max(1);
+        scene.set_resolution(w.max(1), h);
+    }
+    let rows = turboray::tools::bench::bench(&scene, &kinds, rays, repeats, 1).map_err(Failure)?;
+    if json {
+        for row in &rows {
+            let mut line = serde_json::json!({
+                "accel": row.kind.name(),
+                "primitives": row.primitives,
+                "build_s": row.build_seconds,
+                "primary_mrays_s": row.primary.mrays_per_second(),
+                "shadow_mrays_s": row.shadow.mrays_per_second(),
+                "incoherent_mrays_s": row.incoherent.mrays_per_second(),
+                "primary_rays": row.primary.rays,
+                "shadow_rays": row.shadow.rays,
+                "incoherent_rays": row.incoherent.rays,
+            });
+            if let Some(s) = &row.kdtree {
+                line["kdtree"] = serde_json::json!({
+                    "nodes": s.nodes, "leaves": s.leaves, "empty_leaves": s.empty_leaves,
+                    "max_depth": s.max_depth, "mean_depth": s.mean_depth,
+                    "mean_primitives_per_leaf": s.mean_primitives_per_leaf, "memory_bytes": s.memory_bytes,
+                });
+            }
+            println!("{line}");
+        }
+        return Ok(());
+    }
+    println!(
+        "{}: {} primitives; one thread; {} primary, {} shadow, {} incoherent rays; best of {repeats}",
+        scene_path.display(),
+        rows.first().map_or(0, |r| r.primitives),
+        rows.first().map_or(0, |r| r.primary.rays),
+        rows.first().map_or(0, |r| r.shadow.rays),
+        rows.first().map_or(0, |r| r.incoherent.rays)
+    );
+    println!("{:<8} {:>10} {:>16} {:>16} {:>16}", "accel", "build s", "primary Mrays/s", "shadow Mrays/s", "incoh. Mrays/s");
+    let first = rows[0].clone();
+    for row in &rows {
+        let ratio = |a: f64, b: f64| if rows.len() > 1 { format!(" ({:.2}×)", a / b.max(1e-12)) } else { String::new() };
+        println!(
+            "{:<8} {:>10.4} {:>16} {:>16} {:>16}",
+            row.kind.name(),
+            row.build_seconds,
+            format!("{:.3}{}", row.primary.mrays_per_second(), ratio(row.primary.mrays_per_second(), first.primary.mrays_per_second())),
+            format!("{:.3}{}", row.shadow.mrays_per_second(), ratio(row.shadow.mrays_per_second(), first.shadow.mrays_per_second())),
+            format!("{:.3}{}", row.incoherent.mrays_per_second(), ratio(row.incoherent.mrays_per_second(), first.incoherent.mrays_per_second())),
+        );
+        if let Some(s) = &row.kdtree {
+            println!(
+                "         kd-tree: {} nodes, {} leaves ({} empty), depth max {} mean {:.1}, {:.2} primitives per leaf, {:.1} MiB",
+                s.nodes,
+                s.leaves,
+                s.empty_leaves,
+                s.max_depth,
+                s.mean_depth,
+                s.mean_primitives_per_leaf,
+                s.memory_bytes as f64 / (1024.0 * 1024.0)
+            );
+        }
+    }
+    Ok(())
 }

@@ -4,6 +4,7 @@
 //! queries with the same [`Hit`]s (same primitive ids, same barycentrics), so their results
 //! can be compared ray by ray (see `turboray compare`).
 
+pub mod backend;
 pub mod conformance;
 #[cfg(any(feature = "embree", feature = "embree4"))]
 pub mod embree;

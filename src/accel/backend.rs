@@ -1,0 +1,76 @@
+//! Building any backend by its kind, behind one enum, for the tools that compare backends
+//! (`turboray compare`, `turboray bench`) and for the command line's choice.
+
+use crate::accel::kdtree::{KdTree, KdTreeOptions};
+use crate::accel::list::ListAccelerator;
+use crate::accel::motion::WithMotion;
+use crate::accel::{Accelerator, AcceleratorKind};
+use crate::geometry::{Geometry, Hit};
+use crate::math::Ray;
+
+/// A built backend of any kind. Moving objects are handled by [`WithMotion`] in the kd-tree
+/// and Embree; the list backend tests them itself.
+pub enum Backend<'g> {
+    List(ListAccelerator<'g>),
+    KdTree(WithMotion<KdTree>),
+    #[cfg(any(feature = "embree", feature = "embree4"))]
+    Embree(WithMotion<crate::accel::embree::EmbreeAccelerator>),
+}
+
+impl<'g> Backend<'g> {
+    /// Builds the backend `kind` over `geometry` (the kd-tree with `options`).
+    ///
+    /// # Errors
+    /// A message when the backend is not in this build or fails to build.
+    pub fn build(kind: AcceleratorKind, geometry: &'g Geometry, options: &KdTreeOptions) -> Result<Self, String> {
+        match kind {
+            AcceleratorKind::List => Ok(Backend::List(ListAccelerator::new(geometry))),
+            AcceleratorKind::KdTree => WithMotion::build(geometry, |g| KdTree::try_build(g, options))
+                .map(Backend::KdTree)
+                .map_err(|e| format!("cannot build the kd-tree: {e}")),
+            #[cfg(any(feature = "embree", feature = "embree4"))]
+            AcceleratorKind::Embree => {
+                use crate::accel::embree::{Device, EmbreeAccelerator};
+                let device = Device::new().map_err(|e| format!("cannot start Embree: {e}"))?;
+                WithMotion::build(geometry, |g| EmbreeAccelerator::build_on(&device, g))
+                    .map(Backend::Embree)
+                    .map_err(|e| format!("cannot build the Embree scene: {e}"))
+            }
+            #[cfg(not(any(feature = "embree", feature = "embree4")))]
+            AcceleratorKind::Embree => {
+                Err("this turboray was built without Embree (the `embree` feature is off)".to_owned())
+            }
+        }
+    }
+
+    /// The kind of this backend.
+    #[must_use]
+    pub fn kind(&self) -> AcceleratorKind {
+        match self {
+            Backend::List(_) => AcceleratorKind::List,
+            Backend::KdTree(_) => AcceleratorKind::KdTree,
+            #[cfg(any(feature = "embree", feature = "embree4"))]
+            Backend::Embree(_) => AcceleratorKind::Embree,
+        }
+    }
+}
+
+impl Accelerator for Backend<'_> {
+    fn intersect(&self, ray: &Ray) -> Option<Hit> {
+        match self {
+            Backend::List(a) => a.intersect(ray),
+            Backend::KdTree(a) => a.intersect(ray),
+            #[cfg(any(feature = "embree", feature = "embree4"))]
+            Backend::Embree(a) => a.intersect(ray),
+        }
+    }
+
+    fn occluded(&self, ray: &Ray) -> bool {
+        match self {
+            Backend::List(a) => a.occluded(ray),
+            Backend::KdTree(a) => a.occluded(ray),
+            #[cfg(any(feature = "embree", feature = "embree4"))]
+            Backend::Embree(a) => a.occluded(ray),
+        }
+    }
+}
