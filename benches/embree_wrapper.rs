@@ -4,8 +4,9 @@
 //!
 //! The raw baseline is the least a caller can do: one context filled once for all rays, a
 //! ray-hit struct per ray, and only `tfar`/`geomID`/`primID` read back (no id mapping, no
-//! interval post-check). After criterion's two benchmarks, `main` also times both loops
-//! alternately (median of 15 rounds) and prints the ratio wrapper / raw.
+//! interval post-check). After criterion's benchmarks, `main` also times both paths chunk
+//! by chunk, back to back, and prints the ratio wrapper / raw (see `ratio`): on a shared
+//! machine criterion's separate runs can differ by tens of percent from load alone.
 //!
 //! A third benchmark shows what `TriangleTest::Watertight` (Embree's BVH, turboray's own
 //! triangle test in user-geometry callbacks) costs against Embree's native triangles.
@@ -121,41 +122,51 @@ fn bench(c: &mut Criterion) {
     group.finish();
 }
 
-/// Times both loops in adjacent pairs (alternating which runs first, so that load from
-/// other processes hits both alike) and prints the ratio wrapper / raw: of the fastest
-/// runs, and the median of the per-pair ratios.
+/// Robust ratio on a loaded machine: the rays are cut into chunks of 1024; each chunk is
+/// traced by both paths back to back (which one first alternates) in every one of 40
+/// rounds. Per chunk and path the fastest round counts (interference from other processes
+/// only ever adds time); the ratio is the sum over chunks, wrapper / raw: the cost of the
+/// wrapper over the whole image. The median of all back-to-back pair ratios is printed as a
+/// second opinion; it weighs every chunk alike, so chunks of background rays (cheap for
+/// Embree, same fixed cost for the wrapper) pull it up.
 fn ratio() {
+    const CHUNK: usize = 1024;
+    const ROUNDS: usize = 40;
     let Setup { accelerator, rays, .. } = setup();
     let scene = accelerator.raw_scene();
-    let time = |f: &dyn Fn() -> (usize, f32)| {
-        let start = Instant::now();
-        black_box(f());
-        start.elapsed().as_secs_f64()
-    };
-    let (mut wrapper_times, mut raw_times, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
-    for round in 0..60 {
-        let (w, r) = if round % 2 == 0 {
-            let w = time(&|| wrapper(&accelerator, &rays));
-            (w, time(&|| raw(scene, &rays)))
-        } else {
-            let r = time(&|| raw(scene, &rays));
-            (time(&|| wrapper(&accelerator, &rays)), r)
-        };
-        wrapper_times.push(w);
-        raw_times.push(r);
-        ratios.push(w / r);
+    let chunks = rays.len() / CHUNK;
+    let mut best = vec![[f64::INFINITY; 2]; chunks];
+    let mut pair_ratios = Vec::with_capacity(chunks * ROUNDS);
+    for round in 0..ROUNDS {
+        for (c, best) in best.iter_mut().enumerate() {
+            let chunk = &rays[c * CHUNK..(c + 1) * CHUNK];
+            let mut times = [0.0; 2];
+            for k in 0..2 {
+                let which = (k + round + c) % 2;
+                let start = Instant::now();
+                if which == 0 {
+                    black_box(wrapper(&accelerator, chunk));
+                } else {
+                    black_box(raw(scene, chunk));
+                }
+                times[which] = start.elapsed().as_secs_f64();
+            }
+            best[0] = best[0].min(times[0]);
+            best[1] = best[1].min(times[1]);
+            pair_ratios.push(times[0] / times[1]);
+        }
     }
-    let min = |v: &[f64]| v.iter().copied().fold(f64::INFINITY, f64::min);
-    ratios.sort_by(f64::total_cmp);
-    let per_ray = |s: f64| s * 1e9 / rays.len() as f64;
-    let (w, r) = (min(&wrapper_times), min(&raw_times));
+    let (w, r) = (best.iter().map(|b| b[0]).sum::<f64>(), best.iter().map(|b| b[1]).sum::<f64>());
+    pair_ratios.sort_by(f64::total_cmp);
+    let per_ray = |t: f64| t * 1e9 / (chunks * CHUNK) as f64;
     println!(
-        "embree_wrapper: fastest of 60: wrapper {:.1} ns/ray, raw rtcIntersect1 {:.1} ns/ray, ratio {:.4}; \
-         median of 60 adjacent-pair ratios wrapper/raw = {:.4}",
+        "embree_wrapper: best of {ROUNDS} per 1024-ray chunk: wrapper {:.1} ns/ray, raw rtcIntersect1 {:.1} ns/ray, \
+         wrapper/raw = {:.4}; median of {} back-to-back pair ratios wrapper/raw = {:.4}",
         per_ray(w),
         per_ray(r),
         w / r,
-        ratios[ratios.len() / 2]
+        pair_ratios.len(),
+        pair_ratios[pair_ratios.len() / 2]
     );
 }
 

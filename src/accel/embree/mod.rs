@@ -15,17 +15,17 @@
 //! # Ray interval
 //!
 //! The trait promises hits with `t` in the open interval (`t_min`, `t_max`); Embree tests a
-//! closed interval `[tnear, tfar]`. Both queries hand Embree the float-exact closed
-//! equivalent of the open interval, `[next_up(t_min), next_down(t_max)]` (t is a float, so
-//! no float lies strictly between `t_min` and `next_up(t_min)`):
-//! * Embree 3's robust triangle test (the Plücker test selected by the robust scene flag)
-//!   compares the very float t it reports with tnear and tfar, and the user-geometry
-//!   callbacks here implement the closed interval exactly, so every reported t is inside.
-//! * Embree's manual still "makes no guarantees" for hits at or very near the ends, so
-//!   [`Accelerator::intersect`] also post-checks: a closest hit at or beyond `t_max` means
-//!   no hit; one at or before `t_min` repeats the query with tnear just past it (at most
-//!   [`RETRIES`] times). With Embree 3.13.5 neither ever triggers; it is a safety net.
-//! * [`Accelerator::occluded`] cannot post-check (Embree returns no distance).
+//! closed interval `[tnear, tfar]`. Embree 3's robust triangle test (the Plücker test the
+//! robust scene flag selects) compares the very float t it reports with tnear and tfar, and
+//! the user-geometry callbacks here implement the closed interval exactly. So:
+//! * [`Accelerator::intersect`] asks for the closed `[t_min, t_max]` and post-checks the
+//!   closest hit: at (or, should Embree ever round, beyond) `t_max` means no hit; at or
+//!   before `t_min` repeats the query with tnear just past that hit (at most [`RETRIES`]
+//!   times), so a valid hit behind it is still found. The result is exact.
+//! * [`Accelerator::occluded`] cannot post-check (Embree returns no distance), so it asks
+//!   for the float-exact closed equivalent of the open interval, `[next_up(t_min),
+//!   next_down(t_max)]` (no float lies strictly between `t_min` and `next_up(t_min)`), which
+//!   is exact for the same reason.
 //! * Embree accepts no interval that starts behind the origin: a negative `t_min` is
 //!   treated as 0 (hits at t ≤ 0 are not reported).
 //! * A ray with a non-finite or zero direction, a non-finite origin, or an empty interval
@@ -46,10 +46,10 @@ use crate::geometry::{sphere, triangle, Geometry, Hit, Mesh, PrimitiveId, Shape}
 use crate::math::Ray;
 
 /// How many times [`EmbreeAccelerator::intersect`] re-asks Embree when the closest hit it
-/// reports lies at or before `t_min` despite the interval it was given (see the module
-/// docs; a safety net that Embree 3.13.5 never needs). Each retry moves tnear strictly
-/// forward; after the last one the ray counts as a miss.
-pub const RETRIES: usize = 4;
+/// reports lies exactly at (or, should Embree round, before) `t_min` (see the module docs).
+/// Each retry moves tnear strictly past the reported hit; after the last one the ray counts
+/// as a miss (it would take more than this many primitives hit exactly at `t_min`).
+pub const RETRIES: usize = 8;
 
 /// An error code Embree reported (`RTCError`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -374,9 +374,9 @@ impl std::fmt::Debug for SceneBuilder {
 }
 
 impl SceneBuilder {
-    /// An empty scene on `device`, with the robust flag (watertight triangle tests and
-    /// conservative traversal: rays through shared edges and vertices of a closed mesh do
-    /// not leak).
+    /// An empty scene on `device`, with the robust flag (Embree's Plücker triangle test,
+    /// watertight along shared edges, and conservative traversal; see [`TriangleTest`] for
+    /// rays through shared vertices), meshes intersected by [`TriangleTest::Embree`].
     ///
     /// # Errors
     /// Any error Embree reports while creating the scene.
@@ -912,14 +912,13 @@ impl Accelerator for EmbreeAccelerator {
     /// closed interval is made open, and for negative `t_min`).
     fn intersect(&self, ray: &Ray) -> Option<Hit> {
         let (t_min, t_max) = Self::segment(ray)?;
-        let (mut tnear, tfar) = (next_up(t_min), next_down(t_max));
+        // Embree gets the closed [t_min, t_max]; a hit exactly at an end is then excluded
+        // by the checks below (at t_max: the closest hit is no hit; at t_min: ask again past
+        // it).
+        let mut tnear = t_min;
         for _ in 0..=RETRIES {
-            // Neither is NaN (`segment` checked the interval).
-            if tnear > tfar {
-                return None;
-            }
             let mut rayhit = ffi::RTCRayHit {
-                ray: Self::embree_ray(ray, tnear, tfar),
+                ray: Self::embree_ray(ray, tnear, t_max),
                 hit: ffi::RTCHit {
                     geomID: ffi::INVALID_GEOMETRY_ID,
                     primID: ffi::INVALID_GEOMETRY_ID,
@@ -928,25 +927,29 @@ impl Accelerator for EmbreeAccelerator {
                 },
             };
             // SAFETY: a committed scene, kept alive by `self`; a fully initialised, 16-byte
-            // aligned ray-hit with finite origin and direction and 0 ≤ tnear ≤ tfar.
+            // aligned ray-hit with finite origin and direction and 0 ≤ tnear < tfar.
             unsafe { ffi::intersect1(self.scene.0, &mut rayhit) };
             if rayhit.hit.geomID == ffi::INVALID_GEOMETRY_ID {
                 return None;
             }
+            // Not NaN: Embree only reports t with tnear ≤ t ≤ tfar.
             let t = rayhit.ray.tfar;
-            if t >= ray.t_max || t.is_nan() {
+            if t >= t_max {
                 return None;
             }
-            if t > ray.t_min {
+            if t > t_min {
                 return self.hit_from(t, &rayhit.hit);
             }
             tnear = next_up(t.max(tnear));
+            if tnear >= t_max {
+                return None;
+            }
         }
         None
     }
 
-    /// Whether anything is hit with t in (t_min, t_max), up to Embree's rounding within an
-    /// ulp or so of the ends (see the module docs).
+    /// Whether anything is hit with t in (t_min, t_max) (see the module docs for how
+    /// Embree's closed interval is made open, and for negative `t_min`).
     fn occluded(&self, ray: &Ray) -> bool {
         let Some((t_min, t_max)) = Self::segment(ray) else { return false };
         let (tnear, tfar) = (next_up(t_min), next_down(t_max));
