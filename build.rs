@@ -134,7 +134,9 @@ mod embree3 {
                     .or_else(|| panic.downcast_ref::<&str>().map(|s| (*s).to_owned()))
                     .unwrap_or_else(|| "unknown reason".to_owned());
                 fail(
-                    &format!("bindgen could not load libclang, which it needs to read the Embree 3 headers: {INSTALL}."),
+                    &format!(
+                        "bindgen could not load libclang, which it needs to read the Embree 3 headers: {INSTALL}."
+                    ),
                     Some(&reason),
                 )
             }

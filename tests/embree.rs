@@ -129,6 +129,7 @@ fn box_mesh(min: Vec3, max: Vec3) -> Mesh {
 /// vertex shared by all its triangles (indexed, not duplicated).
 fn icosphere(levels: u32, radius: f32) -> Mesh {
     let t = (1.0 + 5.0_f32.sqrt()) / 2.0;
+    #[rustfmt::skip]
     let mut positions: Vec<Vec3> = [
         [-1.0, t, 0.0], [1.0, t, 0.0], [-1.0, -t, 0.0], [1.0, -t, 0.0],
         [0.0, -1.0, t], [0.0, 1.0, t], [0.0, -1.0, -t], [0.0, 1.0, -t],
@@ -137,6 +138,7 @@ fn icosphere(levels: u32, radius: f32) -> Mesh {
     .iter()
     .map(|&p| Vec3::from_array(p).normalize() * radius)
     .collect();
+    #[rustfmt::skip]
     let mut triangles: Vec<[u32; 3]> = vec![
         [0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4],
         [11, 10, 2], [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8],
@@ -299,9 +301,11 @@ fn compare_occluded(
     let mut tally = Tally { rays: 1, hits: usize::from(l), ..Tally::default() };
     if l != e {
         // Every hit along the ray, by the reference test.
-        let explained = geometry.primitives().filter_map(|id| geometry.intersect_primitive(id, ray)).any(|h| {
-            near_edge(geometry, ray, &h) || at_interval_end(ray, &h)
-        }) || embree.intersect(ray).is_some_and(|h| near_edge(geometry, ray, &h) || at_interval_end(ray, &h));
+        let explained = geometry
+            .primitives()
+            .filter_map(|id| geometry.intersect_primitive(id, ray))
+            .any(|h| near_edge(geometry, ray, &h) || at_interval_end(ray, &h))
+            || embree.intersect(ray).is_some_and(|h| near_edge(geometry, ray, &h) || at_interval_end(ray, &h));
         if !explained {
             return Err(format!("occluded: list {l}, embree {e}"));
         }
@@ -342,7 +346,12 @@ fn assert_agreement(
         }
     }
     eprintln!("{name}: {tally:?}, {} unexplained", failures.len());
-    assert!(failures.is_empty(), "{name}: {} unexplained differences, first: {:#?}", failures.len(), &failures[..failures.len().min(5)]);
+    assert!(
+        failures.is_empty(),
+        "{name}: {} unexplained differences, first: {:#?}",
+        failures.len(),
+        &failures[..failures.len().min(5)]
+    );
     let grazing = tally.grazing as f64 / tally.rays as f64;
     assert!(grazing <= grazing_budget, "{name}: {} grazing differences in {} queries", tally.grazing, tally.rays);
     tally
@@ -379,7 +388,10 @@ fn mixed_scene_agrees_with_list_including_occlusion_and_finite_intervals() {
     let mut rng = Rng(3);
     let mut objects = triangle_soup(&mut rng, 600, 2);
     objects.extend(random_spheres(&mut rng, 100));
-    objects.push(mesh_object(box_mesh(Vec3::splat(-0.3), Vec3::splat(0.3)).positions, box_mesh(Vec3::splat(-0.3), Vec3::splat(0.3)).triangles));
+    objects.push(mesh_object(
+        box_mesh(Vec3::splat(-0.3), Vec3::splat(0.3)).positions,
+        box_mesh(Vec3::splat(-0.3), Vec3::splat(0.3)).triangles,
+    ));
     objects.extend(triangle_soup(&mut rng, 300, 1));
     let (geometry, embree) = build(objects);
     // Unbounded rays.
@@ -405,9 +417,8 @@ fn bunny_agrees_with_list() {
     let mut rng = Rng(4);
     // Primary-like rays from a camera point, and rays from all around.
     let eye = center + Vec3::new(0.0, 0.1, 2.0) * size;
-    let mut rays: Vec<Ray> = (0..16_000)
-        .map(|_| Ray::new(eye, center + 0.6 * size * rng.point(-1.0, 1.0) - eye))
-        .collect();
+    let mut rays: Vec<Ray> =
+        (0..16_000).map(|_| Ray::new(eye, center + 0.6 * size * rng.point(-1.0, 1.0) - eye)).collect();
     for _ in 0..16_000 {
         let origin = center + 1.5 * size * rng.unit_vector();
         rays.push(Ray::new(origin, center + 0.5 * size * rng.point(-1.0, 1.0) - origin));
@@ -494,10 +505,16 @@ fn the_watertight_test_matches_the_list_backend_exactly() {
                 _ => false,
             };
             let occluded_same = list.occluded(ray) == embree.occluded(ray);
-            (!same || !occluded_same).then(|| format!("{ray:?}: list {l:?} embree {e:?}, occluded same: {occluded_same}"))
+            (!same || !occluded_same)
+                .then(|| format!("{ray:?}: list {l:?} embree {e:?}, occluded same: {occluded_same}"))
         })
         .collect();
-    assert!(mismatches.is_empty(), "{} mismatches, first: {:#?}", mismatches.len(), &mismatches[..mismatches.len().min(5)]);
+    assert!(
+        mismatches.is_empty(),
+        "{} mismatches, first: {:#?}",
+        mismatches.len(),
+        &mismatches[..mismatches.len().min(5)]
+    );
 }
 
 #[test]
@@ -598,7 +615,11 @@ fn leak_test(triangle_test: TriangleTest) -> (usize, usize) {
                 let mut rng = Rng(100 + k as u64);
                 let edge_targets = edges.iter().cycle().take(EDGE_RAYS_PER_ORIGIN).enumerate().map(|(i, &(a, b))| {
                     let (pa, pb) = (mesh.positions[a as usize], mesh.positions[b as usize]);
-                    if i % 4 == 0 { (pa + pb) * 0.5 } else { pa.lerp(pb, rng.float()) }
+                    if i % 4 == 0 {
+                        (pa + pb) * 0.5
+                    } else {
+                        pa.lerp(pb, rng.float())
+                    }
                 });
                 let edge_escapes = edge_targets.filter(|&target| escapes(&Ray::new(origin, target - origin))).count();
                 let vertex_escapes =
@@ -612,7 +633,12 @@ fn leak_test(triangle_test: TriangleTest) -> (usize, usize) {
             origins.len() * EDGE_RAYS_PER_ORIGIN,
             origins.len() * mesh.positions.len()
         );
-        assert_eq!(edge_escapes, 0, "rays escaped through the edges of a closed mesh of {} triangles", mesh.triangles.len());
+        assert_eq!(
+            edge_escapes,
+            0,
+            "rays escaped through the edges of a closed mesh of {} triangles",
+            mesh.triangles.len()
+        );
         edge_rays += origins.len() * EDGE_RAYS_PER_ORIGIN;
         vertex_rays += origins.len() * mesh.positions.len();
         vertex_escapes += vertex_escaped;
@@ -657,6 +683,7 @@ fn a_triangle_naming_a_missing_vertex_is_an_error_not_a_crash() {
 fn degenerate_and_non_finite_shapes_are_never_hit() {
     let nan = f32::NAN;
     let inf = f32::INFINITY;
+    #[rustfmt::skip]
     let objects = vec![
         mesh_object(
             vec![
@@ -674,7 +701,8 @@ fn degenerate_and_non_finite_shapes_are_never_hit() {
     let list = ListAccelerator::new(&geometry);
     let mut rng = Rng(8);
     for _ in 0..20_000 {
-        let ray = Ray::new(Vec3::new(rng.range(-1.0, 4.0), rng.range(-1.0, 1.0), -1.0), Vec3::Z + 0.1 * rng.unit_vector());
+        let ray =
+            Ray::new(Vec3::new(rng.range(-1.0, 4.0), rng.range(-1.0, 1.0), -1.0), Vec3::Z + 0.1 * rng.unit_vector());
         let (l, e) = (list.intersect(&ray), embree.intersect(&ray));
         compare_hit(&geometry, &ray, l, e).unwrap_or_else(|why| panic!("{ray:?}: {why}"));
         if let Some(hit) = e {

@@ -56,11 +56,7 @@ pub const HEADER_VERSION: u32 = RTC_VERSION;
 #[must_use]
 #[inline]
 pub fn incoherent_context() -> RTCIntersectContext {
-    RTCIntersectContext {
-        flags: RTCIntersectContextFlags::INCOHERENT,
-        filter: None,
-        instID: [INVALID_GEOMETRY_ID; 1],
-    }
+    RTCIntersectContext { flags: RTCIntersectContextFlags::INCOHERENT, filter: None, instID: [INVALID_GEOMETRY_ID; 1] }
 }
 
 /// The ray query context (what `rtcInitRayQueryContext` would fill in): no instance on the

@@ -131,7 +131,9 @@ pub enum EmbreeError {
         what: &'static str,
     },
     /// A mesh triangle refers to a vertex the mesh does not have.
-    #[error("object {object}: triangle {triangle} refers to vertex {vertex}, but the mesh has {vertex_count} vertices")]
+    #[error(
+        "object {object}: triangle {triangle} refers to vertex {vertex}, but the mesh has {vertex_count} vertices"
+    )]
     VertexIndexOutOfRange {
         /// Object index of the mesh.
         object: u32,
@@ -260,9 +262,8 @@ impl Device {
     /// # Errors
     /// [`EmbreeError::Device`] with Embree's code and message.
     pub fn check(&self) -> Result<(), EmbreeError> {
-        let reported = std::mem::take(
-            &mut *self.inner.errors.lock().unwrap_or_else(std::sync::PoisonError::into_inner),
-        );
+        let reported =
+            std::mem::take(&mut *self.inner.errors.lock().unwrap_or_else(std::sync::PoisonError::into_inner));
         // Also clear (and use, if the callback said nothing) this thread's pending code.
         // SAFETY: a live device.
         let pending = ffi::error_code(unsafe { ffi::rtcGetDeviceError(self.inner.raw) });
@@ -447,7 +448,8 @@ impl SceneBuilder {
         let geometry = GeometryHandle(raw);
         // Embree allocates these buffers itself, padded so that the last vertex can be read
         // with a 16-byte load (rtcSetNewGeometryBuffer(3)), and frees them with the geometry.
-        let vertices = new_buffer(&device, &geometry, ffi::RTCBufferType::VERTEX, ffi::RTCFormat::FLOAT3, 12, vertex_count)?;
+        let vertices =
+            new_buffer(&device, &geometry, ffi::RTCBufferType::VERTEX, ffi::RTCFormat::FLOAT3, 12, vertex_count)?;
         let flat_positions = mesh.positions.iter().flat_map(|p| p.to_array());
         // SAFETY: `vertices` is a fresh, 4-byte aligned buffer of vertex_count · 3 floats.
         let vertex_slice = unsafe { std::slice::from_raw_parts_mut(vertices.cast::<f32>(), vertex_count * 3) };
@@ -455,7 +457,8 @@ impl SceneBuilder {
             *dst = src;
         }
         let triangle_count = mesh.triangles.len();
-        let indices = new_buffer(&device, &geometry, ffi::RTCBufferType::INDEX, ffi::RTCFormat::UINT3, 12, triangle_count)?;
+        let indices =
+            new_buffer(&device, &geometry, ffi::RTCBufferType::INDEX, ffi::RTCFormat::UINT3, 12, triangle_count)?;
         // SAFETY: `indices` is a fresh, 4-byte aligned buffer of triangle_count · 3 u32s.
         let index_slice = unsafe { std::slice::from_raw_parts_mut(indices.cast::<u32>(), triangle_count * 3) };
         for (dst, src) in index_slice.iter_mut().zip(mesh.triangles.iter().flatten()) {
@@ -469,7 +472,13 @@ impl SceneBuilder {
         let data = Box::new(WatertightMesh { positions: mesh.positions.clone(), triangles: mesh.triangles.clone() });
         let count = data.triangles.len() as u32; // checked to fit by `add_mesh`
         let user = std::ptr::from_ref::<WatertightMesh>(&data).cast_mut().cast::<c_void>();
-        let geometry = self.new_user_geometry(count, user, Some(triangle_bounds), Some(triangle_intersect), Some(triangle_occluded))?;
+        let geometry = self.new_user_geometry(
+            count,
+            user,
+            Some(triangle_bounds),
+            Some(triangle_intersect),
+            Some(triangle_occluded),
+        )?;
         // The box moves into the list; its heap data, which `user` points to, does not.
         self.watertight_meshes.push(data);
         self.attach(geometry, GeometryKind::Mesh { object })
@@ -528,8 +537,13 @@ impl SceneBuilder {
             })?;
             // The boxed slice is kept by the accelerator, unchanged, as long as the scene.
             let user = spheres.as_ptr().cast_mut().cast::<c_void>();
-            let geometry =
-                self.new_user_geometry(count, user, Some(sphere_bounds), Some(sphere_intersect), Some(sphere_occluded))?;
+            let geometry = self.new_user_geometry(
+                count,
+                user,
+                Some(sphere_bounds),
+                Some(sphere_intersect),
+                Some(sphere_occluded),
+            )?;
             self.attach(geometry, GeometryKind::Spheres)?;
         }
         // SAFETY: a live scene with committed geometries, committed from one thread.
