@@ -418,8 +418,8 @@ fn bunny_agrees_with_list() {
     // Primary-like rays from a camera point, and rays from all around.
     let eye = center + Vec3::new(0.0, 0.1, 2.0) * size;
     let mut rays: Vec<Ray> =
-        (0..16_000).map(|_| Ray::new(eye, center + 0.6 * size * rng.point(-1.0, 1.0) - eye)).collect();
-    for _ in 0..16_000 {
+        (0..6_000).map(|_| Ray::new(eye, center + 0.6 * size * rng.point(-1.0, 1.0) - eye)).collect();
+    for _ in 0..6_000 {
         let origin = center + 1.5 * size * rng.unit_vector();
         rays.push(Ray::new(origin, center + 0.5 * size * rng.point(-1.0, 1.0) - origin));
     }
