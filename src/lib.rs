@@ -5,6 +5,9 @@
 //! materials, lights, camera, settings), handed with an [`accel::Accelerator`] to the
 //! integrator, which fills a [`film::Film`] that is written as PNG or OpenEXR.
 
+// The Embree bindings (`accel::embree`) are the only place allowed to use `unsafe`.
+#![deny(unsafe_code)]
+
 pub mod accel;
 pub mod geometry;
 pub mod math;

@@ -5,6 +5,7 @@
 //! can be compared ray by ray (see `turboray compare`).
 
 #[cfg(any(feature = "embree", feature = "embree4"))]
+#[allow(unsafe_code)]
 pub mod embree;
 pub mod list;
 
