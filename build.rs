@@ -3,7 +3,8 @@
 //!
 //! * Prefix: `/usr` (Debian 12's `libembree-dev`: headers in `/usr/include/embree3`, library
 //!   `libembree3.so` on the default search path), or `$EMBREE_DIR` (headers in
-//!   `$EMBREE_DIR/include/embree3`, library in `$EMBREE_DIR/lib`).
+//!   `$EMBREE_DIR/include/embree3`, library in `$EMBREE_DIR/lib`, which is also put on the
+//!   run-time search path of this package's binaries).
 //! * A missing header or a missing libclang stops the build with one sentence naming the
 //!   Debian packages to install; nothing here panics on a user's machine state.
 //! * With feature `embree4` the crate `embree4-sys` provides bindings and linking, and this
@@ -92,6 +93,9 @@ mod embree3 {
         if let Some(prefix) = &prefix {
             let lib_dir = prefix.join("lib");
             println!("cargo:rustc-link-search=native={}", lib_dir.display());
+            // So that this package's binaries, tests and benches find the library at run
+            // time without LD_LIBRARY_PATH.
+            println!("cargo:rustc-link-arg=-Wl,-rpath,{}", lib_dir.display());
         }
         println!("cargo:rustc-link-lib=embree3");
 
