@@ -313,7 +313,8 @@ pub enum TriangleTest {
     Embree,
     /// User geometry whose callbacks run [`crate::geometry::triangle::intersect_watertight`],
     /// the list backend's test: the same t and barycentrics as the list backend, watertight
-    /// at vertices too, but slower (Embree's BVH, Rust's per-triangle test).
+    /// at vertices too, but slower (Embree's BVH, Rust's per-triangle test: about 1.25× the
+    /// time of `Embree` on the bunny's primary rays, `benches/embree_wrapper.rs`).
     Watertight,
 }
 
