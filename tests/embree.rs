@@ -732,6 +732,30 @@ fn queries_from_rayon_threads_match_single_threaded_ones() {
     assert!(single.iter().all(|(h, o)| h.is_some() == *o), "a closest hit and an any hit on (0, ∞) must agree");
 }
 
+/// Handles are reference counted: an accelerator keeps its device alive after the caller's
+/// `Device` is dropped, a builder dropped before `commit` releases its scene, and several
+/// scenes on one device are independent.
+#[test]
+fn handles_outlive_their_creators_and_scenes_are_independent() {
+    use turboray::accel::embree::SceneBuilder;
+    let device = Device::new().expect("device");
+    let mut abandoned = SceneBuilder::new(&device).expect("builder");
+    abandoned.add_sphere(0, Vec3::ZERO, 1.0);
+    drop(abandoned);
+    let mut first = SceneBuilder::new(&device).expect("builder");
+    first.add_sphere(7, Vec3::new(0.1, 0.2, 5.0), 1.0);
+    let mut second = SceneBuilder::new(&device).expect("builder").with_triangle_test(TriangleTest::Watertight);
+    let square = box_mesh(Vec3::new(-1.0, -1.0, 2.0), Vec3::new(1.0, 1.0, 3.0));
+    second.add_mesh(3, &square).expect("mesh");
+    drop(device);
+    let (first, second) = (first.commit().expect("commit"), second.commit().expect("commit"));
+    let ray = Ray::new(Vec3::new(0.1, 0.2, 0.0), Vec3::Z);
+    assert_eq!(first.intersect(&ray).map(|h| (h.primitive, h.t)), Some((PrimitiveId { object: 7, index: 0 }, 4.0)));
+    let hit = second.intersect(&ray).expect("the box");
+    assert_eq!((hit.primitive.object, hit.t), (3, 2.0));
+    assert_eq!(first.device().check(), Ok(()));
+}
+
 #[test]
 fn the_accelerator_can_be_shared_across_threads() {
     fn assert_send_sync<T: Send + Sync>() {}
