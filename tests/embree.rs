@@ -195,6 +195,9 @@ struct Tally {
     agree: usize,
     ties: usize,
     grazing: usize,
+    /// Of `grazing`: those where a hit lies at the very start of the interval (a ray that
+    /// starts on a surface).
+    grazing_at_start: usize,
 }
 
 impl Tally {
@@ -205,6 +208,7 @@ impl Tally {
             agree: self.agree + other.agree,
             ties: self.ties + other.ties,
             grazing: self.grazing + other.grazing,
+            grazing_at_start: self.grazing_at_start + other.grazing_at_start,
         }
     }
 }
@@ -229,9 +233,14 @@ fn close(ray: &Ray, a: f32, b: f32) -> bool {
     (a - b).abs() * length <= T_RELATIVE * a.abs().max(b.abs()) * length + WORLD_ABSOLUTE
 }
 
+/// Whether `hit` lies at the very start of the ray's interval.
+fn at_start(ray: &Ray, hit: &Hit) -> bool {
+    (hit.t - ray.t_min) * ray.direction.length() <= WORLD_ABSOLUTE
+}
+
 /// Whether `hit` lies at the very start or end of the ray's interval.
 fn at_interval_end(ray: &Ray, hit: &Hit) -> bool {
-    (hit.t - ray.t_min) * ray.direction.length() <= WORLD_ABSOLUTE || close(ray, hit.t, ray.t_max)
+    at_start(ray, hit) || close(ray, hit.t, ray.t_max)
 }
 
 /// Whether two hits on the same primitive name the same point (see the module docs).
@@ -278,6 +287,7 @@ fn compare_hit(geometry: &Geometry, ray: &Ray, list: Option<Hit>, embree: Option
                     return Err(format!("different primitives: list {l:?} embree {e:?}"));
                 }
                 tally.grazing = 1;
+                tally.grazing_at_start = usize::from(at_start(ray, &l) || at_start(ray, &e));
             }
         }
         (Some(h), None) | (None, Some(h)) => {
@@ -285,6 +295,7 @@ fn compare_hit(geometry: &Geometry, ray: &Ray, list: Option<Hit>, embree: Option
                 return Err(format!("only one backend hits: list {list:?} embree {embree:?}"));
             }
             tally.grazing = 1;
+            tally.grazing_at_start = usize::from(at_start(ray, &h));
         }
     }
     Ok(tally)
@@ -300,16 +311,17 @@ fn compare_occluded(
     let (l, e) = (list.occluded(ray), embree.occluded(ray));
     let mut tally = Tally { rays: 1, hits: usize::from(l), ..Tally::default() };
     if l != e {
-        // Every hit along the ray, by the reference test.
-        let explained = geometry
+        // Every hit along the ray, by the reference test, and Embree's closest.
+        let hits: Vec<Hit> = geometry
             .primitives()
             .filter_map(|id| geometry.intersect_primitive(id, ray))
-            .any(|h| near_edge(geometry, ray, &h) || at_interval_end(ray, &h))
-            || embree.intersect(ray).is_some_and(|h| near_edge(geometry, ray, &h) || at_interval_end(ray, &h));
-        if !explained {
+            .chain(embree.intersect(ray))
+            .collect();
+        if !hits.iter().any(|h| near_edge(geometry, ray, h) || at_interval_end(ray, h)) {
             return Err(format!("occluded: list {l}, embree {e}"));
         }
         tally.grazing = 1;
+        tally.grazing_at_start = usize::from(hits.iter().any(|h| at_start(ray, h)));
     } else {
         tally.agree = 1;
     }
