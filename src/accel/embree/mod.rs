@@ -258,6 +258,8 @@ impl Device {
 
     /// Takes the errors Embree reported since the last check: `Ok` if there were none,
     /// otherwise the first one (later ones are usually its consequences and are dropped).
+    /// The record is per device: when several scenes are built on one device at the same
+    /// time, an error of one may surface in the other's check.
     ///
     /// # Errors
     /// [`EmbreeError::Device`] with Embree's code and message.
