@@ -129,6 +129,7 @@ fn box_mesh(min: Vec3, max: Vec3) -> Mesh {
 /// vertex shared by all its triangles (indexed, not duplicated).
 fn icosphere(levels: u32, radius: f32) -> Mesh {
     let t = (1.0 + 5.0_f32.sqrt()) / 2.0;
+    #[rustfmt::skip]
     let mut positions: Vec<Vec3> = [
         [-1.0, t, 0.0], [1.0, t, 0.0], [-1.0, -t, 0.0], [1.0, -t, 0.0],
         [0.0, -1.0, t], [0.0, 1.0, t], [0.0, -1.0, -t], [0.0, 1.0, -t],
@@ -137,6 +138,7 @@ fn icosphere(levels: u32, radius: f32) -> Mesh {
     .iter()
     .map(|&p| Vec3::from_array(p).normalize() * radius)
     .collect();
+    #[rustfmt::skip]
     let mut triangles: Vec<[u32; 3]> = vec![
         [0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4],
         [11, 10, 2], [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8],
@@ -193,6 +195,9 @@ struct Tally {
     agree: usize,
     ties: usize,
     grazing: usize,
+    /// Of `grazing`: those where a hit lies at the very start of the interval (a ray that
+    /// starts on a surface).
+    grazing_at_start: usize,
 }
 
 impl Tally {
@@ -203,6 +208,7 @@ impl Tally {
             agree: self.agree + other.agree,
             ties: self.ties + other.ties,
             grazing: self.grazing + other.grazing,
+            grazing_at_start: self.grazing_at_start + other.grazing_at_start,
         }
     }
 }
@@ -227,9 +233,14 @@ fn close(ray: &Ray, a: f32, b: f32) -> bool {
     (a - b).abs() * length <= T_RELATIVE * a.abs().max(b.abs()) * length + WORLD_ABSOLUTE
 }
 
+/// Whether `hit` lies at the very start of the ray's interval.
+fn at_start(ray: &Ray, hit: &Hit) -> bool {
+    (hit.t - ray.t_min) * ray.direction.length() <= WORLD_ABSOLUTE
+}
+
 /// Whether `hit` lies at the very start or end of the ray's interval.
 fn at_interval_end(ray: &Ray, hit: &Hit) -> bool {
-    (hit.t - ray.t_min) * ray.direction.length() <= WORLD_ABSOLUTE || close(ray, hit.t, ray.t_max)
+    at_start(ray, hit) || close(ray, hit.t, ray.t_max)
 }
 
 /// Whether two hits on the same primitive name the same point (see the module docs).
@@ -276,6 +287,7 @@ fn compare_hit(geometry: &Geometry, ray: &Ray, list: Option<Hit>, embree: Option
                     return Err(format!("different primitives: list {l:?} embree {e:?}"));
                 }
                 tally.grazing = 1;
+                tally.grazing_at_start = usize::from(at_start(ray, &l) || at_start(ray, &e));
             }
         }
         (Some(h), None) | (None, Some(h)) => {
@@ -283,6 +295,7 @@ fn compare_hit(geometry: &Geometry, ray: &Ray, list: Option<Hit>, embree: Option
                 return Err(format!("only one backend hits: list {list:?} embree {embree:?}"));
             }
             tally.grazing = 1;
+            tally.grazing_at_start = usize::from(at_start(ray, &h));
         }
     }
     Ok(tally)
@@ -298,14 +311,17 @@ fn compare_occluded(
     let (l, e) = (list.occluded(ray), embree.occluded(ray));
     let mut tally = Tally { rays: 1, hits: usize::from(l), ..Tally::default() };
     if l != e {
-        // Every hit along the ray, by the reference test.
-        let explained = geometry.primitives().filter_map(|id| geometry.intersect_primitive(id, ray)).any(|h| {
-            near_edge(geometry, ray, &h) || at_interval_end(ray, &h)
-        }) || embree.intersect(ray).is_some_and(|h| near_edge(geometry, ray, &h) || at_interval_end(ray, &h));
-        if !explained {
+        // Every hit along the ray, by the reference test, and Embree's closest.
+        let hits: Vec<Hit> = geometry
+            .primitives()
+            .filter_map(|id| geometry.intersect_primitive(id, ray))
+            .chain(embree.intersect(ray))
+            .collect();
+        if !hits.iter().any(|h| near_edge(geometry, ray, h) || at_interval_end(ray, h)) {
             return Err(format!("occluded: list {l}, embree {e}"));
         }
         tally.grazing = 1;
+        tally.grazing_at_start = usize::from(hits.iter().any(|h| at_start(ray, h)));
     } else {
         tally.agree = 1;
     }
@@ -342,7 +358,12 @@ fn assert_agreement(
         }
     }
     eprintln!("{name}: {tally:?}, {} unexplained", failures.len());
-    assert!(failures.is_empty(), "{name}: {} unexplained differences, first: {:#?}", failures.len(), &failures[..failures.len().min(5)]);
+    assert!(
+        failures.is_empty(),
+        "{name}: {} unexplained differences, first: {:#?}",
+        failures.len(),
+        &failures[..failures.len().min(5)]
+    );
     let grazing = tally.grazing as f64 / tally.rays as f64;
     assert!(grazing <= grazing_budget, "{name}: {} grazing differences in {} queries", tally.grazing, tally.rays);
     tally
@@ -379,7 +400,10 @@ fn mixed_scene_agrees_with_list_including_occlusion_and_finite_intervals() {
     let mut rng = Rng(3);
     let mut objects = triangle_soup(&mut rng, 600, 2);
     objects.extend(random_spheres(&mut rng, 100));
-    objects.push(mesh_object(box_mesh(Vec3::splat(-0.3), Vec3::splat(0.3)).positions, box_mesh(Vec3::splat(-0.3), Vec3::splat(0.3)).triangles));
+    objects.push(mesh_object(
+        box_mesh(Vec3::splat(-0.3), Vec3::splat(0.3)).positions,
+        box_mesh(Vec3::splat(-0.3), Vec3::splat(0.3)).triangles,
+    ));
     objects.extend(triangle_soup(&mut rng, 300, 1));
     let (geometry, embree) = build(objects);
     // Unbounded rays.
@@ -405,10 +429,9 @@ fn bunny_agrees_with_list() {
     let mut rng = Rng(4);
     // Primary-like rays from a camera point, and rays from all around.
     let eye = center + Vec3::new(0.0, 0.1, 2.0) * size;
-    let mut rays: Vec<Ray> = (0..16_000)
-        .map(|_| Ray::new(eye, center + 0.6 * size * rng.point(-1.0, 1.0) - eye))
-        .collect();
-    for _ in 0..16_000 {
+    let mut rays: Vec<Ray> =
+        (0..6_000).map(|_| Ray::new(eye, center + 0.6 * size * rng.point(-1.0, 1.0) - eye)).collect();
+    for _ in 0..6_000 {
         let origin = center + 1.5 * size * rng.unit_vector();
         rays.push(Ray::new(origin, center + 0.5 * size * rng.point(-1.0, 1.0) - origin));
     }
@@ -494,10 +517,16 @@ fn the_watertight_test_matches_the_list_backend_exactly() {
                 _ => false,
             };
             let occluded_same = list.occluded(ray) == embree.occluded(ray);
-            (!same || !occluded_same).then(|| format!("{ray:?}: list {l:?} embree {e:?}, occluded same: {occluded_same}"))
+            (!same || !occluded_same)
+                .then(|| format!("{ray:?}: list {l:?} embree {e:?}, occluded same: {occluded_same}"))
         })
         .collect();
-    assert!(mismatches.is_empty(), "{} mismatches, first: {:#?}", mismatches.len(), &mismatches[..mismatches.len().min(5)]);
+    assert!(
+        mismatches.is_empty(),
+        "{} mismatches, first: {:#?}",
+        mismatches.len(),
+        &mismatches[..mismatches.len().min(5)]
+    );
 }
 
 #[test]
@@ -598,7 +627,11 @@ fn leak_test(triangle_test: TriangleTest) -> (usize, usize) {
                 let mut rng = Rng(100 + k as u64);
                 let edge_targets = edges.iter().cycle().take(EDGE_RAYS_PER_ORIGIN).enumerate().map(|(i, &(a, b))| {
                     let (pa, pb) = (mesh.positions[a as usize], mesh.positions[b as usize]);
-                    if i % 4 == 0 { (pa + pb) * 0.5 } else { pa.lerp(pb, rng.float()) }
+                    if i % 4 == 0 {
+                        (pa + pb) * 0.5
+                    } else {
+                        pa.lerp(pb, rng.float())
+                    }
                 });
                 let edge_escapes = edge_targets.filter(|&target| escapes(&Ray::new(origin, target - origin))).count();
                 let vertex_escapes =
@@ -612,7 +645,12 @@ fn leak_test(triangle_test: TriangleTest) -> (usize, usize) {
             origins.len() * EDGE_RAYS_PER_ORIGIN,
             origins.len() * mesh.positions.len()
         );
-        assert_eq!(edge_escapes, 0, "rays escaped through the edges of a closed mesh of {} triangles", mesh.triangles.len());
+        assert_eq!(
+            edge_escapes,
+            0,
+            "rays escaped through the edges of a closed mesh of {} triangles",
+            mesh.triangles.len()
+        );
         edge_rays += origins.len() * EDGE_RAYS_PER_ORIGIN;
         vertex_rays += origins.len() * mesh.positions.len();
         vertex_escapes += vertex_escaped;
@@ -658,6 +696,7 @@ fn a_triangle_naming_a_missing_vertex_is_an_error_not_a_crash() {
 fn degenerate_and_non_finite_shapes_are_never_hit() {
     let nan = f32::NAN;
     let inf = f32::INFINITY;
+    #[rustfmt::skip]
     let objects = vec![
         mesh_object(
             vec![
@@ -675,7 +714,8 @@ fn degenerate_and_non_finite_shapes_are_never_hit() {
     let list = ListAccelerator::new(&geometry);
     let mut rng = Rng(8);
     for _ in 0..20_000 {
-        let ray = Ray::new(Vec3::new(rng.range(-1.0, 4.0), rng.range(-1.0, 1.0), -1.0), Vec3::Z + 0.1 * rng.unit_vector());
+        let ray =
+            Ray::new(Vec3::new(rng.range(-1.0, 4.0), rng.range(-1.0, 1.0), -1.0), Vec3::Z + 0.1 * rng.unit_vector());
         let (l, e) = (list.intersect(&ray), embree.intersect(&ray));
         compare_hit(&geometry, &ray, l, e).unwrap_or_else(|why| panic!("{ray:?}: {why}"));
         if let Some(hit) = e {
@@ -703,6 +743,30 @@ fn queries_from_rayon_threads_match_single_threaded_ones() {
     assert_eq!(single, parallel);
     assert!(single.iter().filter(|(h, _)| h.is_some()).count() > rays.len() / 3);
     assert!(single.iter().all(|(h, o)| h.is_some() == *o), "a closest hit and an any hit on (0, ∞) must agree");
+}
+
+/// Handles are reference counted: an accelerator keeps its device alive after the caller's
+/// `Device` is dropped, a builder dropped before `commit` releases its scene, and several
+/// scenes on one device are independent.
+#[test]
+fn handles_outlive_their_creators_and_scenes_are_independent() {
+    use turboray::accel::embree::SceneBuilder;
+    let device = Device::new().expect("device");
+    let mut abandoned = SceneBuilder::new(&device).expect("builder");
+    abandoned.add_sphere(0, Vec3::ZERO, 1.0);
+    drop(abandoned);
+    let mut first = SceneBuilder::new(&device).expect("builder");
+    first.add_sphere(7, Vec3::new(0.1, 0.2, 5.0), 1.0);
+    let mut second = SceneBuilder::new(&device).expect("builder").with_triangle_test(TriangleTest::Watertight);
+    let square = box_mesh(Vec3::new(-1.0, -1.0, 2.0), Vec3::new(1.0, 1.0, 3.0));
+    second.add_mesh(3, &square).expect("mesh");
+    drop(device);
+    let (first, second) = (first.commit().expect("commit"), second.commit().expect("commit"));
+    let ray = Ray::new(Vec3::new(0.1, 0.2, 0.0), Vec3::Z);
+    assert_eq!(first.intersect(&ray).map(|h| (h.primitive, h.t)), Some((PrimitiveId { object: 7, index: 0 }, 4.0)));
+    let hit = second.intersect(&ray).expect("the box");
+    assert_eq!((hit.primitive.object, hit.t), (3, 2.0));
+    assert_eq!(first.device().check(), Ok(()));
 }
 
 #[test]

@@ -7,6 +7,7 @@
 pub mod backend;
 pub mod conformance;
 #[cfg(any(feature = "embree", feature = "embree4"))]
+#[allow(unsafe_code)]
 pub mod embree;
 pub mod kdtree;
 pub mod list;

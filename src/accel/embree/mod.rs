@@ -15,17 +15,17 @@
 //! # Ray interval
 //!
 //! The trait promises hits with `t` in the open interval (`t_min`, `t_max`); Embree tests a
-//! closed interval `[tnear, tfar]`. Both queries hand Embree the float-exact closed
-//! equivalent of the open interval, `[next_up(t_min), next_down(t_max)]` (t is a float, so
-//! no float lies strictly between `t_min` and `next_up(t_min)`):
-//! * Embree 3's robust triangle test (the Plücker test selected by the robust scene flag)
-//!   compares the very float t it reports with tnear and tfar, and the user-geometry
-//!   callbacks here implement the closed interval exactly, so every reported t is inside.
-//! * Embree's manual still "makes no guarantees" for hits at or very near the ends, so
-//!   [`Accelerator::intersect`] also post-checks: a closest hit at or beyond `t_max` means
-//!   no hit; one at or before `t_min` repeats the query with tnear just past it (at most
-//!   [`RETRIES`] times). With Embree 3.13.5 neither ever triggers; it is a safety net.
-//! * [`Accelerator::occluded`] cannot post-check (Embree returns no distance).
+//! closed interval `[tnear, tfar]`. Embree 3's robust triangle test (the Plücker test the
+//! robust scene flag selects) compares the very float t it reports with tnear and tfar, and
+//! the user-geometry callbacks here implement the closed interval exactly. So:
+//! * [`Accelerator::intersect`] asks for the closed `[t_min, t_max]` and post-checks the
+//!   closest hit: at (or, should Embree ever round, beyond) `t_max` means no hit; at or
+//!   before `t_min` repeats the query with tnear just past that hit (at most [`RETRIES`]
+//!   times), so a valid hit behind it is still found. The result is exact.
+//! * [`Accelerator::occluded`] cannot post-check (Embree returns no distance), so it asks
+//!   for the float-exact closed equivalent of the open interval, `[next_up(t_min),
+//!   next_down(t_max)]` (no float lies strictly between `t_min` and `next_up(t_min)`), which
+//!   is exact for the same reason.
 //! * Embree accepts no interval that starts behind the origin: a negative `t_min` is
 //!   treated as 0 (hits at t ≤ 0 are not reported).
 //! * A ray with a non-finite or zero direction, a non-finite origin, or an empty interval
@@ -46,10 +46,10 @@ use crate::geometry::{sphere, triangle, Geometry, Hit, Mesh, PrimitiveId, Shape}
 use crate::math::Ray;
 
 /// How many times [`EmbreeAccelerator::intersect`] re-asks Embree when the closest hit it
-/// reports lies at or before `t_min` despite the interval it was given (see the module
-/// docs; a safety net that Embree 3.13.5 never needs). Each retry moves tnear strictly
-/// forward; after the last one the ray counts as a miss.
-pub const RETRIES: usize = 4;
+/// reports lies exactly at (or, should Embree round, before) `t_min` (see the module docs).
+/// Each retry moves tnear strictly past the reported hit; after the last one the ray counts
+/// as a miss (it would take more than this many primitives hit exactly at `t_min`).
+pub const RETRIES: usize = 8;
 
 /// An error code Embree reported (`RTCError`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -131,7 +131,9 @@ pub enum EmbreeError {
         what: &'static str,
     },
     /// A mesh triangle refers to a vertex the mesh does not have.
-    #[error("object {object}: triangle {triangle} refers to vertex {vertex}, but the mesh has {vertex_count} vertices")]
+    #[error(
+        "object {object}: triangle {triangle} refers to vertex {vertex}, but the mesh has {vertex_count} vertices"
+    )]
     VertexIndexOutOfRange {
         /// Object index of the mesh.
         object: u32,
@@ -256,13 +258,14 @@ impl Device {
 
     /// Takes the errors Embree reported since the last check: `Ok` if there were none,
     /// otherwise the first one (later ones are usually its consequences and are dropped).
+    /// The record is per device: when several scenes are built on one device at the same
+    /// time, an error of one may surface in the other's check.
     ///
     /// # Errors
     /// [`EmbreeError::Device`] with Embree's code and message.
     pub fn check(&self) -> Result<(), EmbreeError> {
-        let reported = std::mem::take(
-            &mut *self.inner.errors.lock().unwrap_or_else(std::sync::PoisonError::into_inner),
-        );
+        let reported =
+            std::mem::take(&mut *self.inner.errors.lock().unwrap_or_else(std::sync::PoisonError::into_inner));
         // Also clear (and use, if the callback said nothing) this thread's pending code.
         // SAFETY: a live device.
         let pending = ffi::error_code(unsafe { ffi::rtcGetDeviceError(self.inner.raw) });
@@ -312,7 +315,8 @@ pub enum TriangleTest {
     Embree,
     /// User geometry whose callbacks run [`crate::geometry::triangle::intersect_watertight`],
     /// the list backend's test: the same t and barycentrics as the list backend, watertight
-    /// at vertices too, but slower (Embree's BVH, Rust's per-triangle test).
+    /// at vertices too, but slower (Embree's BVH, Rust's per-triangle test: about 1.25× the
+    /// time of `Embree` on the bunny's primary rays, `benches/embree_wrapper.rs`).
     Watertight,
 }
 
@@ -374,9 +378,9 @@ impl std::fmt::Debug for SceneBuilder {
 }
 
 impl SceneBuilder {
-    /// An empty scene on `device`, with the robust flag (watertight triangle tests and
-    /// conservative traversal: rays through shared edges and vertices of a closed mesh do
-    /// not leak).
+    /// An empty scene on `device`, with the robust flag (Embree's Plücker triangle test,
+    /// watertight along shared edges, and conservative traversal; see [`TriangleTest`] for
+    /// rays through shared vertices), meshes intersected by [`TriangleTest::Embree`].
     ///
     /// # Errors
     /// Any error Embree reports while creating the scene.
@@ -447,7 +451,8 @@ impl SceneBuilder {
         let geometry = GeometryHandle(raw);
         // Embree allocates these buffers itself, padded so that the last vertex can be read
         // with a 16-byte load (rtcSetNewGeometryBuffer(3)), and frees them with the geometry.
-        let vertices = new_buffer(&device, &geometry, ffi::RTCBufferType::VERTEX, ffi::RTCFormat::FLOAT3, 12, vertex_count)?;
+        let vertices =
+            new_buffer(&device, &geometry, ffi::RTCBufferType::VERTEX, ffi::RTCFormat::FLOAT3, 12, vertex_count)?;
         let flat_positions = mesh.positions.iter().flat_map(|p| p.to_array());
         // SAFETY: `vertices` is a fresh, 4-byte aligned buffer of vertex_count · 3 floats.
         let vertex_slice = unsafe { std::slice::from_raw_parts_mut(vertices.cast::<f32>(), vertex_count * 3) };
@@ -455,7 +460,8 @@ impl SceneBuilder {
             *dst = src;
         }
         let triangle_count = mesh.triangles.len();
-        let indices = new_buffer(&device, &geometry, ffi::RTCBufferType::INDEX, ffi::RTCFormat::UINT3, 12, triangle_count)?;
+        let indices =
+            new_buffer(&device, &geometry, ffi::RTCBufferType::INDEX, ffi::RTCFormat::UINT3, 12, triangle_count)?;
         // SAFETY: `indices` is a fresh, 4-byte aligned buffer of triangle_count · 3 u32s.
         let index_slice = unsafe { std::slice::from_raw_parts_mut(indices.cast::<u32>(), triangle_count * 3) };
         for (dst, src) in index_slice.iter_mut().zip(mesh.triangles.iter().flatten()) {
@@ -469,7 +475,13 @@ impl SceneBuilder {
         let data = Box::new(WatertightMesh { positions: mesh.positions.clone(), triangles: mesh.triangles.clone() });
         let count = data.triangles.len() as u32; // checked to fit by `add_mesh`
         let user = std::ptr::from_ref::<WatertightMesh>(&data).cast_mut().cast::<c_void>();
-        let geometry = self.new_user_geometry(count, user, Some(triangle_bounds), Some(triangle_intersect), Some(triangle_occluded))?;
+        let geometry = self.new_user_geometry(
+            count,
+            user,
+            Some(triangle_bounds),
+            Some(triangle_intersect),
+            Some(triangle_occluded),
+        )?;
         // The box moves into the list; its heap data, which `user` points to, does not.
         self.watertight_meshes.push(data);
         self.attach(geometry, GeometryKind::Mesh { object })
@@ -528,8 +540,13 @@ impl SceneBuilder {
             })?;
             // The boxed slice is kept by the accelerator, unchanged, as long as the scene.
             let user = spheres.as_ptr().cast_mut().cast::<c_void>();
-            let geometry =
-                self.new_user_geometry(count, user, Some(sphere_bounds), Some(sphere_intersect), Some(sphere_occluded))?;
+            let geometry = self.new_user_geometry(
+                count,
+                user,
+                Some(sphere_bounds),
+                Some(sphere_intersect),
+                Some(sphere_occluded),
+            )?;
             self.attach(geometry, GeometryKind::Spheres)?;
         }
         // SAFETY: a live scene with committed geometries, committed from one thread.
@@ -912,14 +929,13 @@ impl Accelerator for EmbreeAccelerator {
     /// closed interval is made open, and for negative `t_min`).
     fn intersect(&self, ray: &Ray) -> Option<Hit> {
         let (t_min, t_max) = Self::segment(ray)?;
-        let (mut tnear, tfar) = (next_up(t_min), next_down(t_max));
+        // Embree gets the closed [t_min, t_max]; a hit exactly at an end is then excluded
+        // by the checks below (at t_max: the closest hit is no hit; at t_min: ask again past
+        // it).
+        let mut tnear = t_min;
         for _ in 0..=RETRIES {
-            // Neither is NaN (`segment` checked the interval).
-            if tnear > tfar {
-                return None;
-            }
             let mut rayhit = ffi::RTCRayHit {
-                ray: Self::embree_ray(ray, tnear, tfar),
+                ray: Self::embree_ray(ray, tnear, t_max),
                 hit: ffi::RTCHit {
                     geomID: ffi::INVALID_GEOMETRY_ID,
                     primID: ffi::INVALID_GEOMETRY_ID,
@@ -928,25 +944,29 @@ impl Accelerator for EmbreeAccelerator {
                 },
             };
             // SAFETY: a committed scene, kept alive by `self`; a fully initialised, 16-byte
-            // aligned ray-hit with finite origin and direction and 0 ≤ tnear ≤ tfar.
+            // aligned ray-hit with finite origin and direction and 0 ≤ tnear < tfar.
             unsafe { ffi::intersect1(self.scene.0, &mut rayhit) };
             if rayhit.hit.geomID == ffi::INVALID_GEOMETRY_ID {
                 return None;
             }
+            // Not NaN: Embree only reports t with tnear ≤ t ≤ tfar.
             let t = rayhit.ray.tfar;
-            if t >= ray.t_max || t.is_nan() {
+            if t >= t_max {
                 return None;
             }
-            if t > ray.t_min {
+            if t > t_min {
                 return self.hit_from(t, &rayhit.hit);
             }
             tnear = next_up(t.max(tnear));
+            if tnear >= t_max {
+                return None;
+            }
         }
         None
     }
 
-    /// Whether anything is hit with t in (t_min, t_max), up to Embree's rounding within an
-    /// ulp or so of the ends (see the module docs).
+    /// Whether anything is hit with t in (t_min, t_max) (see the module docs for how
+    /// Embree's closed interval is made open, and for negative `t_min`).
     fn occluded(&self, ray: &Ray) -> bool {
         let Some((t_min, t_max)) = Self::segment(ray) else { return false };
         let (tnear, tfar) = (next_up(t_min), next_down(t_max));
