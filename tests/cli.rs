@@ -147,7 +147,7 @@ fn ctrl_c_writes_the_finished_tiles_as_a_partial_image_and_exits_130() {
     let dir = tempfile::tempdir().unwrap();
     let output = dir.path().join("slow.png");
     let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/combined_5d.ray");
-    let mut child = turboray()
+    let child = turboray()
         .arg(&scene)
         .arg(&output)
         .args(["--accel", "list", "-t", "1"])
@@ -180,7 +180,7 @@ fn a_second_ctrl_c_stops_at_once_without_writing() {
     let scenes = tempfile::tempdir().unwrap();
     let scene = scenes.path().join("slower.ray");
     std::fs::write(&scene, text.replace(r#"samples="64""#, r#"samples="4096""#)).unwrap();
-    let mut child = turboray()
+    let child = turboray()
         .arg(&scene)
         .arg(&output)
         .args(["--accel", "list", "-t", "1"])
