@@ -27,24 +27,25 @@ fn fast_backend() -> &'static str {
 }
 
 #[test]
-fn every_scene_renders_at_a_small_size() {
+fn every_scene_renders_at_a_small_size_with_every_fast_backend() {
     let dir = tempfile::tempdir().unwrap();
     let scenes = scenes();
     assert!(scenes.len() >= 3, "scenes/ holds the demo scenes");
-    for scene in scenes {
-        let output = dir.path().join(format!("{}.png", scene.file_stem().unwrap().to_string_lossy()));
-        // The brute-force backend is slow on the bunny: keep its image tiny.
-        let width = if fast_backend() == "list" && scene.ends_with("bunny.ray") { "12" } else { "48" };
-        let run = turboray()
-            .arg(&scene)
-            .arg(&output)
-            .args(["--width", width, "--accel", fast_backend(), "--quiet"])
-            .output()
-            .unwrap();
-        assert!(run.status.success(), "{}: {}", scene.display(), String::from_utf8_lossy(&run.stderr));
-        let image = image::open(&output).unwrap().into_rgb8();
-        assert_eq!(image.width(), width.parse::<u32>().unwrap());
-        assert!(image.pixels().any(|p| p.0 != [0, 0, 0]), "{}: the image is black", scene.display());
+    let mut backends = vec![fast_backend()];
+    if AcceleratorKind::Embree.is_built() {
+        backends.push("embree");
+    }
+    for backend in backends {
+        for scene in &scenes {
+            let output = dir.path().join(format!("{}-{backend}.png", scene.file_stem().unwrap().to_string_lossy()));
+            // The brute-force backend is slow on the bunny: keep its image tiny.
+            let width = if backend == "list" && scene.ends_with("bunny.ray") { "12" } else { "48" };
+            let run = turboray().arg(scene).arg(&output).args(["--width", width, "--accel", backend, "--quiet"]).output().unwrap();
+            assert!(run.status.success(), "{} with {backend}: {}", scene.display(), String::from_utf8_lossy(&run.stderr));
+            let image = image::open(&output).unwrap().into_rgb8();
+            assert_eq!(image.width(), width.parse::<u32>().unwrap());
+            assert!(image.pixels().any(|p| p.0 != [0, 0, 0]), "{} with {backend}: the image is black", scene.display());
+        }
     }
 }
 
