@@ -53,7 +53,7 @@ fn backends() -> Vec<Backend> {
         Backend {
             name: "kdtree-median",
             bench_build: true,
-            max_trace_primitives: 100_000,
+            max_trace_primitives: 30_000,
             max_rays: usize::MAX,
             build: |g| kd(g, KdTreeOptions { split: SplitMethod::SpatialMedian, ..KdTreeOptions::default() }),
         },

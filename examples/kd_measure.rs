@@ -33,8 +33,22 @@ fn timed<T>(f: impl FnOnce() -> T) -> (f64, T) {
     }
 }
 
+/// CPU seconds per pass over `rays` (passes repeated until 0.5 s of CPU time) and hits.
 fn trace(backend: &dyn Accelerator, rays: &[Ray]) -> (f64, usize) {
-    timed(|| rays.iter().filter(|r| backend.intersect(r).is_some()).count())
+    repeat(|| rays.iter().filter(|r| backend.intersect(r).is_some()).count())
+}
+
+fn repeat(mut f: impl FnMut() -> usize) -> (f64, usize) {
+    let mut total = 0.0;
+    let mut passes = 0;
+    let mut result = 0;
+    while total < 0.5 || passes == 0 {
+        let (s, r) = timed(&mut f);
+        total += s;
+        passes += 1;
+        result = r;
+    }
+    (total / f64::from(passes), result)
 }
 
 fn best_of<T>(n: usize, mut f: impl FnMut() -> (f64, T)) -> (f64, T) {
@@ -103,7 +117,7 @@ fn speed() {
         ),
     ] {
         let tree = KdTree::build(&g, &options);
-        let (s, hits) = best_of(3, || trace(&tree, &rays));
+        let (s, hits) = trace(&tree, &rays);
         let (ls, _) = trace(&tree, &list_rays);
         let rate = rays.len() as f64 / s;
         println!(
@@ -113,14 +127,14 @@ fn speed() {
             list_rays.len(),
             list_s / ls
         );
-        let (s, n) = timed(|| rays.iter().filter(|r| tree.occluded(r)).count());
+        let (s, n) = repeat(|| rays.iter().filter(|r| tree.occluded(r)).count());
         println!("   occluded: {:.2} M rays/s ({n})", rays.len() as f64 / s / 1e6);
     }
     for (name, g) in scenes::size_ladder(1_000_000) {
         let rays = conformance::camera_rays_at(&g.bounds(), 256, 256);
         for (label, test) in [("watertight", TriangleTest::Watertight), ("projection", TriangleTest::Projection)] {
             let tree = KdTree::build(&g, &KdTreeOptions { triangle_test: test, ..KdTreeOptions::default() });
-            let (s, _) = best_of(3, || trace(&tree, &rays));
+            let (s, _) = trace(&tree, &rays);
             println!("{name} {label}: {:.2} M camera rays/s", rays.len() as f64 / s / 1e6);
         }
     }
@@ -141,7 +155,7 @@ fn sweep() {
                 for min_leaf_primitives in [1, 2] {
                     let options = KdTreeOptions { traversal_cost, empty_bonus, min_leaf_primitives, ..KdTreeOptions::default() };
                     let (build_s, tree) = timed(|| KdTree::build(g, &options));
-                    let (s, _) = best_of(3, || trace(&tree, &rays));
+                    let (s, _) = trace(&tree, &rays);
                     let st = tree.stats();
                     println!(
                         "{name} Ct={traversal_cost} Ci=20 bonus={empty_bonus} minleaf={min_leaf_primitives}: build {build_s:.2} s, trace {s:.2} s, {} nodes, {:.1} MB",

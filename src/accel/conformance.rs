@@ -611,7 +611,7 @@ pub fn camera_rays_at(bounds: &Aabb, width: u32, height: u32) -> Vec<Ray> {
     let (lo, hi) = grown(bounds, 1.0);
     let center = 0.5 * (lo + hi);
     let radius = 0.5 * (hi - lo).length();
-    let eye = center + Vec3::new(0.3, 0.4, 2.6).normalize() * radius * 2.6;
+    let eye = center + Vec3::new(0.3, 0.4, 2.6).normalize() * radius * 1.9;
     camera_rays(eye, center, 45.0, width, height)
 }
 
