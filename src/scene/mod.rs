@@ -1,3 +1,353 @@
 //! RAY scene files: parsing ([`format`]), OBJ meshes ([`obj`]) and the built [`Scene`].
 
+pub mod format;
 pub mod obj;
+mod xml;
+
+use std::path::Path;
+use std::sync::Arc;
+
+use glam::Vec3;
+
+pub use format::SceneDescription;
+use format::{LightShape, Placement, ShapeDescription, TextureDescription};
+
+use crate::accel::AcceleratorKind;
+use crate::camera::Camera;
+use crate::error::SceneError;
+use crate::geometry::{Geometry, Mesh, Motion, Object, Shape, Sphere};
+use crate::light::{Light, LightShape as BuiltLightShape};
+use crate::sampling::warp::Shutter;
+use crate::material::{srgb_to_linear, Bitmap, Material, Texture};
+use crate::math::RigidTransform;
+
+/// How to render: the `<Render>` settings after the command line's overrides.
+#[derive(Clone, Debug)]
+pub struct RenderSettings {
+    pub width: u32,
+    pub height: u32,
+    /// 4 × 4 primary rays per pixel.
+    pub antialiasing: bool,
+    /// Jitter each antialiasing cell.
+    pub jitter: bool,
+    /// Maximum recursion depth of reflected / refracted rays.
+    pub depth: u32,
+    /// Render threads; 0 = all cores.
+    pub threads: u32,
+    pub seed: u64,
+    pub background: Vec3,
+    /// The file's `<Accelerator>`, if any.
+    pub accelerator: Option<AcceleratorKind>,
+    /// 5-D sampling: each of `samples_5d` primary rays per pixel draws its own pixel offset,
+    /// lens point and time.
+    pub raytrace5d: bool,
+    pub samples_5d: u32,
+    /// Lens rays per primary ray in nested mode (with depth of field).
+    pub lens_samples: u32,
+    /// `<SoftShadows>`: point lights become squares of this edge with this many shadow rays.
+    pub soft_shadows: Option<(u32, f32)>,
+    /// `<SoftShadows probes>`: the fraction of each area light's shadow rays sent first
+    /// (shadow prediction); 0 = off.
+    pub shadow_probes: f32,
+    /// `<BlurryReflection>`: (samples, dispersion) for every reflective material.
+    pub blurry_reflection: Option<(u32, f32)>,
+    /// `<MotionBlur>` when something in the scene moves: time rays per primary ray (nested)
+    /// and the shutter. `None` when nothing moves, so a static scene traces no extra rays.
+    pub motion_blur: Option<(u32, Shutter)>,
+    /// `<MotionBlur mask="1">`: only pixels that can see motion get the time bundle.
+    pub motion_mask: bool,
+}
+
+/// A scene ready to render: world-space geometry, materials, lights, camera, settings.
+#[derive(Debug)]
+pub struct Scene {
+    pub geometry: Geometry,
+    pub materials: Vec<Material>,
+    pub lights: Vec<Light>,
+    pub camera: Camera,
+    pub settings: RenderSettings,
+    /// Zero-area triangles dropped while loading (they can never be hit).
+    pub degenerate_triangles: usize,
+}
+
+impl Scene {
+    /// Parses and builds the scene file at `path`.
+    ///
+    /// # Errors
+    /// A located error for anything wrong in the file or the files it names.
+    pub fn load(path: &Path) -> Result<Self, SceneError> {
+        Self::build(&format::parse_file(path)?)
+    }
+
+    /// Parses and builds scene text; `path` names it in errors and anchors relative paths.
+    ///
+    /// # Errors
+    /// As [`Scene::load`].
+    pub fn from_text(text: &str, path: &Path) -> Result<Self, SceneError> {
+        Self::build(&format::parse_str(text, path)?)
+    }
+
+    /// Builds a parsed description: loads OBJ files and bitmaps, places objects.
+    ///
+    /// # Errors
+    /// A located error for an unreadable or malformed OBJ file or bitmap, or for a feature
+    /// this build does not render.
+    pub fn build(description: &SceneDescription) -> Result<Self, SceneError> {
+        check_supported(description)?;
+        let source = &description.source;
+        let mut materials = Vec::with_capacity(description.materials.len());
+        for m in &description.materials {
+            let texture = match &m.texture {
+                None => None,
+                Some(TextureDescription::Checker { scale, colors }) => Some(Texture::Checker { scale: *scale, colors: *colors }),
+                Some(TextureDescription::Bitmap { file, offset }) => {
+                    let path = if file.is_absolute() { file.clone() } else { description.directory.join(file) };
+                    Some(Texture::Bitmap(Arc::new(load_bitmap(&path).map_err(|e| source.error(*offset, e))?)))
+                }
+            };
+            let diffuse = m.diffuse.unwrap_or(if texture.is_some() { Vec3::ONE } else { Vec3::ZERO });
+            materials.push(Material {
+                name: m.name.clone(),
+                ambient: m.ambient,
+                diffuse,
+                specular: m.specular,
+                exponent: m.exponent,
+                reflection: m.reflection.color,
+                reflection_highlight: m.reflection.highlight,
+                reflection_samples: m.reflection.samples,
+                reflection_dispersion: m.reflection.dispersion,
+                refraction: m.refraction.color,
+                refraction_highlight: m.refraction.highlight,
+                refraction_samples: m.refraction.samples,
+                refraction_dispersion: m.refraction.dispersion,
+                index: m.index,
+                texture,
+            });
+        }
+        let r = &description.render;
+        let shutter = r.motion_blur.map(|m| Shutter { open: m.open, time: m.time, ramp: m.ramp });
+        // Without <MotionBlur> every ray is at the instant 0 (the shutter is a single instant).
+        let time_range = shutter.map_or((0.0, 0.0), |s| (s.open, s.open + s.time));
+        let mut geometry = Geometry { objects: Vec::new(), time_range };
+        let mut degenerate_triangles = 0;
+        for o in &description.objects {
+            let material = description.materials.iter().position(|m| m.name == o.material).expect("checked by the parser")
+                as u32;
+            // A moving object keeps its shape in object space; a static one is placed once.
+            let (world_from_object, motion) = match &o.placement {
+                Placement::Static(t) => (*t, None),
+                Placement::Moving(m) => {
+                    let motion = Motion { start: m.start, end: m.end, keys: m.keys.clone() };
+                    if motion.moves() {
+                        (RigidTransform::IDENTITY, Some(motion))
+                    } else {
+                        (m.keys[0], None)
+                    }
+                }
+            };
+            let shape = match &o.shape {
+                ShapeDescription::Sphere { radius } => Shape::Sphere(Sphere {
+                    center: world_from_object.transform_point(Vec3::ZERO),
+                    radius: *radius,
+                    world_from_object,
+                }),
+                ShapeDescription::Triangle(v) => {
+                    let mut mesh = Mesh {
+                        positions: v.iter().map(|x| world_from_object.transform_point(x.position)).collect(),
+                        normals: v[0]
+                            .normal
+                            .map(|_| v.iter().map(|x| world_from_object.transform_vector(x.normal.unwrap_or(Vec3::Y))).collect()),
+                        uvs: v[0].uv.map(|_| v.iter().map(|x| x.uv.unwrap_or_default()).collect()),
+                        triangles: vec![[0, 1, 2]],
+                    };
+                    let [a, b, c] = mesh.corners(0);
+                    if (b - a).cross(c - a).length_squared() == 0.0 {
+                        degenerate_triangles += 1;
+                        mesh.triangles.clear();
+                    }
+                    Shape::Mesh(mesh)
+                }
+                ShapeDescription::Model { file } => {
+                    let (mut mesh, degenerate) = obj::load_obj(file).map_err(|e| source.error(o.offset, e))?;
+                    degenerate_triangles += degenerate;
+                    place_mesh(&mut mesh, &world_from_object);
+                    Shape::Mesh(mesh)
+                }
+            };
+            if matches!(&shape, Shape::Mesh(m) if m.triangles.is_empty()) {
+                continue;
+            }
+            geometry.objects.push(Object { shape, material, object_from_world: world_from_object.inverse(), motion });
+        }
+        let soft_shadows = r.soft_shadows.map(|s| (s.samples, s.size));
+        let lights = description
+            .lights
+            .iter()
+            .map(|l| {
+                let (world_from_light, motion) = match &l.placement {
+                    Placement::Static(t) => (*t, None),
+                    Placement::Moving(m) => {
+                        let motion = Motion { start: m.start, end: m.end, keys: m.keys.clone() };
+                        if motion.moves() {
+                            (RigidTransform::IDENTITY, Some(motion))
+                        } else {
+                            (m.keys[0], None)
+                        }
+                    }
+                };
+                let position = world_from_light.transform_point(Vec3::ZERO);
+                let (shape, samples, position) = match &l.shape {
+                    LightShape::Point => match soft_shadows {
+                        Some((samples, size)) => (BuiltLightShape::Square { size }, samples.max(1), position),
+                        None => (BuiltLightShape::Point, 1, position),
+                    },
+                    LightShape::Sphere { radius, samples } => {
+                        (BuiltLightShape::Sphere { radius: *radius }, (*samples).max(1), position)
+                    }
+                    LightShape::Rectangle { samples, corners } => {
+                        let [a, b, c, d] = *corners;
+                        (
+                            BuiltLightShape::Rectangle { corner: a, edge_x: b - a, edge_y: d - a },
+                            (*samples).max(1),
+                            0.25 * (a + b + c + d),
+                        )
+                    }
+                };
+                Light { shape, color: l.color, position, samples, motion }
+            })
+            .collect::<Vec<_>>();
+        let anything_moves = geometry.has_motion() || lights.iter().any(|l: &Light| l.motion.is_some());
+        let mut camera = Camera::new(&r.camera, r.width, r.height);
+        if let Some(dof) = &r.depth_of_field {
+            // R = focal / (2 N) millimetres, in scene units through `unit` (metres per unit).
+            let radius = r.camera.focal / (2.0 * dof.fnumber) * 1e-3 / description.unit;
+            camera.lens = Some(crate::camera::Lens { radius, focus_distance: dof.distance });
+        }
+        Ok(Self {
+            geometry,
+            materials,
+            lights,
+            camera,
+            settings: RenderSettings {
+                width: r.width,
+                height: r.height,
+                antialiasing: r.antialiasing,
+                jitter: r.jitter,
+                depth: r.depth,
+                threads: r.threads,
+                seed: r.seed,
+                background: r.background,
+                accelerator: r.accelerator,
+                raytrace5d: r.raytrace5d,
+                samples_5d: r.samples.max(1),
+                lens_samples: r.depth_of_field.map_or(1, |d| d.samples.max(1)),
+                soft_shadows,
+                shadow_probes: r.soft_shadows.map_or(0.0, |s| s.probes),
+                blurry_reflection: r.blurry_reflection.map(|b| (b.samples, b.dispersion)),
+                motion_mask: r.motion_blur.is_some_and(|m| m.mask) && anything_moves,
+                motion_blur: match (shutter, r.motion_blur) {
+                    (Some(shutter), Some(m)) if anything_moves => Some((m.samples.max(1), shutter)),
+                    _ => None,
+                },
+            },
+            degenerate_triangles,
+        })
+    }
+
+    /// Changes the image size (and the camera's film with it).
+    pub fn set_resolution(&mut self, width: u32, height: u32) {
+        self.settings.width = width;
+        self.settings.height = height;
+        self.camera.width = width;
+        self.camera.height = height;
+        self.camera.half_height = self.camera.half_width * height as f32 / width as f32;
+    }
+}
+
+fn place_mesh(mesh: &mut Mesh, world_from_object: &RigidTransform) {
+    for p in &mut mesh.positions {
+        *p = world_from_object.transform_point(*p);
+    }
+    if let Some(normals) = &mut mesh.normals {
+        for n in normals {
+            *n = world_from_object.transform_vector(*n).normalize_or(Vec3::Y);
+        }
+    }
+}
+
+/// Decodes an image file (PNG or JPEG) into linear RGB.
+fn load_bitmap(path: &Path) -> Result<Bitmap, String> {
+    let image = image::ImageReader::open(path)
+        .map_err(|e| format!("cannot read the bitmap \"{}\": {}", path.display(), format::io_reason(&e)))?
+        .with_guessed_format()
+        .map_err(|e| format!("cannot read the bitmap \"{}\": {}", path.display(), format::io_reason(&e)))?
+        .decode()
+        .map_err(|e| format!("cannot decode the bitmap \"{}\": {e}", path.display()))?
+        .into_rgb8();
+    let (width, height) = (image.width() as usize, image.height() as usize);
+    let table: Vec<f32> = (0..=255u8).map(|v| srgb_to_linear(f32::from(v) / 255.0)).collect();
+    let pixels =
+        image.pixels().map(|p| Vec3::new(table[p[0] as usize], table[p[1] as usize], table[p[2] as usize])).collect();
+    Ok(Bitmap { width, height, pixels })
+}
+
+/// Refuses, with a located error naming it, every feature of the format that this build
+/// parses but does not implement (the speed optimisations): never render something else.
+/// The most rays one bundle (shadow, reflection, refraction) may hold.
+pub const MAX_BUNDLE_SAMPLES: u32 = 1 << 16;
+/// The most primary rays one pixel may get (4 × 4 antialiasing × time × lens, or 5D).
+pub const MAX_PRIMARY_SAMPLES_PER_PIXEL: u64 = 1 << 20;
+
+fn check_supported(d: &SceneDescription) -> Result<(), SceneError> {
+    let s = &d.source;
+    let r = &d.render;
+    let too_many = |offset: usize, what: &str, n: u64, max: u64| {
+        s.error(offset, format!("{what} asks for {n} rays: at most {max} are allowed"))
+    };
+    for m in &d.materials {
+        for (name, b) in [("Reflection", &m.reflection), ("Refraction", &m.refraction)] {
+            if b.samples > MAX_BUNDLE_SAMPLES {
+                return Err(too_many(b.offset, &format!("<{name}> samples"), b.samples.into(), MAX_BUNDLE_SAMPLES.into()));
+            }
+        }
+    }
+    for l in &d.lights {
+        let (samples, what) = match l.shape {
+            LightShape::Point => (1, ""),
+            LightShape::Sphere { samples, .. } => (samples, "<SphereLight> samples"),
+            LightShape::Rectangle { samples, .. } => (samples, "<RectangleLight> samples"),
+        };
+        if samples > MAX_BUNDLE_SAMPLES {
+            return Err(too_many(l.offset, what, samples.into(), MAX_BUNDLE_SAMPLES.into()));
+        }
+    }
+    for (offset, samples, what) in [
+        (r.soft_shadows.map(|x| x.offset), r.soft_shadows.map_or(0, |x| x.samples), "<SoftShadows> samples"),
+        (r.blurry_reflection.map(|x| x.offset), r.blurry_reflection.map_or(0, |x| x.samples), "<BlurryReflection> samples"),
+    ] {
+        if let Some(offset) = offset {
+            if samples > MAX_BUNDLE_SAMPLES {
+                return Err(too_many(offset, what, samples.into(), MAX_BUNDLE_SAMPLES.into()));
+            }
+        }
+    }
+    let per_pixel = if r.raytrace5d {
+        u64::from(r.samples)
+    } else {
+        (if r.antialiasing { 16 } else { 1 })
+            * r.motion_blur.map_or(1, |m| u64::from(m.samples.max(1)))
+            * r.depth_of_field.map_or(1, |x| u64::from(x.samples.max(1)))
+    };
+    if per_pixel > MAX_PRIMARY_SAMPLES_PER_PIXEL {
+        return Err(too_many(r.offset, "<Render> (primary rays per pixel)", per_pixel, MAX_PRIMARY_SAMPLES_PER_PIXEL));
+    }
+    if let Some(x) = &r.motion_blur {
+        if x.mask && r.raytrace5d {
+            return Err(s.error(
+                x.offset,
+                "<MotionBlur> mask=\"1\" does nothing with raytrace5d=\"1\" (every 5D ray already has its own time at no extra cost): remove one of them",
+            ));
+        }
+    }
+    Ok(())
+}

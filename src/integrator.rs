@@ -1,0 +1,337 @@
+//! Whitted ray tracing (algorithms.md §1), written once, generic over the accelerator.
+
+use glam::Vec3;
+
+use glam::Vec2;
+
+use crate::accel::Accelerator;
+use crate::geometry::SurfacePoint;
+use crate::material::Material;
+use crate::math::{spawn_ray, spawn_ray_to, Ray};
+use crate::sampling::warp::{centred_square, jittered_grid};
+use crate::sampling::SampleKey;
+use crate::scene::Scene;
+
+/// Paths whose weight falls below this stop (algorithms.md §1).
+pub const MINIMUM_WEIGHT: f32 = 1.0 / 256.0;
+
+/// Rays traced, by kind.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RayCounts {
+    pub primary: u64,
+    pub shadow: u64,
+    /// Reflected and refracted rays.
+    pub secondary: u64,
+}
+
+impl RayCounts {
+    #[must_use]
+    pub fn total(&self) -> u64 {
+        self.primary + self.shadow + self.secondary
+    }
+
+    pub fn add(&mut self, other: &Self) {
+        self.primary += other.primary;
+        self.shadow += other.shadow;
+        self.secondary += other.secondary;
+    }
+}
+
+/// Traces rays through a scene with one accelerator.
+pub struct Integrator<'a, A: Accelerator> {
+    pub scene: &'a Scene,
+    pub accelerator: &'a A,
+}
+
+/// The direction of `d` reflected about the unit normal `n`.
+#[must_use]
+#[inline]
+pub fn reflect(d: Vec3, n: Vec3) -> Vec3 {
+    d - 2.0 * d.dot(n) * n
+}
+
+/// Refracts the unit direction `d` through a surface with unit normal `n` facing against
+/// `d` (`d·n ≤ 0`), for the ratio `eta = n1 / n2` of the indices on the incoming and the
+/// outgoing side (Snell: sin θ2 = eta · sin θ1). Returns `None` when total internal
+/// reflection occurs (sin θ2 > 1); otherwise a unit direction.
+#[must_use]
+#[inline]
+pub fn refract(d: Vec3, n: Vec3, eta: f32) -> Option<Vec3> {
+    let cos_i = -d.dot(n);
+    let sin2_t = eta * eta * (1.0 - cos_i * cos_i).max(0.0);
+    if sin2_t > 1.0 {
+        return None;
+    }
+    let cos_t = (1.0 - sin2_t).sqrt();
+    Some((eta * d + (eta * cos_i - cos_t) * n).normalize())
+}
+
+/// Streams of random numbers inside one primary sample (see [`SampleKey::child`]).
+const STREAM_SHADOW: u32 = 1 << 20;
+const STREAM_REFLECTION: u32 = 2 << 20;
+const STREAM_REFRACTION: u32 = 3 << 20;
+/// A perturbed direction below the surface is redrawn at most this many times, then the
+/// exact direction is used.
+const MAXIMUM_REDRAWS: u32 = 16;
+
+/// Unit axes perpendicular to the unit vector `p` and to each other, built from the
+/// coordinate axis along `p`'s smallest component (algorithms.md §3).
+#[must_use]
+#[inline]
+pub fn perpendicular_axes(p: Vec3) -> (Vec3, Vec3) {
+    let a = p.abs();
+    let axis = if a.x <= a.y && a.x <= a.z {
+        Vec3::X
+    } else if a.y <= a.z {
+        Vec3::Y
+    } else {
+        Vec3::Z
+    };
+    let lx = p.cross(axis).normalize();
+    (lx, p.cross(lx).normalize())
+}
+
+/// Sample `index` of an `n`-ray bundle around the unit direction `p`, spread over the square of
+/// edge `dispersion` perpendicular to `p` (stratified on a jittered grid); `accept` says
+/// whether a direction is on the right side of the surface. A rejected direction is redrawn
+/// uniformly over the square; after [`MAXIMUM_REDRAWS`] the exact direction is returned.
+fn bundle_direction(p: Vec3, dispersion: f32, index: u32, n: u32, key: &SampleKey, accept: impl Fn(Vec3) -> bool) -> Vec3 {
+    let (lx, ly) = perpendicular_axes(p);
+    let (lx, ly) = (lx * dispersion, ly * dispersion);
+    let first = centred_square(jittered_grid(index, n, Vec2::new(key.get(0), key.get(1))));
+    let direction = (p + first.x * lx + first.y * ly).normalize();
+    if accept(direction) {
+        return direction;
+    }
+    for redraw in 1..=MAXIMUM_REDRAWS {
+        let q = centred_square(Vec2::new(key.get(2 * redraw), key.get(2 * redraw + 1)));
+        let direction = (p + q.x * lx + q.y * ly).normalize();
+        if accept(direction) {
+            return direction;
+        }
+    }
+    p
+}
+
+impl<'a, A: Accelerator> Integrator<'a, A> {
+    #[must_use]
+    pub fn new(scene: &'a Scene, accelerator: &'a A) -> Self {
+        Self { scene, accelerator }
+    }
+
+    /// The radiance arriving along a primary ray; `key` seeds every random choice below it.
+    pub fn trace_primary(&self, ray: &Ray, key: &SampleKey, counts: &mut RayCounts) -> Vec3 {
+        counts.primary += 1;
+        match self.accelerator.intersect(ray) {
+            None => self.scene.settings.background,
+            Some(hit) => {
+                let surface = self.scene.geometry.surface(ray, &hit);
+                self.shade(ray, &surface, 0, 1.0, key, counts)
+            }
+        }
+    }
+
+    /// Direct light at a surface point: each light's terms averaged over its shadow rays.
+    #[allow(clippy::too_many_arguments)]
+    fn direct(
+        &self,
+        s: &SurfacePoint,
+        normal: Vec3,
+        geometric_normal: Vec3,
+        view: Vec3,
+        diffuse: Vec3,
+        material: &Material,
+        time: f32,
+        key: &SampleKey,
+        counts: &mut RayCounts,
+    ) -> Vec3 {
+        let has_specular = material.specular != Vec3::ZERO;
+        let mut color = Vec3::ZERO;
+        let probes = self.scene.settings.shadow_probes;
+        for (j, light) in self.scene.lights.iter().enumerate() {
+            // The light's diffuse and specular terms toward `target`, before visibility;
+            // `None` when the target is behind the surface (no shadow ray is needed).
+            let unshadowed = |target: Vec3| -> Option<Vec3> {
+                let l = (target - s.point).normalize_or_zero();
+                let n_dot_l = normal.dot(l);
+                if n_dot_l <= 0.0 {
+                    return None;
+                }
+                let mut c = diffuse * n_dot_l;
+                if has_specular {
+                    c += material.specular * reflect(-l, normal).dot(view).max(0.0).powf(material.exponent);
+                }
+                Some(c)
+            };
+            let visible = |target: Vec3, counts: &mut RayCounts| -> bool {
+                counts.shadow += 1;
+                !self.accelerator.occluded(&spawn_ray_to(s.point, geometric_normal, s.magnitude, target, time))
+            };
+            if !light.is_area() {
+                let target = light.center(time);
+                if let Some(c) = unshadowed(target) {
+                    if visible(target, counts) {
+                        color += light.color * c;
+                    }
+                }
+                continue;
+            }
+            let n = light.samples;
+            let target = |i: u32| {
+                let k = key.child(STREAM_SHADOW + j as u32, i);
+                light.sample_point(s.point, time, jittered_grid(i, n, Vec2::new(k.get(0), k.get(1))))
+            };
+            let mut sum = Vec3::ZERO;
+            // Shadow prediction: a fraction of the bundle, spread evenly over the strata, goes
+            // first; if those that could be blocked all agree, the rest is not traced.
+            let probe_count = if probes > 0.0 { ((probes * n as f32).round() as u32).clamp(1, n) } else { n };
+            let is_probe = |i: u32| probe_count == n || (i * probe_count) % n < probe_count;
+            let (mut lit, mut blocked) = (0u32, 0u32);
+            for i in (0..n).filter(|&i| is_probe(i)) {
+                let t = target(i);
+                if let Some(c) = unshadowed(t) {
+                    if visible(t, counts) {
+                        lit += 1;
+                        sum += c;
+                    } else {
+                        blocked += 1;
+                    }
+                }
+            }
+            if probe_count < n {
+                let all_lit = blocked == 0 && lit > 0;
+                let all_blocked = lit == 0 && blocked > 0;
+                for i in (0..n).filter(|&i| !is_probe(i)) {
+                    if all_blocked {
+                        break;
+                    }
+                    let t = target(i);
+                    if let Some(c) = unshadowed(t) {
+                        if all_lit || visible(t, counts) {
+                            sum += c;
+                        }
+                    }
+                }
+            }
+            color += light.color * sum / n as f32;
+        }
+        color
+    }
+
+    #[allow(clippy::too_many_lines)]
+    fn shade(&self, ray: &Ray, s: &SurfacePoint, depth: u32, weight: f32, key: &SampleKey, counts: &mut RayCounts) -> Vec3 {
+        let material = &self.scene.materials[s.material as usize];
+        let d = ray.direction.normalize();
+        let view = -d;
+        // Normals facing the incoming ray.
+        let outside = s.geometric_normal.dot(d) < 0.0;
+        let geometric_normal = if outside { s.geometric_normal } else { -s.geometric_normal };
+        let mut normal = if outside { s.shading_normal } else { -s.shading_normal };
+        if normal.dot(view) < 0.0 {
+            // An interpolated normal that faces away from the viewer: use the true one.
+            normal = geometric_normal;
+        }
+        let texture = material.texture.as_ref().map_or(Vec3::ONE, |t| t.color(s.uv, s.object_point));
+        let mut color = material.ambient * texture;
+        let diffuse = material.diffuse * texture;
+        if diffuse != Vec3::ZERO || material.specular != Vec3::ZERO {
+            color += self.direct(s, normal, geometric_normal, view, diffuse, material, ray.time, key, counts);
+        }
+        if depth >= self.scene.settings.depth {
+            return color;
+        }
+        let mut reflected_weight = material.reflection;
+        if material.refraction != Vec3::ZERO {
+            // Entering when the ray meets the outside of the surface.
+            let eta = if outside { 1.0 / material.index } else { material.index };
+            match refract(d, normal, eta) {
+                Some(exact) => {
+                    let w = weight * material.refraction.max_element();
+                    if w >= MINIMUM_WEIGHT {
+                        // The bundle is spread only when entering an object.
+                        let n = if outside && material.refraction_dispersion > 0.0 { material.refraction_samples.max(1) } else { 1 };
+                        let mut sum = Vec3::ZERO;
+                        for i in 0..n {
+                            let k = key.child(STREAM_REFRACTION + depth, i);
+                            let t = if n == 1 {
+                                exact
+                            } else {
+                                bundle_direction(exact, material.refraction_dispersion, i, n, &k, |t| t.dot(geometric_normal) < 0.0)
+                            };
+                            let child = spawn_ray(s.point, geometric_normal, s.magnitude, t, ray.time);
+                            counts.secondary += 1;
+                            sum += self.trace_with_highlight(&child, material.refraction_highlight, material.exponent, depth, w, &k, counts);
+                        }
+                        color += material.refraction * sum / n as f32;
+                    }
+                }
+                // Total internal reflection: the transmitted energy goes into the mirror ray.
+                None => reflected_weight += material.refraction,
+            }
+        }
+        if reflected_weight != Vec3::ZERO {
+            let w = weight * reflected_weight.max_element();
+            if w >= MINIMUM_WEIGHT {
+                let exact = reflect(d, normal);
+                let (samples, dispersion) = match self.scene.settings.blurry_reflection {
+                    Some(over) if material.reflection != Vec3::ZERO => over,
+                    _ => (material.reflection_samples, material.reflection_dispersion),
+                };
+                let n = if dispersion > 0.0 { samples.max(1) } else { 1 };
+                let mut sum = Vec3::ZERO;
+                for i in 0..n {
+                    let k = key.child(STREAM_REFLECTION + depth, i);
+                    let r = if n == 1 {
+                        exact
+                    } else {
+                        bundle_direction(exact, dispersion, i, n, &k, |r| r.dot(geometric_normal) > 0.0)
+                    };
+                    let child = spawn_ray(s.point, geometric_normal, s.magnitude, r, ray.time);
+                    counts.secondary += 1;
+                    sum += self.trace_with_highlight(&child, material.reflection_highlight, material.exponent, depth, w, &k, counts);
+                }
+                color += reflected_weight * sum / n as f32;
+            }
+        }
+        color
+    }
+
+    /// Traces a secondary ray and adds `highlight` × the light sources it passes before its
+    /// hit: each light whose centre projects on the ray before the hit adds
+    /// `highlight · color · max(0, d·L)^exponent` (the Phong lobe of the material around the
+    /// ray, so a lamp shows as a bright spot in a mirror ball).
+    #[allow(clippy::too_many_arguments)]
+    fn trace_with_highlight(
+        &self,
+        ray: &Ray,
+        highlight: f32,
+        exponent: f32,
+        depth: u32,
+        weight: f32,
+        key: &SampleKey,
+        counts: &mut RayCounts,
+    ) -> Vec3 {
+        let hit = self.accelerator.intersect(ray);
+        let mut color = match &hit {
+            None => self.scene.settings.background,
+            Some(h) => {
+                let surface = self.scene.geometry.surface(ray, h);
+                self.shade(ray, &surface, depth + 1, weight, key, counts)
+            }
+        };
+        if highlight > 0.0 {
+            let d = ray.direction.normalize();
+            let hit_distance = hit.map_or(f32::INFINITY, |h| h.t * ray.direction.length());
+            for light in &self.scene.lights {
+                let to_light = light.center(ray.time) - ray.origin;
+                let along = to_light.dot(d);
+                if along <= 0.0 || along >= hit_distance {
+                    continue;
+                }
+                let cosine = along / to_light.length();
+                color += highlight * light.color * cosine.powf(exponent);
+            }
+        }
+        color
+    }
+}
