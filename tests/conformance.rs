@@ -42,6 +42,7 @@ fn cases() -> &'static [Case] {
                 RAYS_PER_SCENE,
             ),
             ("mixed", scenes::mixed(5), RAYS_PER_SCENE),
+            ("moving", scenes::moving_objects(6), RAYS_PER_SCENE / 2),
             ("duplicates", duplicated_triangles(), RAYS_PER_SCENE / 2),
             ("empty", Geometry::default(), 1000),
         ];

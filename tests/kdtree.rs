@@ -18,6 +18,7 @@ fn all_scenes() -> Vec<(&'static str, Geometry)> {
         ("icosphere", scenes::geometry_from_meshes(vec![scenes::icosphere(3, Vec3::ZERO, 1.0)])),
         ("lumpy", scenes::geometry_from_meshes(vec![scenes::lumpy_sphere(10_000)])),
         ("mixed", scenes::mixed(5)),
+        ("moving", scenes::moving_objects(6)),
     ]
 }
 

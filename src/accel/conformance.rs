@@ -584,6 +584,21 @@ pub fn rays_at_edges_and_vertices(geometry: &Geometry, origins: &[Vec3], count: 
         .collect()
 }
 
+/// The same rays at random instants in [`t0`, `t1`] (for moving geometry), a tenth of them
+/// exactly at `t0` or `t1`.
+#[must_use]
+pub fn with_random_times(mut rays: Vec<Ray>, t0: f32, t1: f32, seed: u64) -> Vec<Ray> {
+    let mut rng = TestRng::new(seed);
+    for r in &mut rays {
+        r.time = match rng.below(20) {
+            0 => t0,
+            1 => t1,
+            _ => rng.range(t0, t1),
+        };
+    }
+    rays
+}
+
 /// Pinhole camera rays, one per pixel centre of a `width` × `height` image, from `eye`
 /// toward `look_at` with vertical field of view `fov_degrees` (y up).
 #[must_use]
@@ -630,7 +645,8 @@ fn all_triangles(geometry: &Geometry) -> Vec<[Vec3; 3]> {
 /// The standard mix of the suite for `geometry`, about `count` rays: random (35 %),
 /// axis-parallel (15 %), signed zeros (15 %), on `planes` and on the integer planes
 /// through the scene (15 %), in triangle planes (10 %) and aimed at edges and vertices
-/// from random points (10 %).
+/// from random points (10 %); at random instants of the shutter interval when the geometry
+/// has moving objects.
 #[must_use]
 pub fn standard_rays(geometry: &Geometry, planes: &[(usize, f32)], count: usize, seed: u64) -> Vec<Ray> {
     let bounds = geometry.bounds();
@@ -663,6 +679,10 @@ pub fn standard_rays(geometry: &Geometry, planes: &[(usize, f32)], count: usize,
     rays.extend(rays_at_edges_and_vertices(geometry, &origins, part(10), seed + 6));
     if !have_triangles {
         rays.extend(random_rays(&bounds, part(20), seed + 7));
+    }
+    if geometry.has_motion() {
+        let (t0, t1) = geometry.time_range;
+        rays = with_random_times(rays, t0, t1, seed + 8);
     }
     rays
 }

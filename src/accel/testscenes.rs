@@ -6,7 +6,7 @@
 
 use glam::Vec3;
 
-use crate::geometry::{Geometry, Mesh, Object, Shape, Sphere};
+use crate::geometry::{Geometry, Mesh, Motion, Object, Shape, Sphere};
 use crate::math::RigidTransform;
 use crate::sampling::mix64;
 
@@ -58,16 +58,16 @@ impl TestRng {
     }
 }
 
-/// An object holding `shape` with material 0 and the identity texture space.
+/// A static object holding `shape` with material 0 and the identity texture space.
 #[must_use]
 pub fn object(shape: Shape) -> Object {
-    Object { shape, material: 0, object_from_world: RigidTransform::IDENTITY }
+    Object { shape, material: 0, object_from_world: RigidTransform::IDENTITY, motion: None }
 }
 
 /// A geometry of one object per mesh.
 #[must_use]
 pub fn geometry_from_meshes(meshes: Vec<Mesh>) -> Geometry {
-    Geometry { objects: meshes.into_iter().map(|m| object(Shape::Mesh(m))).collect() }
+    Geometry { objects: meshes.into_iter().map(|m| object(Shape::Mesh(m))).collect(), ..Geometry::default() }
 }
 
 /// A mesh without normals or texture coordinates.
@@ -157,7 +157,7 @@ pub fn random_spheres(count: usize, max_radius: f32, seed: u64) -> Geometry {
             object(Shape::Sphere(Sphere { center, radius, world_from_object: RigidTransform::translation(center) }))
         })
         .collect();
-    Geometry { objects }
+    Geometry { objects, ..Geometry::default() }
 }
 
 /// `count` long, thin triangles crossing the cube [−1, 1]³ in random directions (each
@@ -355,6 +355,36 @@ pub fn mixed(seed: u64) -> Geometry {
     }
     g.objects.extend(soup.objects);
     g.objects.push(object(Shape::Mesh(icosphere(1, Vec3::new(2.0, 1.0, -3.0), 2.5))));
+    g
+}
+
+/// Moving objects over the shutter interval [0, 10] ms among static ones: spheres and
+/// icospheres (shape in object space) translating and rotating through 2–4 keys, a few
+/// with a single key (a "motion" that does not move), beside static integer boxes.
+#[must_use]
+pub fn moving_objects(seed: u64) -> Geometry {
+    let mut rng = TestRng::new(seed);
+    let mut g = integer_boxes(10, seed);
+    for i in 0..24 {
+        let keys: Vec<RigidTransform> = (0..1 + (i % 4))
+            .map(|_| {
+                let rotation = RigidTransform::rotation_about_axis(rng.below(3), rng.range(-90.0, 90.0));
+                RigidTransform::translation(rng.point_in(Vec3::splat(-6.0), Vec3::splat(6.0))).after(&rotation)
+            })
+            .collect();
+        let shape = if i % 2 == 0 {
+            Shape::Sphere(Sphere { center: Vec3::new(0.3, 0.0, 0.0), radius: rng.range(0.3, 1.2), world_from_object: RigidTransform::IDENTITY })
+        } else {
+            Shape::Mesh(icosphere(1, Vec3::new(0.0, 0.5, 0.0), rng.range(0.5, 1.5)))
+        };
+        g.objects.push(Object {
+            shape,
+            material: 0,
+            object_from_world: RigidTransform::IDENTITY,
+            motion: Some(Motion { start: 0.0, end: 10.0, keys }),
+        });
+    }
+    g.time_range = (0.0, 10.0);
     g
 }
 

@@ -22,15 +22,16 @@ use crate::math::Aabb;
 pub(super) enum BuildPrimitive {
     /// A triangle's corners.
     Triangle([Vec3; 3]),
-    /// A sphere's bounding box (clipped to a cell by box intersection).
-    Sphere(Aabb),
+    /// A primitive known only by its box (spheres, moving primitives): clipped to a cell
+    /// by box intersection.
+    Box(Aabb),
 }
 
 impl BuildPrimitive {
     pub(super) fn bounds(&self) -> Aabb {
         match self {
             BuildPrimitive::Triangle(c) => Aabb::from_points(*c),
-            BuildPrimitive::Sphere(b) => *b,
+            BuildPrimitive::Box(b) => *b,
         }
     }
 
@@ -40,7 +41,7 @@ impl BuildPrimitive {
     /// conservative; always within `cell` and within the primitive's own box.
     pub(super) fn clipped_bounds(&self, cell: &Aabb) -> Option<Aabb> {
         match self {
-            BuildPrimitive::Sphere(b) => {
+            BuildPrimitive::Box(b) => {
                 let c = b.intersection(*cell);
                 (!c.is_empty()).then_some(c)
             }
@@ -207,7 +208,7 @@ pub(super) fn build(primitives: &[BuildPrimitive], root: Aabb, options: &KdTreeO
         }
     }
     events.par_iter_mut().for_each(|list| list.sort_unstable());
-    build_subtree(primitives, options, max_depth, events, count, root, 0)
+    build_subtree(primitives, options, max_depth, events, count, root, 0, 0)
 }
 
 /// Subtrees with more primitives than this are built in parallel (rayon) down to
@@ -224,6 +225,7 @@ fn build_subtree(
     count: usize,
     cell: Aabb,
     depth: usize,
+    stalled: usize,
 ) -> Built {
     let mut builder = Builder {
         primitives,
@@ -234,9 +236,9 @@ fn build_subtree(
         side: vec![Side::Both; primitives.len()],
     };
     let parallel = count > PARALLEL_PRIMITIVES && depth < PARALLEL_DEPTH && rayon::current_num_threads() > 1;
-    let plane = if parallel { builder.choose_plane(&events, count, &cell, depth) } else { None };
+    let plane = if parallel { builder.choose_plane(&events, count, &cell, depth, stalled) } else { None };
     let Some(plane) = plane else {
-        builder.node(events, count, cell, depth);
+        builder.node(events, count, cell, depth, stalled);
         return Built { nodes: builder.nodes, references: builder.references };
     };
     let (left_events, left_count, right_events, right_count) = builder.split(events, &cell, plane);
@@ -245,9 +247,10 @@ fn build_subtree(
     left_cell.max[plane.axis] = plane.position;
     let mut right_cell = cell;
     right_cell.min[plane.axis] = plane.position;
+    let stalled = next_stalled(stalled, count, left_count, right_count);
     let (left, right) = rayon::join(
-        || build_subtree(primitives, options, max_depth, left_events, left_count, left_cell, depth + 1),
-        || build_subtree(primitives, options, max_depth, right_events, right_count, right_cell, depth + 1),
+        || build_subtree(primitives, options, max_depth, left_events, left_count, left_cell, depth + 1, stalled),
+        || build_subtree(primitives, options, max_depth, right_events, right_count, right_cell, depth + 1, stalled),
     );
     // Concatenate: this node, the left subtree, the right subtree, with indices shifted.
     let mut nodes = Vec::with_capacity(1 + left.nodes.len() + right.nodes.len());
@@ -268,8 +271,9 @@ fn build_subtree(
 }
 
 impl Builder<'_> {
-    /// The plane to split a node at, or `None` for a leaf.
-    fn choose_plane(&self, events: &[Vec<u64>; 3], count: usize, cell: &Aabb, depth: usize) -> Option<Plane> {
+    /// The plane to split a node at, or `None` for a leaf. `stalled` counts the levels
+    /// above whose split kept every primitive on both sides.
+    fn choose_plane(&self, events: &[Vec<u64>; 3], count: usize, cell: &Aabb, depth: usize, stalled: usize) -> Option<Plane> {
         if depth >= self.max_depth
             || count <= self.options.min_leaf_primitives
             || count == 0
@@ -281,13 +285,17 @@ impl Builder<'_> {
         } else {
             match self.options.split {
                 SplitMethod::Sah => self.sah_plane(events, count, cell),
+                // Three useless splits in a row (one per axis, each child keeping 90 % of
+                // the primitives): they overlap the whole cell (e.g. moving objects'
+                // boxes); more splits would only copy them.
+                SplitMethod::SpatialMedian if stalled >= 3 => None,
                 SplitMethod::SpatialMedian => spatial_median_plane(cell, depth),
             }
         }
     }
 
-    fn node(&mut self, events: [Vec<u64>; 3], count: usize, cell: Aabb, depth: usize) {
-        let plane = self.choose_plane(&events, count, &cell, depth);
+    fn node(&mut self, events: [Vec<u64>; 3], count: usize, cell: Aabb, depth: usize, stalled: usize) {
+        let plane = self.choose_plane(&events, count, &cell, depth, stalled);
         let Some(plane) = plane else {
             self.leaf(&events[0]);
             return;
@@ -299,10 +307,11 @@ impl Builder<'_> {
         right_cell.min[plane.axis] = plane.position;
         let index = self.nodes.len();
         self.nodes.push(Node::leaf(0, 0)); // replaced below
-        self.node(left_events, left_count, left_cell, depth + 1);
+        let stalled = next_stalled(stalled, count, left_count, right_count);
+        self.node(left_events, left_count, left_cell, depth + 1, stalled);
         let right = self.nodes.len() as u32;
         self.nodes[index] = Node::inner(plane.axis, plane.position, right);
-        self.node(right_events, right_count, right_cell, depth + 1);
+        self.node(right_events, right_count, right_cell, depth + 1, stalled);
     }
 
     fn leaf(&mut self, axis_events: &[u64]) {
@@ -459,6 +468,16 @@ impl Builder<'_> {
             }
         }
         (left, left_count, right, right_count)
+    }
+}
+
+/// The children's count of useless splits: one more when both kept at least 90 % of the
+/// primitives.
+fn next_stalled(stalled: usize, count: usize, left: usize, right: usize) -> usize {
+    if 10 * left.min(right) >= 9 * count {
+        stalled + 1
+    } else {
+        0
     }
 }
 

@@ -4,7 +4,11 @@
 //! fixed-size stack.
 //!
 //! [`KdTree`] owns everything it traverses (triangle corners or the projection test's
-//! coefficients, spheres, primitive ids): it can outlive the [`Geometry`] it was built from.
+//! coefficients, spheres, primitive ids, copies of moving objects): it can outlive the
+//! [`Geometry`] it was built from. A moving object's primitives are bounded by their boxes
+//! over the whole shutter interval ([`Geometry::primitive_bounds`]) and tested exactly at
+//! the ray's time, in object space, with the watertight test (whatever
+//! [`KdTreeOptions::triangle_test`] says), exactly as [`Geometry::intersect_primitive`].
 //! It reports the same [`Hit`]s as the list backend: the same closest primitive (equal-`t`
 //! ties go to the smallest [`PrimitiveId`], as in the list), the same `t`, `u`, `v` with the
 //! watertight test.
@@ -25,7 +29,7 @@ pub use node::Node;
 
 use crate::accel::Accelerator;
 use crate::geometry::triangle::{self, ProjectionTriangle, WatertightRay};
-use crate::geometry::{Geometry, Hit, PrimitiveId, Shape};
+use crate::geometry::{sphere, Geometry, Hit, Object, PrimitiveId, Shape};
 use crate::math::{Aabb, Ray};
 use build::BuildPrimitive;
 
@@ -39,7 +43,9 @@ pub enum SplitMethod {
     /// a node becomes a leaf when no split is cheaper than intersecting all its primitives.
     Sah,
     /// The thesis' trivial split: the middle of the cell, cycling the axes x, y, z by
-    /// depth; a node becomes a leaf only at the maximum depth or minimum count.
+    /// depth; a node becomes a leaf at the maximum depth or minimum count, or after three
+    /// splits in a row that each kept at least 90 % of the primitives on both sides
+    /// (primitives covering the whole cell, which further splits would only copy).
     SpatialMedian,
 }
 
@@ -142,6 +148,11 @@ pub struct KdTree {
     /// (centre, radius) by sphere slot (reference − triangle count).
     spheres: Vec<(Vec3, f32)>,
     sphere_ids: Vec<PrimitiveId>,
+    /// Copies of the moving objects (shape in object space + motion).
+    moving_objects: Vec<Object>,
+    /// Moving primitives by slot (reference − triangles − spheres): index into
+    /// `moving_objects`, the primitive's id and its box over the shutter interval.
+    moving: Vec<(u32, PrimitiveId, Aabb)>,
     options: KdTreeOptions,
     max_depth: usize,
     build_seconds: f64,
@@ -183,7 +194,26 @@ impl KdTree {
         let mut triangle_ids = Vec::new();
         let mut spheres = Vec::new();
         let mut sphere_ids = Vec::new();
+        let mut moving_objects = Vec::new();
+        let mut moving = Vec::new();
         for (object_index, object) in geometry.objects.iter().enumerate() {
+            if object.motion.is_some() {
+                // Bounded over the whole shutter interval; tested at the ray's time.
+                let slot = moving_objects.len() as u32;
+                let count = match &object.shape {
+                    Shape::Mesh(m) => m.triangles.len() as u32,
+                    Shape::Sphere(_) => 1,
+                };
+                for index in 0..count {
+                    let id = PrimitiveId { object: object_index as u32, index };
+                    let b = geometry.primitive_bounds(id);
+                    if !b.is_empty() && b.min.is_finite() && b.max.is_finite() {
+                        moving.push((slot, id, b));
+                    }
+                }
+                moving_objects.push(object.clone());
+                continue;
+            }
             match &object.shape {
                 Shape::Mesh(mesh) => {
                     for index in 0..mesh.triangles.len() as u32 {
@@ -202,14 +232,15 @@ impl KdTree {
                 }
             }
         }
-        let count = corners.len() + spheres.len();
+        let count = corners.len() + spheres.len() + moving.len();
         if count > build::MAX_PRIMITIVES {
             return Err(KdTreeError::TooManyPrimitives(count));
         }
         let primitives: Vec<BuildPrimitive> = corners
             .iter()
             .map(|&c| BuildPrimitive::Triangle(c))
-            .chain(spheres.iter().map(|&(c, r)| BuildPrimitive::Sphere(Aabb::new(c - Vec3::splat(r), c + Vec3::splat(r)))))
+            .chain(spheres.iter().map(|&(c, r)| BuildPrimitive::Box(Aabb::new(c - Vec3::splat(r), c + Vec3::splat(r)))))
+            .chain(moving.iter().map(|&(_, _, b)| BuildPrimitive::Box(b)))
             .collect();
         let bounds = primitives.iter().fold(Aabb::EMPTY, |b, p| b.union(p.bounds()));
         let max_depth = options
@@ -234,6 +265,8 @@ impl KdTree {
             triangle_ids,
             spheres,
             sphere_ids,
+            moving_objects,
+            moving,
             options: *options,
             max_depth,
             build_seconds: start.elapsed().as_secs_f64(),
@@ -293,7 +326,16 @@ impl KdTree {
             + self.corners.capacity() * std::mem::size_of::<[Vec3; 3]>()
             + self.projection.capacity() * std::mem::size_of::<ProjectionTriangle>()
             + (self.triangle_ids.capacity() + self.sphere_ids.capacity()) * std::mem::size_of::<PrimitiveId>()
-            + self.spheres.capacity() * std::mem::size_of::<(Vec3, f32)>();
+            + self.spheres.capacity() * std::mem::size_of::<(Vec3, f32)>()
+            + self.moving.capacity() * std::mem::size_of::<(u32, PrimitiveId, Aabb)>()
+            + self
+                .moving_objects
+                .iter()
+                .map(|o| match &o.shape {
+                    Shape::Mesh(m) => m.positions.capacity() * 12 + m.triangles.capacity() * 12,
+                    Shape::Sphere(_) => 0,
+                } + std::mem::size_of::<Object>())
+                .sum::<usize>();
         KdTreeStats {
             nodes: self.nodes.len(),
             leaves,
@@ -302,19 +344,59 @@ impl KdTree {
             mean_depth: if leaves > 0 { depth_sum as f64 / leaves as f64 } else { 0.0 },
             mean_primitives_per_leaf: if leaves > 0 { self.references.len() as f64 / leaves as f64 } else { 0.0 },
             references: self.references.len(),
-            primitives: self.corners.len() + self.spheres.len(),
+            primitives: self.primitive_count(),
             memory_bytes,
             build_seconds: self.build_seconds,
         }
     }
 
+    /// Primitives in the tree (static triangles, static spheres, moving primitives).
+    fn primitive_count(&self) -> usize {
+        self.corners.len() + self.spheres.len() + self.moving.len()
+    }
+
     fn primitive_box(&self, slot: usize) -> Aabb {
-        if slot < self.corners.len() {
+        let (t, s) = (self.corners.len(), self.spheres.len());
+        if slot < t {
             Aabb::from_points(self.corners[slot])
-        } else {
-            let (c, r) = self.spheres[slot - self.corners.len()];
+        } else if slot < t + s {
+            let (c, r) = self.spheres[slot - t];
             Aabb::new(c - Vec3::splat(r), c + Vec3::splat(r))
+        } else {
+            self.moving[slot - t - s].2
         }
+    }
+
+    /// The exact test of a sphere or moving primitive slot (at or beyond the triangles),
+    /// as [`Geometry::intersect_primitive`] does it. `cache` keeps the last moving object's
+    /// ray in object space (it depends only on the ray's origin, direction and time).
+    #[inline]
+    fn intersect_other(&self, slot: usize, ray: &Ray, cache: &mut MovingRayCache) -> (Option<(f32, f32, f32)>, PrimitiveId) {
+        let s = slot - self.corners.len();
+        if s < self.spheres.len() {
+            let (c, r) = self.spheres[s];
+            return (sphere::intersect(ray, c, r).map(|t| (t, 0.0, 0.0)), self.sphere_ids[s]);
+        }
+        let (object_slot, id, _) = self.moving[s - self.spheres.len()];
+        let object = &self.moving_objects[object_slot as usize];
+        if cache.object != object_slot {
+            let local = object.local_ray(ray);
+            *cache = MovingRayCache {
+                object: object_slot,
+                origin: local.origin,
+                direction: local.direction,
+                watertight: WatertightRay::new(local.direction),
+            };
+        }
+        let local = Ray { origin: cache.origin, direction: cache.direction, ..*ray };
+        let hit = match &object.shape {
+            Shape::Mesh(m) => {
+                let [a, b, c] = m.corners(id.index);
+                triangle::intersect_watertight_prepared(&local, &cache.watertight, a, b, c)
+            }
+            Shape::Sphere(sp) => sphere::intersect(&local, sp.center, sp.radius).map(|t| (t, 0.0, 0.0)),
+        };
+        (hit, id)
     }
 
     /// Checks the tree's invariants and panics with a description of the first violation:
@@ -326,7 +408,7 @@ impl KdTree {
     /// than a relative 1e-4 of the cell, or by exact clipping for cells flat on an axis)
     /// referenced by that leaf. Costs about as much as a build; meant for tests.
     pub fn assert_consistent(&self) {
-        let primitive_count = self.corners.len() + self.spheres.len();
+        let primitive_count = self.primitive_count();
         assert_eq!(self.triangle_ids.len(), self.corners.len());
         assert_eq!(self.sphere_ids.len(), self.spheres.len());
         if self.options.triangle_test == TriangleTest::Projection {
@@ -359,7 +441,7 @@ impl KdTree {
             assert_eq!(set.len(), refs.len(), "leaf {index} lists a primitive twice");
             let touch = expand(&cell);
             for &r in refs {
-                assert!((r as usize) < self.corners.len() + self.spheres.len(), "leaf {index}: bad reference {r}");
+                assert!((r as usize) < self.primitive_count(), "leaf {index}: bad reference {r}");
                 let b = self.primitive_box(r as usize);
                 assert!(!b.intersection(touch).is_empty(), "leaf {index} lists primitive slot {r} that misses its cell {cell:?}");
             }
@@ -398,17 +480,44 @@ impl KdTree {
     }
 }
 
+/// One ray's origin and direction in the space of the moving object it was last tested
+/// against (`object` = `u32::MAX`: none yet).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct MovingRayCache {
+    pub(crate) object: u32,
+    origin: Vec3,
+    direction: Vec3,
+    watertight: WatertightRay,
+}
+
+impl MovingRayCache {
+    pub(crate) const EMPTY: Self = Self {
+        object: u32::MAX,
+        origin: Vec3::ZERO,
+        direction: Vec3::Z,
+        watertight: WatertightRay { kx: 0, ky: 1, kz: 2, sx: 0.0, sy: 0.0, sz: 1.0 },
+    };
+}
+
 /// The cell grown by a relative 1e-4 (and a few ulps) on every side.
 fn expand(cell: &Aabb) -> Aabb {
     let margin = cell.extent() * 1e-4 + cell.min.abs().max(cell.max.abs()) * (64.0 * f32::EPSILON);
     Aabb::new(cell.min - margin, cell.max + margin)
 }
 
-/// The cell shrunk by a relative 1e-4 on every axis where it is not flat.
+/// The cell shrunk by a relative 1e-4 (and at least one ulp) on every axis where it is not
+/// flat; empty for cells only an ulp or two thick.
 fn shrink(cell: &Aabb) -> Aabb {
     let e = cell.extent();
     let margin = (e * 1e-4 + cell.min.abs().max(cell.max.abs()) * (64.0 * f32::EPSILON)).min(e * 0.25);
-    Aabb::new(cell.min + margin, cell.max - margin)
+    let mut shrunk = Aabb::new(cell.min + margin, cell.max - margin);
+    for axis in 0..3 {
+        if e[axis] > 0.0 {
+            shrunk.min[axis] = shrunk.min[axis].max(traverse::next_up(cell.min[axis]));
+            shrunk.max[axis] = shrunk.max[axis].min(-traverse::next_up(-cell.max[axis]));
+        }
+    }
+    shrunk
 }
 
 impl Accelerator for KdTree {
@@ -447,7 +556,7 @@ impl Accelerator for KdTree {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::{Mesh, Object};
+    use crate::geometry::Mesh;
     use crate::math::RigidTransform;
 
     fn mesh_geometry(positions: Vec<Vec3>, triangles: Vec<[u32; 3]>) -> Geometry {
@@ -456,7 +565,9 @@ mod tests {
                 shape: Shape::Mesh(Mesh { positions, normals: None, uvs: None, triangles }),
                 material: 0,
                 object_from_world: RigidTransform::IDENTITY,
+                motion: None,
             }],
+            ..Geometry::default()
         }
     }
 

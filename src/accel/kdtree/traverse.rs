@@ -15,8 +15,8 @@
 
 use glam::Vec3;
 
-use super::{KdTree, MAX_DEPTH};
-use crate::geometry::{sphere, Hit};
+use super::{KdTree, MovingRayCache, MAX_DEPTH};
+use crate::geometry::Hit;
 use crate::math::Ray;
 
 /// Relative widening of every computed plane distance.
@@ -101,6 +101,7 @@ impl KdTree {
         let triangle_count = self.triangle_ids.len();
         let mut local = *ray;
         let mut best: Option<Hit> = None;
+        let mut moving_cache = MovingRayCache::EMPTY;
         let mut stack = [Entry::default(); MAX_DEPTH + 4];
         let mut top = 0usize;
         let mut index = 0usize;
@@ -146,8 +147,7 @@ impl KdTree {
                 let (hit, primitive) = if slot < triangle_count {
                     (test_triangle(slot, &local), self.triangle_ids[slot])
                 } else {
-                    let s = &self.spheres[slot - triangle_count];
-                    (sphere::intersect(&local, s.0, s.1).map(|t| (t, 0.0, 0.0)), self.sphere_ids[slot - triangle_count])
+                    self.intersect_other(slot, &local, &mut moving_cache)
                 };
                 if let Some((t, u, v)) = hit {
                     if ANY {
