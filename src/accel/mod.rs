@@ -4,9 +4,14 @@
 //! queries with the same [`Hit`]s (same primitive ids, same barycentrics), so their results
 //! can be compared ray by ray (see `turboray compare`).
 
+pub mod backend;
 pub mod conformance;
+#[cfg(any(feature = "embree", feature = "embree4"))]
+#[allow(unsafe_code)]
+pub mod embree;
 pub mod kdtree;
 pub mod list;
+pub mod motion;
 pub mod testscenes;
 
 pub use crate::geometry::{Hit, PrimitiveId};
@@ -56,7 +61,7 @@ impl AcceleratorKind {
         match self {
             AcceleratorKind::List => true,
             AcceleratorKind::KdTree => true,
-            AcceleratorKind::Embree => false,
+            AcceleratorKind::Embree => cfg!(any(feature = "embree", feature = "embree4")),
         }
     }
 }
