@@ -93,7 +93,9 @@ fn run_suite(
     let mut total = ComparisonReport::default();
     let mut failures = Vec::new();
     for case in cases() {
+        let start = std::time::Instant::now();
         let backend = build(&case.geometry);
+        let built = start.elapsed().as_secs_f64();
         let list = ListAccelerator::new(&case.geometry);
         let report = conformance::compare_with_recorded(
             &case.geometry,
@@ -103,7 +105,7 @@ fn run_suite(
             &case.rays,
             &tolerances,
         );
-        println!("{name} / {}: {report}", case.name);
+        println!("{name} / {}: {report} [build {built:.2} s, total {:.2} s]", case.name, start.elapsed().as_secs_f64());
         let exact_ok = !exact || (report.same == report.rays && report.occlusion_same == report.rays);
         if !report.is_clean() || !exact_ok {
             failures.push(format!("{}: {report}\n  examples: {:#?}", case.name, report.examples));
@@ -118,7 +120,10 @@ fn run_suite(
 fn kdtree(split: SplitMethod, triangle_test: TriangleTest) -> impl for<'g> Fn(&'g Geometry) -> Box<dyn Accelerator + 'g> {
     move |g| {
         let tree = KdTree::build(g, &KdTreeOptions { split, triangle_test, ..KdTreeOptions::default() });
-        tree.assert_consistent();
+        // The invariant check costs about a build; tests/kdtree.rs covers the big scenes.
+        if g.primitive_count() <= 5_000 {
+            tree.assert_consistent();
+        }
         Box::new(tree)
     }
 }

@@ -208,7 +208,14 @@ pub(super) fn build(primitives: &[BuildPrimitive], root: Aabb, options: &KdTreeO
         }
     }
     events.par_iter_mut().for_each(|list| list.sort_unstable());
-    build_subtree(primitives, options, max_depth, events, count, root, 0, 0)
+    build_subtree(&Shared { primitives, options, max_depth }, events, count, root, 0, 0)
+}
+
+/// What every subtree build reads.
+struct Shared<'a> {
+    primitives: &'a [BuildPrimitive],
+    options: &'a KdTreeOptions,
+    max_depth: usize,
 }
 
 /// Subtrees with more primitives than this are built in parallel (rayon) down to
@@ -218,9 +225,7 @@ const PARALLEL_DEPTH: usize = 6;
 
 /// Builds the subtree of a node with local node and reference indices.
 fn build_subtree(
-    primitives: &[BuildPrimitive],
-    options: &KdTreeOptions,
-    max_depth: usize,
+    shared: &Shared<'_>,
     events: [Vec<u64>; 3],
     count: usize,
     cell: Aabb,
@@ -228,12 +233,12 @@ fn build_subtree(
     stalled: usize,
 ) -> Built {
     let mut builder = Builder {
-        primitives,
-        options,
-        max_depth,
+        primitives: shared.primitives,
+        options: shared.options,
+        max_depth: shared.max_depth,
         nodes: Vec::new(),
         references: Vec::new(),
-        side: vec![Side::Both; primitives.len()],
+        side: vec![Side::Both; shared.primitives.len()],
     };
     let parallel = count > PARALLEL_PRIMITIVES && depth < PARALLEL_DEPTH && rayon::current_num_threads() > 1;
     let plane = if parallel { builder.choose_plane(&events, count, &cell, depth, stalled) } else { None };
@@ -249,8 +254,8 @@ fn build_subtree(
     right_cell.min[plane.axis] = plane.position;
     let stalled = next_stalled(stalled, count, left_count, right_count);
     let (left, right) = rayon::join(
-        || build_subtree(primitives, options, max_depth, left_events, left_count, left_cell, depth + 1, stalled),
-        || build_subtree(primitives, options, max_depth, right_events, right_count, right_cell, depth + 1, stalled),
+        || build_subtree(shared, left_events, left_count, left_cell, depth + 1, stalled),
+        || build_subtree(shared, right_events, right_count, right_cell, depth + 1, stalled),
     );
     // Concatenate: this node, the left subtree, the right subtree, with indices shifted.
     let mut nodes = Vec::with_capacity(1 + left.nodes.len() + right.nodes.len());
@@ -285,9 +290,9 @@ impl Builder<'_> {
         } else {
             match self.options.split {
                 SplitMethod::Sah => self.sah_plane(events, count, cell),
-                // Three useless splits in a row (one per axis, each child keeping 90 % of
-                // the primitives): they overlap the whole cell (e.g. moving objects'
-                // boxes); more splits would only copy them.
+                // Three useless splits in a row (one per axis, each cutting through at least
+                // half of the primitives): they overlap most of the cell (e.g. moving
+                // objects' boxes); more splits would mostly copy them.
                 SplitMethod::SpatialMedian if stalled >= 3 => None,
                 SplitMethod::SpatialMedian => spatial_median_plane(cell, depth),
             }
@@ -373,7 +378,7 @@ impl Builder<'_> {
                     let with_right = cost(left, right + planars);
                     let (c, planar_left) =
                         if with_left <= with_right { (with_left, true) } else { (with_right, false) };
-                    if best.map_or(true, |(b, _)| c < b) {
+                    if best.is_none_or(|(b, _)| c < b) {
                         best = Some((c, Plane { axis, position, planar_left }));
                     }
                 }
@@ -471,10 +476,10 @@ impl Builder<'_> {
     }
 }
 
-/// The children's count of useless splits: one more when both kept at least 90 % of the
-/// primitives.
+/// The children's count of useless splits: one more when at least half of the primitives
+/// straddled the plane (went to both children).
 fn next_stalled(stalled: usize, count: usize, left: usize, right: usize) -> usize {
-    if 10 * left.min(right) >= 9 * count {
+    if 2 * (left + right) >= 3 * count {
         stalled + 1
     } else {
         0

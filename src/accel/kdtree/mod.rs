@@ -44,8 +44,8 @@ pub enum SplitMethod {
     Sah,
     /// The thesis' trivial split: the middle of the cell, cycling the axes x, y, z by
     /// depth; a node becomes a leaf at the maximum depth or minimum count, or after three
-    /// splits in a row that each kept at least 90 % of the primitives on both sides
-    /// (primitives covering the whole cell, which further splits would only copy).
+    /// splits in a row that each cut through at least half of the primitives (primitives
+    /// overlapping most of the cell, which further splits would mostly copy).
     SpatialMedian,
 }
 

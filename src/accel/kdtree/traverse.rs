@@ -153,7 +153,7 @@ impl KdTree {
                     if ANY {
                         return Some(Hit { t, primitive, u, v });
                     }
-                    if best.map_or(true, |b| t < b.t || (t == b.t && primitive < b.primitive)) {
+                    if best.is_none_or(|b| t < b.t || (t == b.t && primitive < b.primitive)) {
                         best = Some(Hit { t, primitive, u, v });
                         local.t_max = next_up(t).min(ray.t_max);
                     }
