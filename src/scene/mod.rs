@@ -134,17 +134,7 @@ impl Scene {
             let material = description.materials.iter().position(|m| m.name == o.material).expect("checked by the parser")
                 as u32;
             // A moving object keeps its shape in object space; a static one is placed once.
-            let (world_from_object, motion) = match &o.placement {
-                Placement::Static(t) => (*t, None),
-                Placement::Moving(m) => {
-                    let motion = Motion { start: m.start, end: m.end, keys: m.keys.clone() };
-                    if motion.moves() {
-                        (RigidTransform::IDENTITY, Some(motion))
-                    } else {
-                        (m.keys[0], None)
-                    }
-                }
-            };
+            let (world_from_object, motion) = placement(&o.placement);
             let shape = match &o.shape {
                 ShapeDescription::Sphere { radius } => Shape::Sphere(Sphere {
                     center: world_from_object.transform_point(Vec3::ZERO),
@@ -184,17 +174,7 @@ impl Scene {
             .lights
             .iter()
             .map(|l| {
-                let (world_from_light, motion) = match &l.placement {
-                    Placement::Static(t) => (*t, None),
-                    Placement::Moving(m) => {
-                        let motion = Motion { start: m.start, end: m.end, keys: m.keys.clone() };
-                        if motion.moves() {
-                            (RigidTransform::IDENTITY, Some(motion))
-                        } else {
-                            (m.keys[0], None)
-                        }
-                    }
-                };
+                let (world_from_light, motion) = placement(&l.placement);
                 let position = world_from_light.transform_point(Vec3::ZERO);
                 let (shape, samples, position) = match &l.shape {
                     LightShape::Point => match soft_shadows {
@@ -261,6 +241,23 @@ impl Scene {
         self.camera.width = width;
         self.camera.height = height;
         self.camera.half_height = self.camera.half_width * height as f32 / width as f32;
+    }
+}
+
+/// A placement as (fixed placement, motion): a moving thing is kept in its own frame (the
+/// fixed placement is the identity) with its motion; a motion whose keys are all equal is
+/// no motion at all, so it costs nothing at render time.
+fn placement(p: &Placement) -> (RigidTransform, Option<Motion>) {
+    match p {
+        Placement::Static(t) => (*t, None),
+        Placement::Moving(m) => {
+            let motion = Motion { start: m.start, end: m.end, keys: m.keys.clone() };
+            if motion.moves() {
+                (RigidTransform::IDENTITY, Some(motion))
+            } else {
+                (m.keys[0], None)
+            }
+        }
     }
 }
 
