@@ -17,6 +17,13 @@ fn main() {
         let mut first = None;
         for kind in [AcceleratorKind::KdTree, AcceleratorKind::Embree].into_iter().filter(|k| k.is_built()) {
             let backend = Backend::build(kind, &geometry, &KdTreeOptions::default()).expect("builds");
+            if let Backend::KdTree(tree) = &backend {
+                let s = tree.static_part().stats();
+                eprintln!(
+                    "{count} thin triangles: kd-tree {} leaves ({} empty), depth max {} mean {:.1}, {:.1} primitives per leaf",
+                    s.leaves, s.empty_leaves, s.max_depth, s.mean_depth, s.mean_primitives_per_leaf
+                );
+            }
             let mut best = f64::INFINITY;
             for _ in 0..3 {
                 let start = Instant::now();
