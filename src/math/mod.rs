@@ -24,3 +24,24 @@ pub fn orthonormal_basis(n: Vec3) -> (Vec3, Vec3) {
         Vec3::new(b, sign + n.y * n.y * a, -n.y),
     )
 }
+
+/// The next `f32` above `x` (`x` itself for +∞ and NaN; the smallest positive subnormal for ±0).
+#[must_use]
+#[inline]
+pub fn next_up(x: f32) -> f32 {
+    if x.is_nan() || x == f32::INFINITY {
+        return x;
+    }
+    if x == 0.0 {
+        return f32::from_bits(1);
+    }
+    let bits = x.to_bits();
+    f32::from_bits(if x > 0.0 { bits + 1 } else { bits - 1 })
+}
+
+/// The next `f32` below `x` (`x` itself for −∞ and NaN).
+#[must_use]
+#[inline]
+pub fn next_down(x: f32) -> f32 {
+    -next_up(-x)
+}

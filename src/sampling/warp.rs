@@ -152,20 +152,6 @@ impl Shutter {
         } else {
             td + (a - ramp_area)
         };
-        self.open + t.clamp(0.0, self.time.next_down_f32())
-    }
-}
-
-trait NextDown {
-    fn next_down_f32(self) -> f32;
-}
-
-impl NextDown for f32 {
-    fn next_down_f32(self) -> f32 {
-        if self > 0.0 {
-            f32::from_bits(self.to_bits() - 1)
-        } else {
-            self
-        }
+        self.open + t.clamp(0.0, crate::math::next_down(self.time))
     }
 }

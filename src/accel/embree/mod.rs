@@ -772,26 +772,7 @@ unsafe extern "C" fn triangle_occluded(args: *const ffi::RTCOccludedFunctionNArg
     }
 }
 
-/// The next float above `x` (`x` itself for +∞ and NaN).
-#[must_use]
-#[inline]
-fn next_up(x: f32) -> f32 {
-    if x.is_nan() || x == f32::INFINITY {
-        return x;
-    }
-    if x == 0.0 {
-        return f32::from_bits(1);
-    }
-    let bits = x.to_bits();
-    f32::from_bits(if x > 0.0 { bits + 1 } else { bits - 1 })
-}
-
-/// The next float below `x` (`x` itself for −∞ and NaN).
-#[must_use]
-#[inline]
-fn next_down(x: f32) -> f32 {
-    -next_up(-x)
-}
+use crate::math::{next_down, next_up};
 
 /// A committed Embree scene over a turboray [`Geometry`]: answers ray queries from any
 /// number of threads and reports the same [`PrimitiveId`]s as the list backend.

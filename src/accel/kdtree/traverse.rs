@@ -41,18 +41,7 @@ fn widen(x: f32) -> (f32, f32) {
     }
 }
 
-/// The smallest `f32` greater than `x` (for finite `x`).
-#[inline]
-pub(super) fn next_up(x: f32) -> f32 {
-    if x.is_nan() || x == f32::INFINITY {
-        return x;
-    }
-    if x == 0.0 {
-        return f32::from_bits(1);
-    }
-    let bits = x.to_bits();
-    f32::from_bits(if x > 0.0 { bits + 1 } else { bits - 1 })
-}
+pub(super) use crate::math::next_up;
 
 impl KdTree {
     /// The conservative parametric interval of `ray` in the root box, within
