@@ -163,13 +163,15 @@ fn main() -> ExitCode {
 fn choose_accelerator(requested: Option<&str>, scene: &Scene) -> Result<AcceleratorKind, Failure> {
     let kind = match requested {
         Some(name) => AcceleratorKind::from_name(name)
-            .ok_or_else(|| Failure(format!("--accel {name}: unknown accelerator (expected list, kdtree or embree)")))?,
+            .ok_or_else(|| Failure(format!("--accel {name}: unknown accelerator (expected list, kdtree, embree or embree-native)")))?,
         None => scene.settings.accelerator.unwrap_or(AcceleratorKind::KdTree),
     };
     if !kind.is_built() {
         let built: Vec<&str> = AcceleratorKind::ALL.iter().filter(|k| k.is_built()).map(|k| k.name()).collect();
         let why = match kind {
-            AcceleratorKind::Embree => "this turboray was built without Embree (the `embree` feature is off)",
+            AcceleratorKind::Embree | AcceleratorKind::EmbreeNative => {
+                "this turboray was built without Embree (the `embree` feature is off)"
+            }
             _ => "this version of turboray does not have it yet",
         };
         return Err(Failure(format!(
@@ -377,7 +379,7 @@ fn parse_backends(names: &[String]) -> Result<Vec<AcceleratorKind>, Failure> {
         .iter()
         .map(|name| {
             let kind = AcceleratorKind::from_name(name.trim())
-                .ok_or_else(|| Failure(format!("--accel {name}: unknown accelerator (expected list, kdtree or embree)")))?;
+                .ok_or_else(|| Failure(format!("--accel {name}: unknown accelerator (expected list, kdtree, embree or embree-native)")))?;
             if kind.is_built() {
                 Ok(kind)
             } else {

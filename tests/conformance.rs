@@ -9,7 +9,8 @@ use turboray::accel::conformance::{self, ComparisonReport, RecordedAnswers, Tole
 use turboray::accel::kdtree::{KdTree, KdTreeOptions, SplitMethod, TriangleTest};
 use turboray::accel::list::ListAccelerator;
 use turboray::accel::testscenes as scenes;
-use turboray::accel::Accelerator;
+use turboray::accel::backend::Backend;
+use turboray::accel::{Accelerator, AcceleratorKind};
 use turboray::geometry::Geometry;
 use turboray::math::{Ray, Vec3};
 
@@ -81,12 +82,22 @@ fn duplicated_triangles() -> Geometry {
     g
 }
 
-/// Runs the whole suite for the backend `build` makes; with `exact` every answer must be
-/// identical to the list's (same primitive, same t), otherwise only real mismatches (beyond
-/// `tolerances`) fail.
+/// How closely a backend must agree with the list backend, beyond a clean report.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Agreement {
+    /// The same primitive for every ray, the same occlusion answer.
+    Exact,
+    /// The same `t` for every ray (equal-`t` ties may name another primitive), no edge cases.
+    ExactT,
+    /// A clean report within the tolerances.
+    WithinTolerances,
+}
+
+/// Runs the whole suite for the backend `build` makes: real mismatches (beyond `tolerances`)
+/// fail, and so does anything `agreement` does not allow.
 fn run_suite(
     name: &str,
-    exact: bool,
+    agreement: Agreement,
     tolerances: Tolerances,
     build: impl for<'g> Fn(&'g Geometry) -> Box<dyn Accelerator + 'g>,
 ) {
@@ -106,7 +117,11 @@ fn run_suite(
             &tolerances,
         );
         println!("{name} / {}: {report} [build {built:.2} s, total {:.2} s]", case.name, start.elapsed().as_secs_f64());
-        let exact_ok = !exact || (report.same == report.rays && report.occlusion_same == report.rays);
+        let exact_ok = match agreement {
+            Agreement::Exact => report.same == report.rays && report.occlusion_same == report.rays,
+            Agreement::ExactT => report.same + report.ties == report.rays && report.occlusion_same == report.rays,
+            Agreement::WithinTolerances => true,
+        };
         if !report.is_clean() || !exact_ok {
             failures.push(format!("{}: {report}\n  examples: {:#?}", case.name, report.examples));
         }
@@ -137,22 +152,22 @@ const PROJECTION_TOLERANCES: Tolerances =
 
 #[test]
 fn kdtree_sah_watertight_matches_list_exactly() {
-    run_suite("kdtree-sah-watertight", true, Tolerances::default(), kdtree(SplitMethod::Sah, TriangleTest::Watertight));
+    run_suite("kdtree-sah-watertight", Agreement::Exact, Tolerances::default(), kdtree(SplitMethod::Sah, TriangleTest::Watertight));
 }
 
 #[test]
 fn kdtree_median_watertight_matches_list_exactly() {
-    run_suite("kdtree-median-watertight", true, Tolerances::default(), kdtree(SplitMethod::SpatialMedian, TriangleTest::Watertight));
+    run_suite("kdtree-median-watertight", Agreement::Exact, Tolerances::default(), kdtree(SplitMethod::SpatialMedian, TriangleTest::Watertight));
 }
 
 #[test]
 fn kdtree_sah_projection_matches_list() {
-    run_suite("kdtree-sah-projection", false, PROJECTION_TOLERANCES, kdtree(SplitMethod::Sah, TriangleTest::Projection));
+    run_suite("kdtree-sah-projection", Agreement::WithinTolerances, PROJECTION_TOLERANCES, kdtree(SplitMethod::Sah, TriangleTest::Projection));
 }
 
 #[test]
 fn kdtree_median_projection_matches_list() {
-    run_suite("kdtree-median-projection", false, PROJECTION_TOLERANCES, kdtree(SplitMethod::SpatialMedian, TriangleTest::Projection));
+    run_suite("kdtree-median-projection", Agreement::WithinTolerances, PROJECTION_TOLERANCES, kdtree(SplitMethod::SpatialMedian, TriangleTest::Projection));
 }
 
 #[test]
@@ -176,4 +191,26 @@ fn the_comparison_detects_a_wrong_backend() {
     assert!(report.mismatches > 100, "{report}");
     assert!(!report.is_clean());
     assert!(!report.examples.is_empty());
+}
+
+/// The Embree backends, as the command line builds them: `embree` (Embree's BVH, the
+/// watertight test) must give the same `t` for every ray (Embree's BVH does not order
+/// equal-`t` ties by primitive id); `embree-native` (Embree's own triangles) rounds like the
+/// projection test, within the same tolerances.
+fn backend(kind: AcceleratorKind) -> impl for<'g> Fn(&'g Geometry) -> Box<dyn Accelerator + 'g> {
+    move |g| Box::new(Backend::build(kind, g, &KdTreeOptions::default()).expect("builds"))
+}
+
+#[test]
+fn embree_matches_list_to_the_same_t() {
+    if AcceleratorKind::Embree.is_built() {
+        run_suite("embree", Agreement::ExactT, Tolerances::default(), backend(AcceleratorKind::Embree));
+    }
+}
+
+#[test]
+fn embree_native_matches_list() {
+    if AcceleratorKind::EmbreeNative.is_built() {
+        run_suite("embree-native", Agreement::WithinTolerances, PROJECTION_TOLERANCES, backend(AcceleratorKind::EmbreeNative));
+    }
 }

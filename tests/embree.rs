@@ -538,9 +538,27 @@ fn open_interval_ends_are_excluded_and_hits_behind_them_found() {
             vec![[0, 1, 2], [0, 2, 3]],
         )
     };
-    let (geometry, embree) = build(vec![square(1.0), square(2.0), sphere_object(Vec3::new(0.25, 0.125, 5.0), 1.0)]);
-    let list = ListAccelerator::new(&geometry);
+    let geometry = Geometry {
+        objects: vec![square(1.0), square(2.0), sphere_object(Vec3::new(0.25, 0.125, 5.0), 1.0)],
+        ..Geometry::default()
+    };
+    // Embree's own triangles round t differently on different CPUs (0.99999994 instead of 1
+    // with AVX2): their interval ends are checked a little away from the hits.
+    let native = EmbreeAccelerator::build(&geometry).expect("Embree builds the scene");
     let ray = Ray::new(Vec3::new(0.25, 0.125, 0.0), Vec3::Z);
+    for (t_min, t_max, expected) in [(0.0, 0.999, None), (0.0, 1.001, Some(1.0)), (1.001, 1.999, None), (1.001, 2.001, Some(2.0))] {
+        let r = Ray { t_min, t_max, ..ray };
+        let t = native.intersect(&r).map(|h| h.t);
+        assert_eq!(t.is_some(), expected.is_some(), "native intersect on ({t_min}, {t_max})");
+        if let (Some(t), Some(e)) = (t, expected) {
+            assert!((t - e).abs() <= 1e-6 * e, "native intersect on ({t_min}, {t_max}): {t}");
+        }
+        assert_eq!(native.occluded(&r), expected.is_some(), "native occluded on ({t_min}, {t_max})");
+    }
+    // The watertight test gives the list backend's t, exactly: the ends themselves are checked.
+    let embree = EmbreeAccelerator::build_with(&Device::new().expect("device"), &geometry, TriangleTest::Watertight)
+        .expect("Embree builds the scene");
+    let list = ListAccelerator::new(&geometry);
     let cases = [
         (0.0, f32::INFINITY, Some(1.0)),
         (0.0, 1.0, None),

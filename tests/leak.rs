@@ -60,3 +60,33 @@ fn no_ray_escapes_a_closed_mesh_through_an_edge_or_vertex() {
     }
     assert!(total >= 1_000_000, "{total}");
 }
+
+/// What the command line's backends do (`--accel kdtree`, `--accel embree`): no ray escapes,
+/// over more than a million rays aimed at shared edges and vertices. `embree-native`
+/// (Embree's own triangles) is the one backend without this guarantee; its vertex leaks are
+/// bounded and counted in `tests/embree.rs`.
+#[test]
+fn the_watertight_backends_let_no_ray_escape() {
+    use turboray::accel::backend::Backend;
+    use turboray::accel::AcceleratorKind;
+    let kinds: Vec<AcceleratorKind> =
+        [AcceleratorKind::KdTree, AcceleratorKind::Embree].into_iter().filter(|k| k.is_built()).collect();
+    let mut total = 0;
+    for (name, geometry, origins) in closed_meshes() {
+        let rays = conformance::rays_at_edges_and_vertices(&geometry, &origins, 340_000, 11);
+        total += rays.len();
+        for &kind in &kinds {
+            let backend = Backend::build(kind, &geometry, &KdTreeOptions::default()).expect("builds");
+            assert_eq!(backend.kind(), kind);
+            let (c, o) = escapes(&backend, &rays);
+            assert_eq!((c, o), (0, 0), "{name}, {kind}: rays escaped (closest, occlusion) out of {}", rays.len());
+        }
+        if AcceleratorKind::EmbreeNative.is_built() {
+            let native = Backend::build(AcceleratorKind::EmbreeNative, &geometry, &KdTreeOptions::default()).expect("builds");
+            assert_eq!(native.kind(), AcceleratorKind::EmbreeNative);
+            let (c, o) = escapes(&native, &rays);
+            println!("{name}: embree-native lets {c} closest / {o} occlusion rays of {} escape", rays.len());
+        }
+    }
+    assert!(total >= 1_000_000, "{total}");
+}

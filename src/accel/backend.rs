@@ -18,7 +18,8 @@ pub enum Backend<'g> {
 }
 
 impl<'g> Backend<'g> {
-    /// Builds the backend `kind` over `geometry` (the kd-tree with `options`).
+    /// Builds the backend `kind` over `geometry` (the kd-tree with `options`; `embree` with
+    /// the watertight triangle test, `embree-native` with Embree's own triangles).
     ///
     /// # Errors
     /// A message when the backend is not in this build or fails to build.
@@ -29,15 +30,16 @@ impl<'g> Backend<'g> {
                 .map(Backend::KdTree)
                 .map_err(|e| format!("cannot build the kd-tree: {e}")),
             #[cfg(any(feature = "embree", feature = "embree4"))]
-            AcceleratorKind::Embree => {
-                use crate::accel::embree::{Device, EmbreeAccelerator};
+            AcceleratorKind::Embree | AcceleratorKind::EmbreeNative => {
+                use crate::accel::embree::{Device, EmbreeAccelerator, TriangleTest};
+                let test = if kind == AcceleratorKind::Embree { TriangleTest::Watertight } else { TriangleTest::Embree };
                 let device = Device::new().map_err(|e| format!("cannot start Embree: {e}"))?;
-                WithMotion::build(geometry, |g| EmbreeAccelerator::build_on(&device, g))
+                WithMotion::build(geometry, |g| EmbreeAccelerator::build_with(&device, g, test))
                     .map(Backend::Embree)
                     .map_err(|e| format!("cannot build the Embree scene: {e}"))
             }
             #[cfg(not(any(feature = "embree", feature = "embree4")))]
-            AcceleratorKind::Embree => {
+            AcceleratorKind::Embree | AcceleratorKind::EmbreeNative => {
                 Err("this turboray was built without Embree (the `embree` feature is off)".to_owned())
             }
         }
@@ -50,7 +52,10 @@ impl<'g> Backend<'g> {
             Backend::List(_) => AcceleratorKind::List,
             Backend::KdTree(_) => AcceleratorKind::KdTree,
             #[cfg(any(feature = "embree", feature = "embree4"))]
-            Backend::Embree(_) => AcceleratorKind::Embree,
+            Backend::Embree(a) => match a.static_part().triangle_test() {
+                crate::accel::embree::TriangleTest::Watertight => AcceleratorKind::Embree,
+                crate::accel::embree::TriangleTest::Embree => AcceleratorKind::EmbreeNative,
+            },
         }
     }
 }

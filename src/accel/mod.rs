@@ -32,12 +32,18 @@ pub enum AcceleratorKind {
     List,
     /// The thesis' SAH kd-tree.
     KdTree,
-    /// Intel Embree through FFI.
+    /// Intel Embree through FFI: Embree's BVH, with turboray's watertight triangle test in
+    /// its callbacks (the same hits as the list backend; no ray escapes a closed mesh).
     Embree,
+    /// Intel Embree with its own (robust-mode) triangles: the fastest single-ray traversal,
+    /// but a ray aimed exactly at a vertex shared by several triangles can slip through a
+    /// closed mesh (about 1 in 2 000 such rays; see `tests/embree.rs`).
+    EmbreeNative,
 }
 
 impl AcceleratorKind {
-    pub const ALL: [AcceleratorKind; 3] = [AcceleratorKind::List, AcceleratorKind::KdTree, AcceleratorKind::Embree];
+    pub const ALL: [AcceleratorKind; 4] =
+        [AcceleratorKind::List, AcceleratorKind::KdTree, AcceleratorKind::Embree, AcceleratorKind::EmbreeNative];
 
     /// The name used on the command line and in scene files.
     #[must_use]
@@ -46,6 +52,7 @@ impl AcceleratorKind {
             AcceleratorKind::List => "list",
             AcceleratorKind::KdTree => "kdtree",
             AcceleratorKind::Embree => "embree",
+            AcceleratorKind::EmbreeNative => "embree-native",
         }
     }
 
@@ -61,7 +68,7 @@ impl AcceleratorKind {
         match self {
             AcceleratorKind::List => true,
             AcceleratorKind::KdTree => true,
-            AcceleratorKind::Embree => cfg!(any(feature = "embree", feature = "embree4")),
+            AcceleratorKind::Embree | AcceleratorKind::EmbreeNative => cfg!(any(feature = "embree", feature = "embree4")),
         }
     }
 }

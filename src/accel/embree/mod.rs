@@ -554,7 +554,14 @@ impl SceneBuilder {
         self.device.check()?;
         let geometries = std::mem::take(&mut self.geometries);
         let watertight_meshes = std::mem::take(&mut self.watertight_meshes);
-        Ok(EmbreeAccelerator { scene: self.scene, spheres, watertight_meshes, geometries, device: self.device })
+        Ok(EmbreeAccelerator {
+            scene: self.scene,
+            spheres,
+            watertight_meshes,
+            geometries,
+            triangle_test: self.triangle_test,
+            device: self.device,
+        })
     }
 
     /// Commits `geometry`, attaches it to the scene and records what its id stands for.
@@ -785,6 +792,7 @@ pub struct EmbreeAccelerator {
     #[allow(clippy::vec_box)]
     watertight_meshes: Vec<Box<WatertightMesh>>,
     geometries: Vec<Option<GeometryKind>>,
+    triangle_test: TriangleTest,
     device: Device,
 }
 
@@ -808,6 +816,12 @@ impl std::fmt::Debug for EmbreeAccelerator {
 }
 
 impl EmbreeAccelerator {
+    /// How this scene's mesh triangles are intersected.
+    #[must_use]
+    pub fn triangle_test(&self) -> TriangleTest {
+        self.triangle_test
+    }
+
     /// Builds the accelerator for `geometry` on a new default device: object `i` of
     /// `geometry.objects` is reported as `PrimitiveId { object: i, .. }`.
     ///
