@@ -32,6 +32,12 @@ pub struct Lens {
 }
 
 impl Camera {
+    /// Whether the camera has a lens of non-zero aperture (depth of field is sampled).
+    #[must_use]
+    pub fn has_lens(&self) -> bool {
+        self.lens.is_some_and(|l| l.radius > 0.0)
+    }
+
     /// A camera for an image of `width` × `height` pixels. The description must have been
     /// checked by the parser (non-degenerate view, fov in (0, 180)).
     #[must_use]

@@ -8,11 +8,11 @@ use clap::{Parser, Subcommand};
 
 use turboray::accel::backend::Backend;
 use turboray::accel::kdtree::KdTreeOptions;
-use turboray::accel::{Accelerator, AcceleratorKind};
+use turboray::accel::AcceleratorKind;
 use turboray::film::ImageFormat;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
-use turboray::render::{render_until, RenderStatistics};
+use turboray::render::{render_backend, RenderStatistics};
 use turboray::scene::Scene;
 
 /// A distributed ray tracer for RAY scene files.
@@ -65,6 +65,31 @@ struct RenderArgs {
     /// image; needs <MotionBlur mask="1"> in the scene.
     #[arg(long, value_name = "FILE")]
     motion_mask: Option<PathBuf>,
+    #[command(flatten)]
+    adaptive: AdaptiveArgs,
+}
+
+/// Adaptive sampling options (the render and `tradeoff`).
+#[derive(clap::Args, Debug, Clone, Copy)]
+struct AdaptiveArgs {
+    /// Adaptive sampling: sample each pixel in batches until the standard error of its mean
+    /// luminance is at most X · (luminance + 0.1), or it has --max-samples primary rays.
+    #[arg(long, value_name = "X")]
+    noise_target: Option<f32>,
+    /// With --noise-target: the most primary rays per pixel (default: 16 × the scene's
+    /// uniform count).
+    #[arg(long, value_name = "N", requires = "noise_target")]
+    max_samples: Option<u32>,
+}
+
+impl AdaptiveArgs {
+    /// Applies `--noise-target` / `--max-samples` to the scene.
+    fn apply(&self, scene: &mut Scene) -> Result<(), Failure> {
+        let Some(noise_target) = self.noise_target else { return Ok(()) };
+        let max_samples = self.max_samples.unwrap_or_else(|| scene.default_adaptive_max_samples());
+        scene.settings.adaptive = Some(turboray::scene::AdaptiveSampling::new(noise_target, max_samples).map_err(Failure)?);
+        Ok(())
+    }
 }
 
 #[derive(Subcommand, Debug)]
@@ -245,16 +270,12 @@ fn run_render(args: &RenderArgs) -> Result<(), Failure> {
             Some(film)
         }
     };
+    args.adaptive.apply(&mut scene)?;
     let threads = args.threads.unwrap_or(scene.settings.threads as usize);
     let kind = choose_accelerator(args.accel.as_deref(), &scene)?;
     // One monomorphised render per backend: no dynamic dispatch on the hot path.
     let backend = Backend::build(kind, &scene.geometry, &KdTreeOptions::default()).map_err(Failure)?;
-    let (film, statistics) = match &backend {
-        Backend::List(a) => render_with(&scene, a, threads, args)?,
-        Backend::KdTree(a) => render_with(&scene, a, threads, args)?,
-        #[cfg(any(feature = "embree", feature = "embree4"))]
-        Backend::Embree(a) => render_with(&scene, a, threads, args)?,
-    };
+    let (film, statistics) = render_with(&scene, &backend, threads, args)?;
     if !statistics.is_complete() {
         let partial = partial_path(&output);
         film.write(&partial)?;
@@ -274,9 +295,9 @@ fn run_render(args: &RenderArgs) -> Result<(), Failure> {
     Ok(())
 }
 
-fn render_with<A: Accelerator>(
+fn render_with(
     scene: &Scene,
-    accelerator: &A,
+    accelerator: &Backend<'_>,
     threads: usize,
     args: &RenderArgs,
 ) -> Result<(turboray::film::Film, RenderStatistics), Failure> {
@@ -312,7 +333,7 @@ fn render_with<A: Accelerator>(
         }
         film.write(path)?;
     }
-    let result = render_until(scene, accelerator, threads, &progress, &INTERRUPTED)?;
+    let result = render_backend(scene, accelerator, threads, &progress, &INTERRUPTED)?;
     if let Some(bar) = bar {
         bar.finish_and_clear();
     }
@@ -330,9 +351,15 @@ fn report(
     let rays = s.rays;
     let rate = rays.total() as f64 / s.seconds.max(1e-9);
     let error_text = error.map_or_else(String::new, |e| format!(", RMSE {:.6} (relative MSE {:.6})", e.rmse, e.relative_mse));
+    let samples_per_pixel = s.samples_per_pixel(scene.settings.width, scene.settings.height);
+    let adaptive_text = if scene.settings.adaptive.is_some() {
+        format!(", {samples_per_pixel:.1} samples per pixel (adaptive)")
+    } else {
+        String::new()
+    };
     if !args.quiet && !args.json {
         eprintln!(
-            "rendered {}×{} in {:.2} s with {kind} on {} thread(s): {} rays ({} primary, {} shadow, {} secondary), {:.2} Mrays/s{error_text} → {}",
+            "rendered {}×{} in {:.2} s with {kind} on {} thread(s): {} rays ({} primary, {} shadow, {} secondary), {:.2} Mrays/s{adaptive_text}{error_text} → {}",
             scene.settings.width,
             scene.settings.height,
             s.seconds,
@@ -357,6 +384,7 @@ fn report(
             "rays_shadow": rays.shadow,
             "rays_secondary": rays.secondary,
             "rays_per_second": rate,
+            "samples_per_pixel": samples_per_pixel,
             "output": output.display().to_string(),
         });
         let mut json = json;

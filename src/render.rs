@@ -1,7 +1,7 @@
 //! Rendering an image: 32 × 32 tiles on rayon's threads, each pixel a pure function of
 //! (seed, pixel, sample), so the thread count never changes the image.
 
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 
@@ -11,7 +11,7 @@ use rayon::prelude::*;
 use crate::accel::Accelerator;
 use crate::film::Film;
 use crate::integrator::{Integrator, RayCounts};
-use crate::sampling::warp::{jittered_grid, permute};
+use crate::sampling::warp::{jittered_grid, permute, Sobol02};
 use crate::sampling::SampleKey;
 use crate::scene::Scene;
 
@@ -22,6 +22,8 @@ pub const TILE_SIZE: u32 = 32;
 #[derive(Clone, Copy, Debug, Default)]
 pub struct RenderStatistics {
     pub rays: RayCounts,
+    /// Primary samples of the image (the rays of the motion mask's pre-pass not counted).
+    pub samples: u64,
     pub seconds: f64,
     pub threads: usize,
     /// Tiles rendered; below `tiles_total` when the render was cancelled.
@@ -34,6 +36,17 @@ impl RenderStatistics {
     #[must_use]
     pub fn is_complete(&self) -> bool {
         self.tiles_done == self.tiles_total
+    }
+
+    /// The mean primary samples per pixel of a `width` × `height` image (0 for no pixels).
+    #[must_use]
+    pub fn samples_per_pixel(&self, width: u32, height: u32) -> f64 {
+        let pixels = u64::from(width) * u64::from(height);
+        if pixels == 0 {
+            0.0
+        } else {
+            self.samples as f64 / pixels as f64
+        }
     }
 }
 
@@ -61,12 +74,13 @@ pub fn tiles(width: u32, height: u32) -> Vec<Tile> {
 /// The radiance of pixel (`x`, `y`): the mean over its primary rays.
 ///
 /// Nested mode (the original's default): the antialiasing bundle (one ray through the
-/// centre, or a 4 × 4 grid of cell centres or jittered cell points), for each of those the
-/// time bundle (with motion blur, drawn by the shutter's rejection sampler), for each of
-/// those the lens bundle (with depth of field, stratified over the lens). 5-D mode:
-/// `samples` rays, each with its own pixel offset (a jittered grid), lens point and time
-/// (strata of the same size, paired with the pixel strata by independent permutations).
-/// Sample `i` of a pixel takes its random numbers from `SampleKey::new(seed, x, y, i)`.
+/// centre, or `antialiasing_samples` cell centres or jittered cell points of a grid, 4 × 4 by
+/// default), for each of those the time bundle (with motion blur, drawn by the shutter's
+/// rejection sampler), for each of those the lens bundle (with depth of field, stratified over
+/// the lens). 5-D mode: `samples` rays, each with its own pixel offset (a jittered grid), lens
+/// point and time (strata of the same size, paired with the pixel strata by independent
+/// permutations). Sample `i` of a pixel takes its random numbers from
+/// `SampleKey::new(seed, x, y, i)`.
 pub fn render_pixel<A: Accelerator>(integrator: &Integrator<'_, A>, x: u32, y: u32, counts: &mut RayCounts) -> Vec3 {
     let times = integrator.scene.settings.motion_blur.map_or(1, |(n, _)| n);
     render_pixel_with_times(integrator, x, y, times, counts)
@@ -81,60 +95,222 @@ pub fn render_pixel_with_times<A: Accelerator>(
     times: u32,
     counts: &mut RayCounts,
 ) -> Vec3 {
+    let mut estimate = PixelEstimate::default();
+    sample_uniform(integrator, x, y, times, counts, &mut estimate);
+    estimate.mean()
+}
+
+/// The uniform samples of a pixel: the 5-D set, or the nested bundle with `times` time rays.
+fn sample_uniform<A: Accelerator>(
+    integrator: &Integrator<'_, A>,
+    x: u32,
+    y: u32,
+    times: u32,
+    counts: &mut RayCounts,
+    estimate: &mut PixelEstimate,
+) {
+    let settings = &integrator.scene.settings;
+    if settings.raytrace5d {
+        sample_batch_5d(integrator, x, y, settings.samples_5d, counts, estimate);
+    } else {
+        sample_bundle_nested(integrator, x, y, times, 0, counts, estimate);
+    }
+}
+
+/// Samples of one batch in 5-D mode under adaptive sampling (a whole jittered 4 × 4 set).
+pub const ADAPTIVE_BATCH_5D: u32 = 16;
+/// The first batch of an adaptive pixel has at least this many primary rays, so that its
+/// variance estimate means something.
+pub const ADAPTIVE_FIRST_SAMPLES: u32 = 16;
+/// The absolute floor added to a pixel's luminance in the noise criterion, so that dark
+/// pixels do not ask for an exact zero: 0.1, the floor of the relative MSE
+/// ([`crate::film::Film::error_against`] divides by r² + 0.01 = r² + 0.1²).
+pub const NOISE_FLOOR: f64 = 0.1;
+
+/// Running statistics of one pixel's primary samples: the radiance sum, and Welford's running
+/// mean and sum of squared deviations of their luminance (Rec. 709 weights).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PixelEstimate {
+    sum: Vec3,
+    count: u32,
+    mean_luminance: f64,
+    squared_deviations: f64,
+}
+
+impl PixelEstimate {
+    /// Adds one primary sample.
+    #[inline]
+    pub fn add(&mut self, radiance: Vec3) {
+        self.sum += radiance;
+        self.count += 1;
+        let y = luminance(radiance);
+        let delta = y - self.mean_luminance;
+        self.mean_luminance += delta / f64::from(self.count);
+        self.squared_deviations += delta * (y - self.mean_luminance);
+    }
+
+    /// Samples so far.
+    #[must_use]
+    pub fn count(&self) -> u32 {
+        self.count
+    }
+
+    /// The mean radiance (black before the first sample).
+    #[must_use]
+    pub fn mean(&self) -> Vec3 {
+        if self.count == 0 {
+            Vec3::ZERO
+        } else {
+            self.sum / self.count as f32
+        }
+    }
+
+    /// The mean luminance of the samples.
+    #[must_use]
+    pub fn mean_luminance(&self) -> f64 {
+        self.mean_luminance
+    }
+
+    /// The estimated standard error of the mean luminance, `√(s² / n)` with `s²` the unbiased
+    /// sample variance; infinite with fewer than 2 samples. The samples are treated as
+    /// independent, which overestimates the error of stratified sets (a conservative stop).
+    #[must_use]
+    pub fn standard_error(&self) -> f64 {
+        if self.count < 2 {
+            return f64::INFINITY;
+        }
+        let n = f64::from(self.count);
+        (self.squared_deviations.max(0.0) / (n - 1.0) / n).sqrt()
+    }
+
+    /// Whether the noise criterion holds: `standard_error ≤ target · (|mean luminance| +
+    /// NOISE_FLOOR)`.
+    #[must_use]
+    pub fn meets(&self, noise_target: f32) -> bool {
+        self.standard_error() <= f64::from(noise_target) * (self.mean_luminance.abs() + NOISE_FLOOR)
+    }
+}
+
+/// Rec. 709 luminance of a linear RGB colour.
+#[must_use]
+#[inline]
+pub fn luminance(c: Vec3) -> f64 {
+    0.2126 * f64::from(c.x) + 0.7152 * f64::from(c.y) + 0.0722 * f64::from(c.z)
+}
+
+/// The uniform 5-D pixel: `n` samples, a jittered grid of pixel offsets, lens strata and
+/// time strata paired by permutations keyed by `SampleKey::new(seed, x, y, u32::MAX)`.
+fn sample_batch_5d<A: Accelerator>(
+    integrator: &Integrator<'_, A>,
+    x: u32,
+    y: u32,
+    n: u32,
+    counts: &mut RayCounts,
+    estimate: &mut PixelEstimate,
+) {
+    let settings = &integrator.scene.settings;
+    let pixel_key = SampleKey::new(settings.seed, x, y, u32::MAX);
+    let (lens_permutation, time_permutation) = (pixel_key.bits(0), pixel_key.bits(1));
+    for i in 0..n {
+        let key = SampleKey::new(settings.seed, x, y, i);
+        let offset = jittered_grid(i, n, Vec2::new(key.get(0), key.get(1)));
+        let lens = jittered_grid(permute(i, n, lens_permutation), n, Vec2::new(key.get(2), key.get(3)));
+        let time = (permute(i, n, time_permutation) as f32 + key.get(4)) / n as f32;
+        trace_5d(integrator, x, y, [offset, lens], time, &key, counts, estimate);
+    }
+}
+
+/// Batch `batch` of an adaptive 5-D pixel: the samples `batch·n .. (batch+1)·n` of three
+/// shuffled, Owen-scrambled (0, 2)-sequences (pixel offset, lens point, and time from the
+/// first coordinate of a third), each seeded by the pixel. With `n` a power of two every batch
+/// is a stratified set on its own, and the batches together stay stratified (every 2^m
+/// prefix is a (0, m, 2)-net): a pixel that takes 4 batches of 16 is as well stratified as one
+/// 64-sample set.
+fn sample_batch_5d_progressive<A: Accelerator>(
+    integrator: &Integrator<'_, A>,
+    x: u32,
+    y: u32,
+    n: u32,
+    batch: u32,
+    counts: &mut RayCounts,
+    estimate: &mut PixelEstimate,
+) {
+    let settings = &integrator.scene.settings;
+    let pixel_key = SampleKey::new(settings.seed, x, y, u32::MAX);
+    let stream = |d: u32| Sobol02 { shuffle: pixel_key.bits(d), scramble_x: pixel_key.bits(d + 1), scramble_y: pixel_key.bits(d + 2) };
+    let (area, lens, time) = (stream(2), stream(5), stream(8));
+    for i in batch * n..(batch + 1) * n {
+        let key = SampleKey::new(settings.seed, x, y, i);
+        trace_5d(integrator, x, y, [area.point(i), lens.point(i)], time.first(i), &key, counts, estimate);
+    }
+}
+
+/// One 5-D sample: the primary ray through pixel offset `uv[0]` ∈ [0, 1)², lens point `uv[1]`
+/// (ignored without a lens) and shutter position `u` ∈ [0, 1) (ignored without motion blur),
+/// added to `estimate`.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn trace_5d<A: Accelerator>(
+    integrator: &Integrator<'_, A>,
+    x: u32,
+    y: u32,
+    uv: [Vec2; 2],
+    u: f32,
+    key: &SampleKey,
+    counts: &mut RayCounts,
+    estimate: &mut PixelEstimate,
+) {
+    let scene = integrator.scene;
+    let lens = if scene.camera.has_lens() { uv[1] } else { Vec2::ZERO };
+    let time = scene.settings.motion_blur.map_or(0.0, |(_, shutter)| shutter.sample_inverse(u));
+    let ray = scene.camera.lens_ray(x as f32 + uv[0].x, y as f32 + uv[0].y, lens).at_time(time);
+    estimate.add(integrator.trace_primary(&ray, &key.child(0, 0), counts));
+}
+
+/// Bundle `bundle` of a pixel in nested mode: the whole antialiasing bundle with, for each of
+/// its rays, `times` time rays and for each of those the lens bundle; its sample indices are
+/// `bundle·size .. (bundle+1)·size` (size = the rays of the bundle). Bundle 0 is the uniform
+/// nested pixel.
+fn sample_bundle_nested<A: Accelerator>(
+    integrator: &Integrator<'_, A>,
+    x: u32,
+    y: u32,
+    times: u32,
+    bundle: u32,
+    counts: &mut RayCounts,
+    estimate: &mut PixelEstimate,
+) {
     let scene = integrator.scene;
     let settings = &scene.settings;
     let camera = &scene.camera;
-    let has_lens = camera.lens.is_some_and(|l| l.radius > 0.0);
+    let has_lens = camera.has_lens();
     let seed = settings.seed;
-    if settings.raytrace5d {
-        let n = settings.samples_5d;
-        let pixel_key = SampleKey::new(seed, x, y, u32::MAX);
-        let (lens_permutation, time_permutation) = (pixel_key.bits(0), pixel_key.bits(1));
-        let mut sum = Vec3::ZERO;
-        for i in 0..n {
-            let key = SampleKey::new(seed, x, y, i);
-            let offset = jittered_grid(i, n, Vec2::new(key.get(0), key.get(1)));
-            let lens = if has_lens {
-                jittered_grid(permute(i, n, lens_permutation), n, Vec2::new(key.get(2), key.get(3)))
-            } else {
-                Vec2::ZERO
-            };
-            let time = match settings.motion_blur {
-                Some((_, shutter)) => shutter.sample_inverse((permute(i, n, time_permutation) as f32 + key.get(4)) / n as f32),
-                None => 0.0,
-            };
-            let ray = camera.lens_ray(x as f32 + offset.x, y as f32 + offset.y, lens).at_time(time);
-            sum += integrator.trace_primary(&ray, &key.child(0, 0), counts);
-        }
-        return sum / n as f32;
-    }
-    const GRID: u32 = 4;
-    let aa = if settings.antialiasing { GRID * GRID } else { 1 };
+    let aa = if settings.antialiasing { settings.antialiasing_samples.max(1) } else { 1 };
     let lenses = if has_lens { settings.lens_samples } else { 1 };
-    let mut sum = Vec3::ZERO;
+    let first = bundle * aa * times * lenses;
     for cell in 0..aa {
         let (fx, fy) = if settings.antialiasing {
-            let (cx, cy) = (cell % GRID, cell / GRID);
-            let (jx, jy) = if settings.jitter {
-                let key = SampleKey::new(seed, x, y, cell);
-                (key.get(0), key.get(1))
+            let jitter = if settings.jitter {
+                let key = SampleKey::new(seed, x, y, first + cell);
+                Vec2::new(key.get(0), key.get(1))
             } else {
-                (0.5, 0.5)
+                Vec2::splat(0.5)
             };
-            (x as f32 + (cx as f32 + jx) / GRID as f32, y as f32 + (cy as f32 + jy) / GRID as f32)
+            let offset = jittered_grid(cell, aa, jitter);
+            (x as f32 + offset.x, y as f32 + offset.y)
         } else {
             (x as f32 + 0.5, y as f32 + 0.5)
         };
         for time_index in 0..times {
             let time = match settings.motion_blur {
                 Some((_, shutter)) => {
-                    let key = SampleKey::new(seed, x, y, cell * times + time_index);
+                    let key = SampleKey::new(seed, x, y, first + cell * times + time_index);
                     shutter.sample_rejection(|k| key.get(8 + k))
                 }
                 None => 0.0,
             };
             for lens_index in 0..lenses {
-                let index = (cell * times + time_index) * lenses + lens_index;
+                let index = first + (cell * times + time_index) * lenses + lens_index;
                 let key = SampleKey::new(seed, x, y, index);
                 let ray = if has_lens {
                     let lens = jittered_grid(lens_index, lenses, Vec2::new(key.get(2), key.get(3)));
@@ -142,11 +318,59 @@ pub fn render_pixel_with_times<A: Accelerator>(
                 } else {
                     camera.primary_ray(fx, fy)
                 };
-                sum += integrator.trace_primary(&ray.at_time(time), &key.child(0, 0), counts);
+                estimate.add(integrator.trace_primary(&ray.at_time(time), &key.child(0, 0), counts));
             }
         }
     }
-    sum / (aa * times * lenses) as f32
+}
+
+/// The samples of pixel (`x`, `y`) as the scene's settings ask: uniform ([`render_pixel`]'s
+/// samples) or, with [`RenderSettings::adaptive`](crate::scene::RenderSettings::adaptive),
+/// adaptive in batches:
+///
+/// - a batch is, in 5-D mode, [`ADAPTIVE_BATCH_5D`] samples (or `max_samples` when fewer)
+///   with their own sample-index range, drawn from progressive (0, 2)-sequences so that each
+///   batch is a stratified set and all batches together are one (see
+///   `sample_batch_5d_progressive`); in nested mode one whole pixel bundle
+///   (antialiasing × `times` × lens rays) with its own index range;
+/// - the first batches hold at least [`ADAPTIVE_FIRST_SAMPLES`] rays (one 5-D batch, or as
+///   many nested bundles as needed);
+/// - after that the pixel stops as soon as [`PixelEstimate::meets`] the noise target, or
+///   when another batch would pass `max_samples` (at least one batch is always taken).
+///
+/// Every sample is a pure function of (seed, pixel, sample index), so the result does not
+/// depend on threads or tile order.
+pub fn render_pixel_estimate<A: Accelerator>(
+    integrator: &Integrator<'_, A>,
+    x: u32,
+    y: u32,
+    times: u32,
+    counts: &mut RayCounts,
+) -> PixelEstimate {
+    let settings = &integrator.scene.settings;
+    let mut estimate = PixelEstimate::default();
+    let Some(adaptive) = settings.adaptive else {
+        sample_uniform(integrator, x, y, times, counts, &mut estimate);
+        return estimate;
+    };
+    let max_samples = adaptive.max_samples.max(1);
+    let (batch_size, run): (u32, &dyn Fn(u32, &mut RayCounts, &mut PixelEstimate)) = if settings.raytrace5d {
+        let n = ADAPTIVE_BATCH_5D.min(max_samples);
+        (n, &move |batch, counts, estimate| sample_batch_5d_progressive(integrator, x, y, n, batch, counts, estimate))
+    } else {
+        let aa = if settings.antialiasing { settings.antialiasing_samples.max(1) } else { 1 };
+        let lenses = if integrator.scene.camera.has_lens() { settings.lens_samples } else { 1 };
+        (aa * times * lenses, &move |batch, counts, estimate| sample_bundle_nested(integrator, x, y, times, batch, counts, estimate))
+    };
+    let max_batches = (max_samples / batch_size).max(1);
+    let first_batches = ADAPTIVE_FIRST_SAMPLES.div_ceil(batch_size).clamp(1, max_batches);
+    for batch in 0..max_batches {
+        run(batch, counts, &mut estimate);
+        if batch + 1 >= first_batches && estimate.meets(adaptive.noise_target) {
+            break;
+        }
+    }
+    estimate
 }
 
 /// Time rays per pixel in the motion mask's pre-pass.
@@ -261,12 +485,14 @@ pub fn render_until<A: Accelerator>(
     let done = AtomicUsize::new(0);
     let film = Mutex::new(Film::new(width, height));
     let total_counts = Mutex::new(RayCounts::default());
+    let total_samples = AtomicU64::new(0);
     pool.install(|| {
         all.par_iter().for_each(|tile| {
             if cancel.load(Ordering::Relaxed) {
                 return;
             }
             let mut counts = RayCounts::default();
+            let mut samples = 0u64;
             let mut block = Vec::with_capacity(((tile.x1 - tile.x0) * (tile.y1 - tile.y0)) as usize);
             for y in tile.y0..tile.y1 {
                 for x in tile.x0..tile.x1 {
@@ -274,7 +500,9 @@ pub fn render_until<A: Accelerator>(
                         Some(mask) if !mask[y as usize * width as usize + x as usize] => 1,
                         _ => full_times,
                     };
-                    block.push(render_pixel_with_times(&integrator, x, y, times, &mut counts));
+                    let estimate = render_pixel_estimate(&integrator, x, y, times, &mut counts);
+                    samples += u64::from(estimate.count());
+                    block.push(estimate.mean());
                 }
             }
             {
@@ -286,6 +514,7 @@ pub fn render_until<A: Accelerator>(
                 }
             }
             total_counts.lock().expect("no panics while holding the counts").add(&counts);
+            total_samples.fetch_add(samples, Ordering::Relaxed);
             progress(done.fetch_add(1, Ordering::Relaxed) + 1, all.len());
         });
     });
@@ -293,10 +522,32 @@ pub fn render_until<A: Accelerator>(
     rays.add(&mask_counts);
     let statistics = RenderStatistics {
         rays,
+        samples: total_samples.into_inner(),
         seconds: started.elapsed().as_secs_f64(),
         threads: pool.current_num_threads(),
         tiles_done: done.load(Ordering::Relaxed),
         tiles_total: all.len(),
     };
     Ok((film.into_inner().expect("not poisoned"), statistics))
+}
+
+/// [`render_until`] on any built backend, each kind through its own monomorphised renderer
+/// (no dynamic dispatch per ray).
+///
+/// # Errors
+/// When the thread pool cannot be created.
+pub fn render_backend(
+    scene: &Scene,
+    backend: &crate::accel::backend::Backend<'_>,
+    threads: usize,
+    progress: &(dyn Fn(usize, usize) + Sync),
+    cancel: &AtomicBool,
+) -> Result<(Film, RenderStatistics), rayon::ThreadPoolBuildError> {
+    use crate::accel::backend::Backend;
+    match backend {
+        Backend::List(a) => render_until(scene, a, threads, progress, cancel),
+        Backend::KdTree(a) => render_until(scene, a, threads, progress, cancel),
+        #[cfg(any(feature = "embree", feature = "embree4"))]
+        Backend::Embree(a) => render_until(scene, a, threads, progress, cancel),
+    }
 }

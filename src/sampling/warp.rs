@@ -83,6 +83,88 @@ pub fn permute(mut i: u32, n: u32, key: u32) -> u32 {
     (i.wrapping_add(key)) % n
 }
 
+/// Laine and Karras' hash-based permutation of the bits of `x` under `seed`: bit `k` of the
+/// result depends only on bits `0..=k` of `x` (the basis of nested uniform scrambling;
+/// Burley 2020, "Practical Hash-based Owen Scrambling").
+#[must_use]
+#[inline]
+fn laine_karras_permutation(mut x: u32, seed: u32) -> u32 {
+    x = x.wrapping_add(seed);
+    x ^= x.wrapping_mul(0x6c50_b47c);
+    x ^= x.wrapping_mul(0xb82f_1e52);
+    x ^= x.wrapping_mul(0xc7af_e638);
+    x ^= x.wrapping_mul(0x8d22_f6e6);
+    x
+}
+
+/// Owen's nested uniform scrambling of the 32-bit binary fraction `x` (most significant bit
+/// first), approximated by a hash: digit `k` is flipped by a function of the digits above
+/// it. Used on an index it is a shuffle that maps every aligned block of 2^m indices onto an
+/// aligned block of 2^m indices.
+#[must_use]
+#[inline]
+pub fn nested_uniform_scramble(x: u32, seed: u32) -> u32 {
+    laine_karras_permutation(x.reverse_bits(), seed).reverse_bits()
+}
+
+/// The first two dimensions of Sobol's sequence as 32-bit fractions: the van der Corput
+/// sequence and its (0, 2)-partner (Kollig & Keller's generator matrix).
+#[must_use]
+#[inline]
+fn sobol_02_bits(mut index: u32) -> (u32, u32) {
+    let x = index.reverse_bits();
+    let (mut y, mut direction) = (0u32, 1u32 << 31);
+    while index != 0 {
+        if index & 1 != 0 {
+            y ^= direction;
+        }
+        index >>= 1;
+        direction ^= direction >> 1;
+    }
+    (x, y)
+}
+
+/// A 32-bit fraction as an `f32` in [0, 1) (its 24 high bits).
+#[must_use]
+#[inline]
+fn unit_fraction(bits: u32) -> f32 {
+    (bits >> 8) as f32 * (1.0 / (1u32 << 24) as f32)
+}
+
+/// Seeds of one shuffled and scrambled (0, 2)-sequence: the index shuffle and the scramble of
+/// each of the two dimensions.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Sobol02 {
+    pub shuffle: u32,
+    pub scramble_x: u32,
+    pub scramble_y: u32,
+}
+
+impl Sobol02 {
+    /// Point `index` in [0, 1)² of the shuffled, Owen-scrambled (0, 2)-sequence: for every
+    /// m, each aligned block of 2^m consecutive indices (so every prefix of length 2^m) is a
+    /// (0, m, 2)-net — one point in each of the 2^m elementary rectangles of every shape
+    /// (for m = 4: each cell of the 4 × 4, 2 × 8, 8 × 2, 1 × 16 and 16 × 1 grids). Batches of
+    /// samples drawn from it stay stratified one by one and all together.
+    #[must_use]
+    #[inline]
+    pub fn point(&self, index: u32) -> Vec2 {
+        let (x, y) = sobol_02_bits(nested_uniform_scramble(index, self.shuffle));
+        Vec2::new(
+            unit_fraction(nested_uniform_scramble(x, self.scramble_x)),
+            unit_fraction(nested_uniform_scramble(y, self.scramble_y)),
+        )
+    }
+
+    /// The first coordinate alone: a shuffled, scrambled van der Corput sequence, whose every
+    /// aligned block of 2^m indices has one point in each interval of length 2^−m.
+    #[must_use]
+    #[inline]
+    pub fn first(&self, index: u32) -> f32 {
+        unit_fraction(nested_uniform_scramble(nested_uniform_scramble(index, self.shuffle).reverse_bits(), self.scramble_x))
+    }
+}
+
 /// The trapezoidal shutter of algorithms.md §3: open from `open` for `time` ms, rising
 /// linearly during the first `ramp · time` and falling during the last.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -26,8 +26,12 @@ use crate::math::RigidTransform;
 pub struct RenderSettings {
     pub width: u32,
     pub height: u32,
-    /// 4 × 4 primary rays per pixel.
+    /// An antialiasing bundle per pixel (nested mode): `antialiasing_samples` rays.
     pub antialiasing: bool,
+    /// Rays of the nested antialiasing bundle, on a rows × columns grid of cells
+    /// ([`crate::sampling::warp::grid_shape`]); 16 (the original's 4 × 4) unless a tool
+    /// changes it (`turboray tradeoff --vary samples`).
+    pub antialiasing_samples: u32,
     /// Jitter each antialiasing cell.
     pub jitter: bool,
     /// Maximum recursion depth of reflected / refracted rays.
@@ -56,6 +60,38 @@ pub struct RenderSettings {
     pub motion_blur: Option<(u32, Shutter)>,
     /// `<MotionBlur mask="1">`: only pixels that can see motion get the time bundle.
     pub motion_mask: bool,
+    /// Adaptive sampling to a noise target (`--noise-target`); `None`: every pixel gets the
+    /// same samples.
+    pub adaptive: Option<AdaptiveSampling>,
+}
+
+/// Adaptive sampling (`--noise-target`): each pixel is sampled in batches until the standard
+/// error of its mean luminance is at most `noise_target · (luminance + NOISE_FLOOR)` or it
+/// has `max_samples` primary rays ([`crate::render::render_pixel_estimate`] states the exact
+/// batches and criterion).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AdaptiveSampling {
+    /// The relative standard error to reach, > 0.
+    pub noise_target: f32,
+    /// The most primary rays a pixel may take (rounded down to whole batches, at least one).
+    pub max_samples: u32,
+}
+
+impl AdaptiveSampling {
+    /// Checked settings.
+    ///
+    /// # Errors
+    /// A message naming the option (`--noise-target`, `--max-samples`) when the target is not
+    /// a finite number > 0 or the maximum is 0 or above [`MAX_PRIMARY_SAMPLES_PER_PIXEL`].
+    pub fn new(noise_target: f32, max_samples: u32) -> Result<Self, String> {
+        if !(noise_target.is_finite() && noise_target > 0.0) {
+            return Err(format!("--noise-target {noise_target}: expected a relative standard error > 0 (for example 0.02)"));
+        }
+        if max_samples == 0 || u64::from(max_samples) > MAX_PRIMARY_SAMPLES_PER_PIXEL {
+            return Err(format!("--max-samples {max_samples}: expected 1 to {MAX_PRIMARY_SAMPLES_PER_PIXEL} primary rays per pixel"));
+        }
+        Ok(Self { noise_target, max_samples })
+    }
 }
 
 /// A scene ready to render: world-space geometry, materials, lights, camera, settings.
@@ -212,6 +248,7 @@ impl Scene {
                 width: r.width,
                 height: r.height,
                 antialiasing: r.antialiasing,
+                antialiasing_samples: 16,
                 jitter: r.jitter,
                 depth: r.depth,
                 threads: r.threads,
@@ -229,9 +266,32 @@ impl Scene {
                     (Some(shutter), Some(m)) if anything_moves => Some((m.samples.max(1), shutter)),
                     _ => None,
                 },
+                adaptive: None,
             },
             degenerate_triangles,
         })
+    }
+
+    /// Primary rays per pixel under uniform sampling: the 5D `samples`, or in nested mode
+    /// the antialiasing bundle × the time bundle × the lens bundle (without the motion mask,
+    /// which gives unmarked pixels one time ray).
+    #[must_use]
+    pub fn uniform_samples_per_pixel(&self) -> u64 {
+        let s = &self.settings;
+        if s.raytrace5d {
+            return u64::from(s.samples_5d);
+        }
+        let aa = if s.antialiasing { s.antialiasing_samples.max(1) } else { 1 };
+        let times = s.motion_blur.map_or(1, |(n, _)| n);
+        let lenses = if self.camera.has_lens() { s.lens_samples } else { 1 };
+        u64::from(aa) * u64::from(times) * u64::from(lenses)
+    }
+
+    /// The default `--max-samples` of adaptive sampling: 16 × [`Self::uniform_samples_per_pixel`],
+    /// within [`MAX_PRIMARY_SAMPLES_PER_PIXEL`].
+    #[must_use]
+    pub fn default_adaptive_max_samples(&self) -> u32 {
+        (16 * self.uniform_samples_per_pixel()).clamp(1, MAX_PRIMARY_SAMPLES_PER_PIXEL) as u32
     }
 
     /// Changes the image size (and the camera's film with it).
