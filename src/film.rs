@@ -83,33 +83,15 @@ impl Film {
     pub fn write(&self, path: &Path) -> Result<(), WriteError> {
         let format = ImageFormat::from_path(path).ok_or_else(|| WriteError::UnknownFormat(path.to_path_buf()))?;
         let io = |e: &dyn std::fmt::Display| WriteError::Io { path: path.to_path_buf(), message: e.to_string() };
-        let directory = match path.parent() {
-            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-            _ => PathBuf::from("."),
+        let bytes = match format {
+            ImageFormat::Png => self.encode_png().map_err(|e| io(&e))?,
+            ImageFormat::Exr => self.encode_exr().map_err(|e| io(&e))?,
         };
-        let name = path.file_name().ok_or_else(|| io(&"the path names no file"))?.to_string_lossy().into_owned();
-        let temporary = directory.join(format!(".{name}.{}.tmp", std::process::id()));
-        let result = (|| -> Result<(), WriteError> {
-            let bytes = match format {
-                ImageFormat::Png => self.encode_png().map_err(|e| io(&e))?,
-                ImageFormat::Exr => self.encode_exr().map_err(|e| io(&e))?,
-            };
-            let mut file = std::fs::File::create(&temporary).map_err(|e| io(&e))?;
-            file.write_all(&bytes).map_err(|e| io(&e))?;
-            file.sync_all().map_err(|e| io(&e))?;
-            std::fs::rename(&temporary, path).map_err(|e| io(&e))
-        })();
-        if result.is_err() {
-            let _ = std::fs::remove_file(&temporary);
-        }
-        result
+        write_atomically(path, &bytes)
     }
 
     fn encode_png(&self) -> Result<Vec<u8>, image::ImageError> {
-        let mut bytes = Vec::new();
-        let encoder = image::codecs::png::PngEncoder::new(&mut bytes);
-        image::ImageEncoder::write_image(encoder, &self.to_srgb8(), self.width, self.height, image::ExtendedColorType::Rgb8)?;
-        Ok(bytes)
+        encode_png_rgb8(&self.to_srgb8(), self.width, self.height)
     }
 
     fn encode_exr(&self) -> Result<Vec<u8>, exr::error::Error> {
@@ -163,4 +145,40 @@ impl Film {
         .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
         Ok(image.layer_data.channel_data.pixels)
     }
+}
+
+/// Writes `bytes` to `path` so that the file appears whole or not at all: they go to a
+/// temporary file beside it (synced), which is then renamed over `path`.
+///
+/// # Errors
+/// An I/O failure (the temporary file is removed).
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
+    let io = |e: &dyn std::fmt::Display| WriteError::Io { path: path.to_path_buf(), message: e.to_string() };
+    let directory = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let name = path.file_name().ok_or_else(|| io(&"the path names no file"))?.to_string_lossy().into_owned();
+    let temporary = directory.join(format!(".{name}.{}.tmp", std::process::id()));
+    let result = (|| -> Result<(), WriteError> {
+        let mut file = std::fs::File::create(&temporary).map_err(|e| io(&e))?;
+        file.write_all(bytes).map_err(|e| io(&e))?;
+        file.sync_all().map_err(|e| io(&e))?;
+        std::fs::rename(&temporary, path).map_err(|e| io(&e))
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&temporary);
+    }
+    result
+}
+
+/// The PNG encoding of an 8-bit RGB image (`rgb`: rows top to bottom, interleaved).
+///
+/// # Errors
+/// When the buffer does not match the size or the encoder fails.
+pub fn encode_png_rgb8(rgb: &[u8], width: u32, height: u32) -> Result<Vec<u8>, image::ImageError> {
+    let mut bytes = Vec::new();
+    let encoder = image::codecs::png::PngEncoder::new(&mut bytes);
+    image::ImageEncoder::write_image(encoder, rgb, width, height, image::ExtendedColorType::Rgb8)?;
+    Ok(bytes)
 }

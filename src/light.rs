@@ -53,13 +53,18 @@ impl Light {
     /// Whether the light has an area to sample (and so more than one shadow ray).
     #[must_use]
     pub fn is_area(&self) -> bool {
-        self.samples > 1
-            && match self.shape {
-                LightShape::Point => false,
-                LightShape::Square { size } => size > 0.0,
-                LightShape::Sphere { radius } => radius > 0.0,
-                LightShape::Rectangle { .. } => true,
-            }
+        self.samples > 1 && self.has_area()
+    }
+
+    /// Whether the light's shape has an area (whatever its sample count).
+    #[must_use]
+    pub fn has_area(&self) -> bool {
+        match self.shape {
+            LightShape::Point => false,
+            LightShape::Square { size } => size > 0.0,
+            LightShape::Sphere { radius } => radius > 0.0,
+            LightShape::Rectangle { .. } => true,
+        }
     }
 
     /// The point a shadow ray from `from` aims at, for the sample `u` ∈ [0, 1)² of the

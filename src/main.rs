@@ -139,6 +139,57 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Render the scene at each value of one sampling setting and measure time and error
+    /// against a converged reference: writes NAME.tradeoff.csv, .md and .png (RMSE against
+    /// seconds, log-log).
+    ///
+    /// Settings: samples (5D samples or the nested antialiasing bundle), shadow-samples,
+    /// shadow-probes, reflection-samples, translucency-samples, lens-samples, time-samples,
+    /// depth, noise-target. The reference is the same scene and seed with the varied
+    /// setting(s) raised to K (cached beside the outputs).
+    Tradeoff(TradeoffArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct TradeoffArgs {
+    /// The scene file (.ray).
+    scene: PathBuf,
+    /// The setting to vary.
+    #[arg(long, value_name = "SETTING")]
+    vary: String,
+    /// Its values, comma-separated.
+    #[arg(long, value_name = "A,B,...", value_delimiter = ',', required = true)]
+    values: Vec<String>,
+    /// A second series on the same plot and against the same reference, e.g. samples=16,32,64.
+    #[arg(long, value_name = "SETTING=A,B,...")]
+    compare_with: Option<String>,
+    /// K of the reference: the raised setting's value (default: 16 × the largest value; see README).
+    #[arg(long, value_name = "K")]
+    reference_samples: Option<u32>,
+    /// Directory for the outputs and the cached reference (default: the scene's directory).
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Accelerator: list, kdtree or embree.
+    #[arg(long, value_name = "KIND")]
+    accel: Option<String>,
+    /// Render threads (0 = all cores).
+    #[arg(short = 't', long, value_name = "N")]
+    threads: Option<usize>,
+    /// Image width in pixels (the height follows the scene's aspect unless --height is given).
+    #[arg(long, value_name = "PIXELS")]
+    width: Option<u32>,
+    /// Image height in pixels.
+    #[arg(long, value_name = "PIXELS")]
+    height: Option<u32>,
+    /// Seed of all random numbers.
+    #[arg(long, value_name = "S")]
+    seed: Option<u64>,
+    /// For noise-target series: the most primary rays per pixel (default: 16 × the scene's uniform count).
+    #[arg(long, value_name = "N")]
+    max_samples: Option<u32>,
+    /// No progress lines.
+    #[arg(short, long)]
+    quiet: bool,
 }
 
 /// Set by the first Ctrl-C: the render stops starting tiles.
@@ -173,6 +224,7 @@ fn main() -> ExitCode {
         Some(Command::Bench { scene, accel, rays, repeats, width, json }) => {
             run_bench(scene, accel, *rays, *repeats, *width, *json)
         }
+        Some(Command::Tradeoff(args)) => run_tradeoff(args),
     };
     match result {
         Ok(()) if INTERRUPTED.load(Ordering::SeqCst) => ExitCode::from(EXIT_INTERRUPTED),
@@ -234,25 +286,7 @@ fn run_render(args: &RenderArgs) -> Result<(), Failure> {
     if let Some(seed) = args.seed {
         scene.settings.seed = seed;
     }
-    if args.width.is_some() || args.height.is_some() {
-        let (w0, h0) = (f64::from(scene.settings.width), f64::from(scene.settings.height));
-        let (w, h) = match (args.width, args.height) {
-            (Some(w), Some(h)) => (w, h),
-            (Some(w), None) => (w, ((f64::from(w) * h0 / w0).round() as u32).max(1)),
-            (None, Some(h)) => (((f64::from(h) * w0 / h0).round() as u32).max(1), h),
-            (None, None) => unreachable!(),
-        };
-        if w == 0 || h == 0 || w > turboray::scene::format::MAX_IMAGE_SIDE || h > turboray::scene::format::MAX_IMAGE_SIDE
-            || u64::from(w) * u64::from(h) > turboray::scene::format::MAX_IMAGE_PIXELS
-        {
-            return Err(Failure(format!(
-                "--width/--height {w}×{h}: expected 1 to {} pixels per side and at most {} pixels",
-                turboray::scene::format::MAX_IMAGE_SIDE,
-                turboray::scene::format::MAX_IMAGE_PIXELS
-            )));
-        }
-        scene.set_resolution(w, h);
-    }
+    set_resolution(&mut scene, args.width, args.height)?;
     let reference = match &args.reference {
         None => None,
         Some(path) => {
@@ -394,6 +428,79 @@ fn report(
         }
         println!("{json}");
     }
+}
+
+/// Applies `--width` / `--height`: with only one of them the other keeps the scene's aspect.
+fn set_resolution(scene: &mut Scene, width: Option<u32>, height: Option<u32>) -> Result<(), Failure> {
+    if width.is_some() || height.is_some() {
+        let (w0, h0) = (f64::from(scene.settings.width), f64::from(scene.settings.height));
+        let (w, h) = match (width, height) {
+            (Some(w), Some(h)) => (w, h),
+            (Some(w), None) => (w, ((f64::from(w) * h0 / w0).round() as u32).max(1)),
+            (None, Some(h)) => (((f64::from(h) * w0 / h0).round() as u32).max(1), h),
+            (None, None) => unreachable!(),
+        };
+        if w == 0 || h == 0 || w > turboray::scene::format::MAX_IMAGE_SIDE || h > turboray::scene::format::MAX_IMAGE_SIDE
+            || u64::from(w) * u64::from(h) > turboray::scene::format::MAX_IMAGE_PIXELS
+        {
+            return Err(Failure(format!(
+                "--width/--height {w}×{h}: expected 1 to {} pixels per side and at most {} pixels",
+                turboray::scene::format::MAX_IMAGE_SIDE,
+                turboray::scene::format::MAX_IMAGE_PIXELS
+            )));
+        }
+        scene.set_resolution(w, h);
+    }
+    Ok(())
+}
+
+fn run_tradeoff(args: &TradeoffArgs) -> Result<(), Failure> {
+    use turboray::tools::tradeoff::{run, Series, TradeoffOptions};
+    let mut series = vec![Series::parse(&args.vary, &args.values).map_err(Failure)?];
+    if let Some(text) = &args.compare_with {
+        let second = Series::parse_assignment(text).map_err(Failure)?;
+        if second.setting == series[0].setting {
+            return Err(Failure(format!("--compare-with {text}: the same setting as --vary; give all its values to --values")));
+        }
+        series.push(second);
+    }
+    let text = std::fs::read(&args.scene).map_err(|e| Failure(format!("{}: {e}", args.scene.display())))?;
+    let mut scene = Scene::load(&args.scene)?;
+    if let Some(seed) = args.seed {
+        scene.settings.seed = seed;
+    }
+    set_resolution(&mut scene, args.width, args.height)?;
+    let directory = match &args.out {
+        Some(d) => d.clone(),
+        None => match args.scene.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+            _ => PathBuf::from("."),
+        },
+    };
+    std::fs::create_dir_all(&directory).map_err(|e| Failure(format!("--out {}: {e}", directory.display())))?;
+    let stem = args.scene.file_stem().map_or_else(|| "scene".into(), |s| s.to_string_lossy().into_owned());
+    let options = TradeoffOptions {
+        accelerator: choose_accelerator(args.accel.as_deref(), &scene)?,
+        threads: args.threads.unwrap_or(scene.settings.threads as usize),
+        reference_samples: args.reference_samples,
+        max_samples: args.max_samples.unwrap_or_else(|| scene.default_adaptive_max_samples()),
+        cache_directory: directory.clone(),
+        scene_identity: text,
+        stem: stem.clone(),
+    };
+    let quiet = args.quiet;
+    let result = run(&scene, &series, &options, &|line| {
+        if !quiet {
+            eprintln!("{line}");
+        }
+    })
+    .map_err(Failure)?;
+    let paths = result.write(&directory, &stem).map_err(Failure)?;
+    print!("{}", result.markdown(&stem));
+    if !quiet {
+        eprintln!("wrote {}, {} and {}", paths[0].display(), paths[1].display(), paths[2].display());
+    }
+    Ok(())
 }
 
 /// The backends named on the command line (all built ones when none is named).

@@ -95,7 +95,7 @@ impl AdaptiveSampling {
 }
 
 /// A scene ready to render: world-space geometry, materials, lights, camera, settings.
-#[derive(Debug)]
+#[derive(Clone, Debug)]
 pub struct Scene {
     pub geometry: Geometry,
     pub materials: Vec<Material>,

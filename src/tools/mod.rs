@@ -1,8 +1,11 @@
 //! The command line's tools besides rendering: `compare` (the same rays through several
-//! backends, every difference classified) and `bench` (build and trace speed per backend).
+//! backends, every difference classified), `bench` (build and trace speed per backend) and
+//! `tradeoff` (error against time per value of a sampling setting, with its `plot`).
 
 pub mod bench;
 pub mod compare;
+pub mod plot;
+pub mod tradeoff;
 
 use crate::accel::Accelerator;
 use crate::math::{spawn_ray_to, Ray};
