@@ -324,6 +324,9 @@ fn sample_bundle_nested<A: Accelerator>(
     }
 }
 
+/// Renders batch `b` of a pixel into the estimate.
+type Batch<'f> = &'f dyn Fn(u32, &mut RayCounts, &mut PixelEstimate);
+
 /// The samples of pixel (`x`, `y`) as the scene's settings ask: uniform ([`render_pixel`]'s
 /// samples) or, with [`RenderSettings::adaptive`](crate::scene::RenderSettings::adaptive),
 /// adaptive in batches:
@@ -354,7 +357,7 @@ pub fn render_pixel_estimate<A: Accelerator>(
         return estimate;
     };
     let max_samples = adaptive.max_samples.max(1);
-    let (batch_size, run): (u32, &dyn Fn(u32, &mut RayCounts, &mut PixelEstimate)) = if settings.raytrace5d {
+    let (batch_size, run): (u32, Batch<'_>) = if settings.raytrace5d {
         let n = ADAPTIVE_BATCH_5D.min(max_samples);
         (n, &move |batch, counts, estimate| sample_batch_5d_progressive(integrator, x, y, n, batch, counts, estimate))
     } else {

@@ -251,7 +251,7 @@ impl LogAxis {
 /// A tick label: plain decimals with as many digits as the value needs (`0.002`, `15`, `3e-7`).
 #[must_use]
 pub fn tick_label(v: f64) -> String {
-    if !(v > 0.0) || !v.is_finite() {
+    if v.is_nan() || v <= 0.0 || v.is_infinite() {
         return format!("{v}");
     }
     if !(1e-5..1e6).contains(&v) {

@@ -216,7 +216,8 @@ impl Setting {
     }
 
     /// The default `K` of the reference for `values` (see [`Self::raise`]): 16 × the largest
-    /// count; for `noise-target` the adaptive maximum (in nested mode divided by the time and
+    /// count (4 × for `reflection-samples` and `translucency-samples`, whose bundles multiply
+    /// at every bounce); for `noise-target` the adaptive maximum (in nested mode divided by the time and
     /// lens rays of each antialiasing ray); for `shadow-probes` 16 × the scene's largest
     /// area-light sample count; for `depth` twice the largest value plus 4.
     fn default_reference(self, scene: &Scene, values: &[f64], max_samples: u32) -> u32 {
@@ -243,6 +244,8 @@ impl Setting {
                     .max(1)
             }
             Setting::Depth => 2 * largest + 4,
+            // Glossy and translucent bundles multiply at every bounce: a smaller factor.
+            Setting::ReflectionSamples | Setting::TranslucencySamples => 4 * largest.max(1),
             _ => 16 * largest.max(1),
         }
     }
