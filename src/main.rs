@@ -8,11 +8,11 @@ use clap::{Parser, Subcommand};
 
 use turboray::accel::backend::Backend;
 use turboray::accel::kdtree::KdTreeOptions;
-use turboray::accel::{Accelerator, AcceleratorKind};
+use turboray::accel::AcceleratorKind;
 use turboray::film::ImageFormat;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
-use turboray::render::{render_until, RenderStatistics};
+use turboray::render::{render_backend, RenderStatistics};
 use turboray::scene::Scene;
 
 /// A distributed ray tracer for RAY scene files.
@@ -65,6 +65,31 @@ struct RenderArgs {
     /// image; needs <MotionBlur mask="1"> in the scene.
     #[arg(long, value_name = "FILE")]
     motion_mask: Option<PathBuf>,
+    #[command(flatten)]
+    adaptive: AdaptiveArgs,
+}
+
+/// Adaptive sampling options (the render and `tradeoff`).
+#[derive(clap::Args, Debug, Clone, Copy)]
+struct AdaptiveArgs {
+    /// Adaptive sampling: sample each pixel in batches until the standard error of its mean
+    /// luminance is at most X · (luminance + 0.1), or it has --max-samples primary rays.
+    #[arg(long, value_name = "X")]
+    noise_target: Option<f32>,
+    /// With --noise-target: the most primary rays per pixel (default: 16 × the scene's
+    /// uniform count).
+    #[arg(long, value_name = "N", requires = "noise_target")]
+    max_samples: Option<u32>,
+}
+
+impl AdaptiveArgs {
+    /// Applies `--noise-target` / `--max-samples` to the scene.
+    fn apply(&self, scene: &mut Scene) -> Result<(), Failure> {
+        let Some(noise_target) = self.noise_target else { return Ok(()) };
+        let max_samples = self.max_samples.unwrap_or_else(|| scene.default_adaptive_max_samples());
+        scene.settings.adaptive = Some(turboray::scene::AdaptiveSampling::new(noise_target, max_samples).map_err(Failure)?);
+        Ok(())
+    }
 }
 
 #[derive(Subcommand, Debug)]
@@ -114,6 +139,57 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Render the scene at each value of one sampling setting and measure time and error
+    /// against a converged reference: writes NAME.tradeoff.csv, .md and .png (RMSE against
+    /// seconds, log-log).
+    ///
+    /// Settings: samples (5D samples or the nested antialiasing bundle), shadow-samples,
+    /// shadow-probes, reflection-samples, translucency-samples, lens-samples, time-samples,
+    /// depth, noise-target. The reference is the same scene and seed with the varied
+    /// setting(s) raised to K (cached beside the outputs).
+    Tradeoff(TradeoffArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct TradeoffArgs {
+    /// The scene file (.ray).
+    scene: PathBuf,
+    /// The setting to vary.
+    #[arg(long, value_name = "SETTING")]
+    vary: String,
+    /// Its values, comma-separated.
+    #[arg(long, value_name = "A,B,...", value_delimiter = ',', required = true)]
+    values: Vec<String>,
+    /// A second series on the same plot and against the same reference, e.g. samples=16,32,64.
+    #[arg(long, value_name = "SETTING=A,B,...")]
+    compare_with: Option<String>,
+    /// K of the reference: the raised setting's value (default: 16 × the largest value; see README).
+    #[arg(long, value_name = "K")]
+    reference_samples: Option<u32>,
+    /// Directory for the outputs and the cached reference (default: the scene's directory).
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Accelerator: list, kdtree or embree.
+    #[arg(long, value_name = "KIND")]
+    accel: Option<String>,
+    /// Render threads (0 = all cores).
+    #[arg(short = 't', long, value_name = "N")]
+    threads: Option<usize>,
+    /// Image width in pixels (the height follows the scene's aspect unless --height is given).
+    #[arg(long, value_name = "PIXELS")]
+    width: Option<u32>,
+    /// Image height in pixels.
+    #[arg(long, value_name = "PIXELS")]
+    height: Option<u32>,
+    /// Seed of all random numbers.
+    #[arg(long, value_name = "S")]
+    seed: Option<u64>,
+    /// For noise-target series: the most primary rays per pixel (default: 16 × the scene's uniform count).
+    #[arg(long, value_name = "N")]
+    max_samples: Option<u32>,
+    /// No progress lines.
+    #[arg(short, long)]
+    quiet: bool,
 }
 
 /// Set by the first Ctrl-C: the render stops starting tiles.
@@ -148,6 +224,7 @@ fn main() -> ExitCode {
         Some(Command::Bench { scene, accel, rays, repeats, width, json }) => {
             run_bench(scene, accel, *rays, *repeats, *width, *json)
         }
+        Some(Command::Tradeoff(args)) => run_tradeoff(args),
     };
     match result {
         Ok(()) if INTERRUPTED.load(Ordering::SeqCst) => ExitCode::from(EXIT_INTERRUPTED),
@@ -211,25 +288,7 @@ fn run_render(args: &RenderArgs) -> Result<(), Failure> {
     if let Some(seed) = args.seed {
         scene.settings.seed = seed;
     }
-    if args.width.is_some() || args.height.is_some() {
-        let (w0, h0) = (f64::from(scene.settings.width), f64::from(scene.settings.height));
-        let (w, h) = match (args.width, args.height) {
-            (Some(w), Some(h)) => (w, h),
-            (Some(w), None) => (w, ((f64::from(w) * h0 / w0).round() as u32).max(1)),
-            (None, Some(h)) => (((f64::from(h) * w0 / h0).round() as u32).max(1), h),
-            (None, None) => unreachable!(),
-        };
-        if w == 0 || h == 0 || w > turboray::scene::format::MAX_IMAGE_SIDE || h > turboray::scene::format::MAX_IMAGE_SIDE
-            || u64::from(w) * u64::from(h) > turboray::scene::format::MAX_IMAGE_PIXELS
-        {
-            return Err(Failure(format!(
-                "--width/--height {w}×{h}: expected 1 to {} pixels per side and at most {} pixels",
-                turboray::scene::format::MAX_IMAGE_SIDE,
-                turboray::scene::format::MAX_IMAGE_PIXELS
-            )));
-        }
-        scene.set_resolution(w, h);
-    }
+    set_resolution(&mut scene, args.width, args.height)?;
     let reference = match &args.reference {
         None => None,
         Some(path) => {
@@ -247,16 +306,12 @@ fn run_render(args: &RenderArgs) -> Result<(), Failure> {
             Some(film)
         }
     };
+    args.adaptive.apply(&mut scene)?;
     let threads = args.threads.unwrap_or(scene.settings.threads as usize);
     let kind = choose_accelerator(args.accel.as_deref(), &scene)?;
     // One monomorphised render per backend: no dynamic dispatch on the hot path.
     let backend = Backend::build(kind, &scene.geometry, &KdTreeOptions::default()).map_err(Failure)?;
-    let (film, statistics) = match &backend {
-        Backend::List(a) => render_with(&scene, a, threads, args)?,
-        Backend::KdTree(a) => render_with(&scene, a, threads, args)?,
-        #[cfg(any(feature = "embree", feature = "embree4"))]
-        Backend::Embree(a) => render_with(&scene, a, threads, args)?,
-    };
+    let (film, statistics) = render_with(&scene, &backend, threads, args)?;
     if !statistics.is_complete() {
         let partial = partial_path(&output);
         film.write(&partial)?;
@@ -276,9 +331,9 @@ fn run_render(args: &RenderArgs) -> Result<(), Failure> {
     Ok(())
 }
 
-fn render_with<A: Accelerator>(
+fn render_with(
     scene: &Scene,
-    accelerator: &A,
+    accelerator: &Backend<'_>,
     threads: usize,
     args: &RenderArgs,
 ) -> Result<(turboray::film::Film, RenderStatistics), Failure> {
@@ -314,7 +369,7 @@ fn render_with<A: Accelerator>(
         }
         film.write(path)?;
     }
-    let result = render_until(scene, accelerator, threads, &progress, &INTERRUPTED)?;
+    let result = render_backend(scene, accelerator, threads, &progress, &INTERRUPTED)?;
     if let Some(bar) = bar {
         bar.finish_and_clear();
     }
@@ -332,9 +387,15 @@ fn report(
     let rays = s.rays;
     let rate = rays.total() as f64 / s.seconds.max(1e-9);
     let error_text = error.map_or_else(String::new, |e| format!(", RMSE {:.6} (relative MSE {:.6})", e.rmse, e.relative_mse));
+    let samples_per_pixel = s.samples_per_pixel(scene.settings.width, scene.settings.height);
+    let adaptive_text = if scene.settings.adaptive.is_some() {
+        format!(", {samples_per_pixel:.1} samples per pixel (adaptive)")
+    } else {
+        String::new()
+    };
     if !args.quiet && !args.json {
         eprintln!(
-            "rendered {}×{} in {:.2} s with {kind} on {} thread(s): {} rays ({} primary, {} shadow, {} secondary), {:.2} Mrays/s{error_text} → {}",
+            "rendered {}×{} in {:.2} s with {kind} on {} thread(s): {} rays ({} primary, {} shadow, {} secondary), {:.2} Mrays/s{adaptive_text}{error_text} → {}",
             scene.settings.width,
             scene.settings.height,
             s.seconds,
@@ -359,6 +420,7 @@ fn report(
             "rays_shadow": rays.shadow,
             "rays_secondary": rays.secondary,
             "rays_per_second": rate,
+            "samples_per_pixel": samples_per_pixel,
             "output": output.display().to_string(),
         });
         let mut json = json;
@@ -368,6 +430,79 @@ fn report(
         }
         println!("{json}");
     }
+}
+
+/// Applies `--width` / `--height`: with only one of them the other keeps the scene's aspect.
+fn set_resolution(scene: &mut Scene, width: Option<u32>, height: Option<u32>) -> Result<(), Failure> {
+    if width.is_some() || height.is_some() {
+        let (w0, h0) = (f64::from(scene.settings.width), f64::from(scene.settings.height));
+        let (w, h) = match (width, height) {
+            (Some(w), Some(h)) => (w, h),
+            (Some(w), None) => (w, ((f64::from(w) * h0 / w0).round() as u32).max(1)),
+            (None, Some(h)) => (((f64::from(h) * w0 / h0).round() as u32).max(1), h),
+            (None, None) => unreachable!(),
+        };
+        if w == 0 || h == 0 || w > turboray::scene::format::MAX_IMAGE_SIDE || h > turboray::scene::format::MAX_IMAGE_SIDE
+            || u64::from(w) * u64::from(h) > turboray::scene::format::MAX_IMAGE_PIXELS
+        {
+            return Err(Failure(format!(
+                "--width/--height {w}×{h}: expected 1 to {} pixels per side and at most {} pixels",
+                turboray::scene::format::MAX_IMAGE_SIDE,
+                turboray::scene::format::MAX_IMAGE_PIXELS
+            )));
+        }
+        scene.set_resolution(w, h);
+    }
+    Ok(())
+}
+
+fn run_tradeoff(args: &TradeoffArgs) -> Result<(), Failure> {
+    use turboray::tools::tradeoff::{run, Series, TradeoffOptions};
+    let mut series = vec![Series::parse(&args.vary, &args.values).map_err(Failure)?];
+    if let Some(text) = &args.compare_with {
+        let second = Series::parse_assignment(text).map_err(Failure)?;
+        if second.setting == series[0].setting {
+            return Err(Failure(format!("--compare-with {text}: the same setting as --vary; give all its values to --values")));
+        }
+        series.push(second);
+    }
+    let text = std::fs::read(&args.scene).map_err(|e| Failure(format!("{}: {e}", args.scene.display())))?;
+    let mut scene = Scene::load(&args.scene)?;
+    if let Some(seed) = args.seed {
+        scene.settings.seed = seed;
+    }
+    set_resolution(&mut scene, args.width, args.height)?;
+    let directory = match &args.out {
+        Some(d) => d.clone(),
+        None => match args.scene.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+            _ => PathBuf::from("."),
+        },
+    };
+    std::fs::create_dir_all(&directory).map_err(|e| Failure(format!("--out {}: {e}", directory.display())))?;
+    let stem = args.scene.file_stem().map_or_else(|| "scene".into(), |s| s.to_string_lossy().into_owned());
+    let options = TradeoffOptions {
+        accelerator: choose_accelerator(args.accel.as_deref(), &scene)?,
+        threads: args.threads.unwrap_or(scene.settings.threads as usize),
+        reference_samples: args.reference_samples,
+        max_samples: args.max_samples.unwrap_or_else(|| scene.default_adaptive_max_samples()),
+        cache_directory: directory.clone(),
+        scene_identity: text,
+        stem: stem.clone(),
+    };
+    let quiet = args.quiet;
+    let result = run(&scene, &series, &options, &|line| {
+        if !quiet {
+            eprintln!("{line}");
+        }
+    })
+    .map_err(Failure)?;
+    let paths = result.write(&directory, &stem).map_err(Failure)?;
+    print!("{}", result.markdown(&stem));
+    if !quiet {
+        eprintln!("wrote {}, {} and {}", paths[0].display(), paths[1].display(), paths[2].display());
+    }
+    Ok(())
 }
 
 /// The backends named on the command line (all built ones when none is named).
