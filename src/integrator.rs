@@ -8,7 +8,7 @@ use crate::accel::Accelerator;
 use crate::geometry::SurfacePoint;
 use crate::material::Material;
 use crate::math::{spawn_ray, spawn_ray_to, Ray};
-use crate::sampling::warp::{centred_square, jittered_grid};
+use crate::sampling::warp::{centred_square, jittered_grid, JitteredGrid};
 use crate::sampling::SampleKey;
 use crate::scene::Scene;
 
@@ -159,7 +159,11 @@ impl<'a, A: Accelerator> Integrator<'a, A> {
                 }
                 let mut c = diffuse * n_dot_l;
                 if has_specular {
-                    c += material.specular * reflect(-l, normal).dot(view).max(0.0).powf(material.exponent);
+                    // max(0, R·V)^e is 0 for R·V ≤ 0 when e > 0: no powf needed.
+                    let r_dot_v = reflect(-l, normal).dot(view);
+                    if r_dot_v > 0.0 || material.exponent <= 0.0 {
+                        c += material.specular * r_dot_v.max(0.0).powf(material.exponent);
+                    }
                 }
                 Some(c)
             };
@@ -177,9 +181,11 @@ impl<'a, A: Accelerator> Integrator<'a, A> {
                 continue;
             }
             let n = light.samples;
+            // The light's axes and the grid's shape, once per bundle.
+            let (sampler, grid) = (light.sampler(s.point, time), JitteredGrid::new(n));
             let target = |i: u32| {
                 let k = key.child(STREAM_SHADOW + j as u32, i);
-                light.sample_point(s.point, time, jittered_grid(i, n, Vec2::new(k.get(0), k.get(1))))
+                sampler.point(grid.sample(i, Vec2::new(k.get(0), k.get(1))))
             };
             let mut sum = Vec3::ZERO;
             // Shadow prediction: a fraction of the bundle, spread evenly over the strata, goes

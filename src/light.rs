@@ -72,18 +72,44 @@ impl Light {
     #[must_use]
     #[inline]
     pub fn sample_point(&self, from: Vec3, time: f32, u: Vec2) -> Vec3 {
+        self.sampler(from, time).point(u)
+    }
+
+    /// What [`Light::sample_point`] needs for every sample seen from `from` at `time` (the
+    /// centre and the axes Lx, Ly ⊥ P), computed once for a whole shadow bundle.
+    #[must_use]
+    #[inline]
+    pub fn sampler(&self, from: Vec3, time: f32) -> LightSampler {
         let center = self.center(time);
+        let axes = match self.shape {
+            LightShape::Sphere { .. } | LightShape::Square { .. } => orthonormal_basis((center - from).normalize_or(Vec3::Z)),
+            LightShape::Point | LightShape::Rectangle { .. } => (Vec3::ZERO, Vec3::ZERO),
+        };
+        LightSampler { shape: self.shape, center, axes }
+    }
+}
+
+/// A light as seen from one shaded point ([`Light::sampler`]).
+#[derive(Clone, Copy, Debug)]
+pub struct LightSampler {
+    shape: LightShape,
+    center: Vec3,
+    axes: (Vec3, Vec3),
+}
+
+impl LightSampler {
+    /// The point of the light's area for the sample `u` ∈ [0, 1)² (see [`Light::sample_point`]).
+    #[must_use]
+    #[inline]
+    pub fn point(&self, u: Vec2) -> Vec3 {
+        let (center, (lx, ly)) = (self.center, self.axes);
         match self.shape {
             LightShape::Point => center,
             LightShape::Sphere { radius } => {
-                let (lx, ly) = orthonormal_basis((center - from).normalize_or(Vec3::Z));
                 let d = uniform_disc(u);
                 center + radius * (d.x * lx + d.y * ly)
             }
-            LightShape::Square { size } => {
-                let (lx, ly) = orthonormal_basis((center - from).normalize_or(Vec3::Z));
-                center + size * ((u.x - 0.5) * lx + (u.y - 0.5) * ly)
-            }
+            LightShape::Square { size } => center + size * ((u.x - 0.5) * lx + (u.y - 0.5) * ly),
             LightShape::Rectangle { corner, edge_x, edge_y } => corner + u.x * edge_x + u.y * edge_y,
         }
     }

@@ -20,10 +20,35 @@ pub fn grid_shape(n: u32) -> (u32, u32) {
 #[must_use]
 #[inline]
 pub fn jittered_grid(index: u32, n: u32, jitter: Vec2) -> Vec2 {
-    let (rows, columns) = grid_shape(n);
-    let index = index % (rows * columns);
-    let (row, column) = (index / columns, index % columns);
-    Vec2::new((column as f32 + jitter.x) / columns as f32, (row as f32 + jitter.y) / rows as f32)
+    JitteredGrid::new(n).sample(index, jitter)
+}
+
+/// An `n`-sample jittered grid with its shape ([`grid_shape`]) computed once, for loops over
+/// a whole bundle; `sample` equals [`jittered_grid`] bit for bit.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct JitteredGrid {
+    rows: u32,
+    columns: u32,
+}
+
+impl JitteredGrid {
+    #[must_use]
+    #[inline]
+    pub fn new(n: u32) -> Self {
+        let (rows, columns) = grid_shape(n);
+        Self { rows, columns }
+    }
+
+    /// Sample `index` (taken modulo the grid's size) with the offset `jitter` ∈ [0, 1)² in
+    /// its stratum.
+    #[must_use]
+    #[inline]
+    pub fn sample(&self, index: u32, jitter: Vec2) -> Vec2 {
+        let (rows, columns) = (self.rows, self.columns);
+        let index = index % (rows * columns);
+        let (row, column) = (index / columns, index % columns);
+        Vec2::new((column as f32 + jitter.x) / columns as f32, (row as f32 + jitter.y) / rows as f32)
+    }
 }
 
 /// The spec's uniform disc warp (algorithms.md §3): α = 2π·u.x, ρ = u.y, d = √ρ;

@@ -1,8 +1,10 @@
 //! The command line's tools besides rendering: `compare` (the same rays through several
-//! backends, every difference classified) and `bench` (build and trace speed per backend).
+//! backends, every difference classified), `bench` (build and trace speed per backend) and
+//! `speed_chapter` (the thesis' speed chapter measured on turboray).
 
 pub mod bench;
 pub mod compare;
+pub mod speed_chapter;
 
 use crate::accel::Accelerator;
 use crate::math::{spawn_ray_to, Ray};

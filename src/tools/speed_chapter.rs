@@ -1,0 +1,892 @@
+//! `turboray speed-chapter` (and `cargo bench --bench speed_chapter`): the thesis' speed
+//! chapter (algorithms.md §6) measured on turboray.
+//!
+//! Each row compares two settings of one scene (the files in `scenes/speed/`, and the bunny
+//! for the accelerators), rendered in the same run, interleaved, best of a few repeats. Per
+//! setting it reports the render's wall time, its rays and its RMSE against a converged
+//! reference of the row (the same scene with many more samples, rendered with another seed so
+//! its noise is independent; cached as EXR when a cache directory is given). Targets are
+//! reported, never asserted: timings on a shared machine are noisy.
+
+use std::collections::hash_map::DefaultHasher;
+use std::fmt::Write as _;
+use std::hash::{Hash, Hasher};
+use std::path::{Path, PathBuf};
+
+use crate::accel::backend::Backend;
+use crate::accel::kdtree::{KdTreeOptions, SplitMethod};
+use crate::accel::AcceleratorKind;
+use crate::film::Film;
+use crate::integrator::RayCounts;
+use crate::light::LightShape;
+use crate::render::{render, RenderStatistics};
+use crate::scene::Scene;
+
+/// The seed of every reference render (the measured renders keep the scene's seed 0), so a
+/// reference's noise is independent of the images it judges.
+pub const REFERENCE_SEED: u64 = 0x5eed_0f_2ef;
+
+/// What to measure and how hard.
+#[derive(Clone, Debug)]
+pub struct SpeedChapterOptions {
+    /// The directory holding `speed/*.ray` and `bunny.ray` (the project's `scenes/`).
+    pub scenes: PathBuf,
+    /// Image width; the height keeps the scenes' 4:3. The antialiasing + depth-of-field row,
+    /// 512 primary rays per pixel, renders at half this width.
+    pub width: u32,
+    /// Render threads of every row but the threads row (0 = all cores).
+    pub threads: usize,
+    /// Renders per setting; the fastest counts.
+    pub repeats: usize,
+    /// A reference has this many times the samples of the setting it judges (a quarter of it
+    /// for the two expensive rows: antialiasing + depth of field, motion blur with soft
+    /// shadows).
+    pub reference_factor: u32,
+    /// Where converged references are kept between runs (`None`: rendered every run).
+    pub cache: Option<PathBuf>,
+}
+
+impl SpeedChapterOptions {
+    /// The defaults of the command: 160 × 120, all cores, best of 3, references at 16×.
+    #[must_use]
+    pub fn new(scenes: PathBuf, cache: Option<PathBuf>) -> Self {
+        Self {
+            scenes,
+            width: 160,
+            threads: 0,
+            repeats: 3,
+            reference_factor: 16,
+            cache,
+        }
+    }
+}
+
+/// One measured setting.
+#[derive(Clone, Debug)]
+pub struct Measurement {
+    pub label: String,
+    /// The fastest render's wall time (the pre-passes included, the accelerator's build not).
+    pub seconds: f64,
+    pub rays: RayCounts,
+    /// RMSE against the row's reference.
+    pub rmse: f64,
+    pub width: u32,
+    pub height: u32,
+}
+
+/// How a row's ratio reads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RatioKind {
+    /// The variant costs more: ratio = variant time / baseline time.
+    Slower,
+    /// The variant saves time: ratio = baseline time / variant time.
+    Faster,
+}
+
+/// A row's target: the variant at least `speedup` times faster than the baseline, with at
+/// most `max_rmse_increase` (a fraction) more RMSE when given.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Target {
+    pub speedup: f64,
+    pub max_rmse_increase: Option<f64>,
+}
+
+/// One row of the chapter.
+#[derive(Clone, Debug)]
+pub struct Row {
+    pub name: String,
+    pub baseline: Measurement,
+    pub variant: Measurement,
+    pub kind: RatioKind,
+    /// The thesis' figure for this row, as it reported it ("" when it gave none).
+    pub thesis: &'static str,
+    /// How the row's reference was made.
+    pub reference: String,
+    pub target: Option<Target>,
+}
+
+impl Row {
+    /// The time ratio, ≥ 1 when the row goes the expected way (see [`RatioKind`]).
+    #[must_use]
+    pub fn ratio(&self) -> f64 {
+        let (b, v) = (
+            self.baseline.seconds.max(1e-9),
+            self.variant.seconds.max(1e-9),
+        );
+        match self.kind {
+            RatioKind::Slower => v / b,
+            RatioKind::Faster => b / v,
+        }
+    }
+
+    /// The variant's RMSE relative to the baseline's, minus 1 (0.1 = 10 % more error); 0 when
+    /// both are 0.
+    #[must_use]
+    pub fn rmse_increase(&self) -> f64 {
+        if self.baseline.rmse == 0.0 {
+            if self.variant.rmse == 0.0 {
+                0.0
+            } else {
+                f64::INFINITY
+            }
+        } else {
+            self.variant.rmse / self.baseline.rmse - 1.0
+        }
+    }
+
+    /// Whether the target is met (`None` without a target).
+    #[must_use]
+    pub fn target_met(&self) -> Option<bool> {
+        let t = self.target?;
+        let faster = self.kind == RatioKind::Faster && self.ratio() >= t.speedup;
+        Some(
+            faster
+                && t.max_rmse_increase
+                    .is_none_or(|m| self.rmse_increase() <= m),
+        )
+    }
+}
+
+/// The measured chapter.
+#[derive(Clone, Debug)]
+pub struct SpeedChapter {
+    pub options: SpeedChapterOptions,
+    pub rows: Vec<Row>,
+    /// The threads the rows other than the threads row ran on.
+    pub threads: usize,
+}
+
+/// Which backend renders a setting.
+#[derive(Clone, Copy, Debug)]
+struct Backing {
+    kind: AcceleratorKind,
+    split: SplitMethod,
+}
+
+const KDTREE: Backing = Backing {
+    kind: AcceleratorKind::KdTree,
+    split: SplitMethod::Sah,
+};
+
+/// One setting of a scene: the file, what is changed after loading it, how it is rendered.
+struct Setup<'a> {
+    label: String,
+    file: &'a str,
+    adjust: Box<dyn Fn(&mut Scene) + 'a>,
+    backing: Backing,
+    threads: usize,
+    /// The image is the options' width divided by this.
+    shrink: u32,
+}
+
+impl<'a> Setup<'a> {
+    fn new(
+        label: impl Into<String>,
+        file: &'a str,
+        threads: usize,
+        adjust: impl Fn(&mut Scene) + 'a,
+    ) -> Self {
+        Self {
+            label: label.into(),
+            file,
+            adjust: Box::new(adjust),
+            backing: KDTREE,
+            threads,
+            shrink: 1,
+        }
+    }
+
+    fn backed(mut self, backing: Backing) -> Self {
+        self.backing = backing;
+        self
+    }
+
+    fn shrunk(mut self, shrink: u32) -> Self {
+        self.shrink = shrink;
+        self
+    }
+}
+
+/// Turns every light into a point at its centre: one shadow ray, hard shadows.
+pub fn make_lights_points(scene: &mut Scene) {
+    for light in &mut scene.lights {
+        light.shape = LightShape::Point;
+        light.samples = 1;
+    }
+}
+
+/// Sets every area light's shadow rays.
+pub fn set_light_samples(scene: &mut Scene, samples: u32) {
+    for light in scene
+        .lights
+        .iter_mut()
+        .filter(|l| l.shape != LightShape::Point)
+    {
+        light.samples = samples;
+    }
+}
+
+fn set_5d(scene: &mut Scene, samples: u32) {
+    scene.settings.raytrace5d = true;
+    scene.settings.samples_5d = samples;
+}
+
+fn set_refraction(scene: &mut Scene, samples: u32, dispersion: f32) {
+    for m in scene
+        .materials
+        .iter_mut()
+        .filter(|m| m.refraction != glam::Vec3::ZERO)
+    {
+        m.refraction_samples = samples;
+        m.refraction_dispersion = dispersion;
+    }
+}
+
+fn set_time_samples(scene: &mut Scene, samples: u32) {
+    if let Some((n, _)) = &mut scene.settings.motion_blur {
+        *n = samples;
+    }
+}
+
+struct Runner<'o, 'l> {
+    options: &'o SpeedChapterOptions,
+    log: &'l mut dyn FnMut(&str),
+}
+
+impl Runner<'_, '_> {
+    fn load(&self, setup: &Setup<'_>) -> Result<(Scene, String), String> {
+        let path = self.options.scenes.join(setup.file);
+        let text = std::fs::read_to_string(&path)
+            .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        let mut scene = Scene::from_text(&text, &path).map_err(|e| e.to_string())?;
+        let width = (self.options.width / setup.shrink).max(2);
+        let height = ((u64::from(width) * u64::from(scene.settings.height)
+            / u64::from(scene.settings.width)) as u32)
+            .max(1);
+        scene.set_resolution(width, height);
+        (setup.adjust)(&mut scene);
+        Ok((scene, text))
+    }
+
+    /// Builds the setup's backend and renders once.
+    fn render(&self, scene: &Scene, setup: &Setup<'_>) -> Result<(Film, RenderStatistics), String> {
+        let options = KdTreeOptions {
+            split: setup.backing.split,
+            ..KdTreeOptions::default()
+        };
+        let backend = Backend::build(setup.backing.kind, &scene.geometry, &options)?;
+        let quiet = |_: usize, _: usize| {};
+        // One monomorphised render per backend, as the command line does.
+        let result = match &backend {
+            Backend::List(a) => render(scene, a, setup.threads, &quiet),
+            Backend::KdTree(a) => render(scene, a, setup.threads, &quiet),
+            #[cfg(any(feature = "embree", feature = "embree4"))]
+            Backend::Embree(a) => render(scene, a, setup.threads, &quiet),
+        };
+        result.map_err(|e| format!("cannot start the render threads: {e}"))
+    }
+
+    /// The reference image of `setup` (rendered with [`REFERENCE_SEED`]), from the cache when
+    /// it holds one for the same scene text, size and setting.
+    fn reference(&mut self, setup: &Setup<'_>) -> Result<Film, String> {
+        let (mut scene, text) = self.load(setup)?;
+        scene.settings.seed = REFERENCE_SEED;
+        let cached = self.options.cache.as_ref().map(|dir| {
+            let mut hasher = DefaultHasher::new();
+            (
+                env!("CARGO_PKG_VERSION"),
+                &text,
+                &setup.label,
+                scene.settings.width,
+                scene.settings.height,
+            )
+                .hash(&mut hasher);
+            let stem = Path::new(setup.file)
+                .file_stem()
+                .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
+            dir.join(format!(
+                "{stem}-{}x{}-{:016x}.exr",
+                scene.settings.width,
+                scene.settings.height,
+                hasher.finish()
+            ))
+        });
+        if let Some(path) = &cached {
+            if let Ok(film) = Film::read_exr(path) {
+                if (film.width, film.height) == (scene.settings.width, scene.settings.height) {
+                    (self.log)(&format!(
+                        "reference {} ({}): cached {}",
+                        setup.file,
+                        setup.label,
+                        path.display()
+                    ));
+                    return Ok(film);
+                }
+            }
+        }
+        let (film, statistics) = self.render(&scene, setup)?;
+        (self.log)(&format!(
+            "reference {} ({}): {:.1} s, {:.1} M rays",
+            setup.file,
+            setup.label,
+            statistics.seconds,
+            statistics.rays.total() as f64 / 1e6
+        ));
+        if let Some(path) = &cached {
+            std::fs::create_dir_all(path.parent().unwrap_or(Path::new(".")))
+                .map_err(|e| format!("cannot create the cache: {e}"))?;
+            film.write(path).map_err(|e| e.to_string())?;
+        }
+        Ok(film)
+    }
+
+    /// Renders every setup `repeats` times, interleaved (so a change in the machine's load
+    /// touches all alike), keeping each one's fastest time; the RMSE is against `reference`,
+    /// or against the first setup's image when it is `None`.
+    fn measure(
+        &mut self,
+        setups: &[Setup<'_>],
+        reference: Option<&Film>,
+    ) -> Result<Vec<Measurement>, String> {
+        let scenes = setups
+            .iter()
+            .map(|s| self.load(s).map(|(scene, _)| scene))
+            .collect::<Result<Vec<_>, _>>()?;
+        let mut best: Vec<Option<(Film, RenderStatistics)>> = setups.iter().map(|_| None).collect();
+        for _ in 0..self.options.repeats.max(1) {
+            for ((setup, scene), best) in setups.iter().zip(&scenes).zip(&mut best) {
+                let (film, statistics) = self.render(scene, setup)?;
+                if best
+                    .as_ref()
+                    .is_none_or(|(_, b)| statistics.seconds < b.seconds)
+                {
+                    *best = Some((film, statistics));
+                }
+            }
+        }
+        let best: Vec<(Film, RenderStatistics)> = best
+            .into_iter()
+            .map(|b| b.expect("at least one repeat"))
+            .collect();
+        let reference = reference.unwrap_or(&best[0].0);
+        let mut out = Vec::new();
+        for (setup, (film, statistics)) in setups.iter().zip(&best) {
+            let rmse = film
+                .error_against(reference)
+                .ok_or("a reference of another size")?
+                .rmse;
+            (self.log)(&format!(
+                "{} {}: {:.3} s, {:.2} M rays, RMSE {rmse:.5}",
+                setup.file,
+                setup.label,
+                statistics.seconds,
+                statistics.rays.total() as f64 / 1e6
+            ));
+            out.push(Measurement {
+                label: setup.label.clone(),
+                seconds: statistics.seconds,
+                rays: statistics.rays,
+                rmse,
+                width: film.width,
+                height: film.height,
+            });
+        }
+        Ok(out)
+    }
+
+    /// The smallest 5D sample count whose RMSE against `reference` is at most `target`:
+    /// doubling from 8, then bisection to within 1/8. Capped at `max` (returned when even
+    /// that misses the target).
+    fn equal_rmse_5d(
+        &mut self,
+        file: &str,
+        target: f64,
+        max: u32,
+        reference: &Film,
+    ) -> Result<u32, String> {
+        let threads = self.options.threads;
+        let rmse_at = |runner: &mut Self, n: u32| -> Result<f64, String> {
+            let setup =
+                Setup::new(format!("5D {n}"), file, threads, move |s| set_5d(s, n)).shrunk(2);
+            let (scene, _) = runner.load(&setup)?;
+            let (film, _) = runner.render(&scene, &setup)?;
+            let rmse = film
+                .error_against(reference)
+                .ok_or("a reference of another size")?
+                .rmse;
+            (runner.log)(&format!(
+                "{file} 5D {n}: RMSE {rmse:.5} (nested {target:.5})"
+            ));
+            Ok(rmse)
+        };
+        let (mut low, mut high) = (0u32, 8u32);
+        while rmse_at(self, high)? > target {
+            if high >= max {
+                return Ok(max);
+            }
+            low = high;
+            high = (high * 2).min(max);
+        }
+        while high - low > (high / 8).max(1) {
+            let middle = (low + high) / 2;
+            if rmse_at(self, middle)? > target {
+                low = middle;
+            } else {
+                high = middle;
+            }
+        }
+        Ok(high)
+    }
+}
+
+/// Rows of one group: (name, baseline index, variant index, kind, thesis, target).
+type RowPlan<'a> = (
+    &'a str,
+    usize,
+    usize,
+    RatioKind,
+    &'static str,
+    Option<Target>,
+);
+
+fn rows_of(plans: &[RowPlan<'_>], measured: &[Measurement], reference: &str) -> Vec<Row> {
+    plans
+        .iter()
+        .map(|&(name, b, v, kind, thesis, target)| Row {
+            name: name.to_owned(),
+            baseline: measured[b].clone(),
+            variant: measured[v].clone(),
+            kind,
+            thesis,
+            reference: reference.to_owned(),
+            target,
+        })
+        .collect()
+}
+
+/// Measures every row of the chapter; `log` hears of each render as it finishes.
+///
+/// # Errors
+/// A message when a scene cannot be loaded, a backend cannot be built or a reference cannot
+/// be cached.
+#[allow(clippy::too_many_lines)]
+pub fn run(
+    options: &SpeedChapterOptions,
+    log: &mut dyn FnMut(&str),
+) -> Result<SpeedChapter, String> {
+    let mut runner = Runner { options, log };
+    let threads = options.threads;
+    let k = options.reference_factor.max(1);
+    let k4 = (k / 4).max(1);
+    let mut rows = Vec::new();
+
+    // Shadows: hard, soft 48, prediction.
+    let shadows = "speed/shadows.ray";
+    let soft_reference = Setup::new(
+        format!("2 lights × {} rays", 48 * k),
+        shadows,
+        threads,
+        move |s| set_light_samples(s, 48 * k),
+    );
+    let reference = runner.reference(&soft_reference)?;
+    let probes = |p: u32| move |s: &mut Scene| s.settings.shadow_probes = p as f32 / 48.0;
+    let measured = runner.measure(
+        &[
+            Setup::new("2 point lights", shadows, threads, make_lights_points),
+            Setup::new("2 lights × 48 rays", shadows, threads, |_| {}),
+            Setup::new("probes 6/48", shadows, threads, probes(6)),
+            Setup::new("probes 12/48", shadows, threads, probes(12)),
+            Setup::new("probes 24/48", shadows, threads, probes(24)),
+            Setup::new("probes 36/48", shadows, threads, probes(36)),
+        ],
+        Some(&reference),
+    )?;
+    let prediction = Some(Target {
+        speedup: 1.4,
+        max_rmse_increase: Some(0.10),
+    });
+    rows.extend(rows_of(
+        &[
+            (
+                "hard → soft shadows (2 lights, 48 rays)",
+                0,
+                1,
+                RatioKind::Slower,
+                "≈ 48× slower",
+                None,
+            ),
+            (
+                "prediction 6/48 (12.5 % probes)",
+                1,
+                2,
+                RatioKind::Faster,
+                "3.4× faster",
+                None,
+            ),
+            (
+                "prediction 12/48 (25 % probes)",
+                1,
+                3,
+                RatioKind::Faster,
+                "“66 % faster”",
+                None,
+            ),
+            (
+                "prediction 24/48 (50 % probes)",
+                1,
+                4,
+                RatioKind::Faster,
+                "1.6× faster; “45 % faster”",
+                prediction,
+            ),
+            (
+                "prediction 36/48 (75 % probes)",
+                1,
+                5,
+                RatioKind::Faster,
+                "“25 % faster”",
+                None,
+            ),
+        ],
+        &measured,
+        &soft_reference.label,
+    ));
+
+    // Blurry reflection.
+    let glossy = "speed/glossy.ray";
+    let glossy_reference = Setup::new(
+        format!("{} glossy rays", 9 * k),
+        glossy,
+        threads,
+        move |s| {
+            s.settings.blurry_reflection = Some((9 * k, 0.5));
+        },
+    );
+    let reference = runner.reference(&glossy_reference)?;
+    let measured = runner.measure(
+        &[
+            Setup::new("mirror", glossy, threads, |_| {}),
+            Setup::new("9 glossy rays", glossy, threads, |s| {
+                s.settings.blurry_reflection = Some((9, 0.5))
+            }),
+        ],
+        Some(&reference),
+    )?;
+    rows.extend(rows_of(
+        &[(
+            "mirror → 9 glossy rays (dispersion 0.5)",
+            0,
+            1,
+            RatioKind::Slower,
+            "≈ 6× slower",
+            None,
+        )],
+        &measured,
+        &glossy_reference.label,
+    ));
+
+    // Translucency.
+    let glass = "speed/glass.ray";
+    let glass_reference = Setup::new(
+        format!("{} refracted rays", 32 * k),
+        glass,
+        threads,
+        move |s| set_refraction(s, 32 * k, 0.3),
+    );
+    let reference = runner.reference(&glass_reference)?;
+    let measured = runner.measure(
+        &[
+            Setup::new("clear", glass, threads, |_| {}),
+            Setup::new("32 translucent rays", glass, threads, |s| {
+                set_refraction(s, 32, 0.3)
+            }),
+        ],
+        Some(&reference),
+    )?;
+    rows.extend(rows_of(
+        &[(
+            "clear → 32 translucent rays (dispersion 0.3)",
+            0,
+            1,
+            RatioKind::Slower,
+            "≈ 32× slower",
+            None,
+        )],
+        &measured,
+        &glass_reference.label,
+    ));
+
+    // Antialiasing + depth of field: nested (16 × 32 = 512 primary rays) against 5D at the
+    // same RMSE.
+    let dof = "speed/dof.ray";
+    let dof_reference = Setup::new(format!("5D {} rays", 512 * k4), dof, threads, move |s| {
+        set_5d(s, 512 * k4)
+    })
+    .shrunk(2);
+    let reference = runner.reference(&dof_reference)?;
+    let nested = runner.measure(
+        &[Setup::new("nested 4×4 × 32", dof, threads, |_| {}).shrunk(2)],
+        Some(&reference),
+    )?;
+    let samples = runner.equal_rmse_5d(dof, nested[0].rmse, 2048, &reference)?;
+    let measured = runner.measure(
+        &[
+            Setup::new("nested 4×4 × 32", dof, threads, |_| {}).shrunk(2),
+            Setup::new(format!("5D {samples}"), dof, threads, move |s| {
+                set_5d(s, samples)
+            })
+            .shrunk(2),
+        ],
+        Some(&reference),
+    )?;
+    let name = format!("AA 4×4 + DOF 32 nested (512 rays) → 5D {samples} rays at equal RMSE (+ soft 9; half width)");
+    rows.extend(rows_of(
+        &[(
+            &name,
+            0,
+            1,
+            RatioKind::Faster,
+            "3.75× faster (5D 128 rays)",
+            Some(Target {
+                speedup: 3.0,
+                max_rmse_increase: None,
+            }),
+        )],
+        &measured,
+        &dof_reference.label,
+    ));
+
+    // Motion blur: the mask, with point lights and with soft shadows (6 rays).
+    let motion = "speed/motion.ray";
+    let mask_off = |s: &mut Scene| s.settings.motion_mask = false;
+    let hard_reference = Setup::new(
+        format!("{} time rays, point lights", 64 * k),
+        motion,
+        threads,
+        move |s| {
+            make_lights_points(s);
+            mask_off(s);
+            set_time_samples(s, 64 * k);
+        },
+    );
+    let reference = runner.reference(&hard_reference)?;
+    let measured = runner.measure(
+        &[
+            Setup::new("64 time rays", motion, threads, move |s| {
+                make_lights_points(s);
+                mask_off(s);
+            }),
+            Setup::new("64 time rays, mask", motion, threads, make_lights_points),
+        ],
+        Some(&reference),
+    )?;
+    rows.extend(rows_of(
+        &[(
+            "motion blur 64 → with mask (point lights)",
+            0,
+            1,
+            RatioKind::Faster,
+            "",
+            Some(Target {
+                speedup: 2.0,
+                max_rmse_increase: Some(0.10),
+            }),
+        )],
+        &measured,
+        &hard_reference.label,
+    ));
+    let soft_reference = Setup::new(
+        format!("{} time rays", 64 * k4),
+        motion,
+        threads,
+        move |s| {
+            mask_off(s);
+            set_time_samples(s, 64 * k4);
+        },
+    );
+    let reference = runner.reference(&soft_reference)?;
+    let measured = runner.measure(
+        &[
+            Setup::new("64 time rays", motion, threads, mask_off),
+            Setup::new("64 time rays, mask", motion, threads, |_| {}),
+        ],
+        Some(&reference),
+    )?;
+    rows.extend(rows_of(
+        &[(
+            "motion blur 64 + soft 6 → with mask",
+            0,
+            1,
+            RatioKind::Faster,
+            "1.9× faster (50 → 26 min)",
+            None,
+        )],
+        &measured,
+        &soft_reference.label,
+    ));
+
+    // Accelerators: the bunny, one ray per pixel; the RMSE is against the list's image. The
+    // list, about a thousand times slower, renders a quarter of the width (beside the
+    // kd-tree at that size).
+    let bunny = "bunny.ray";
+    let no_aa = |s: &mut Scene| s.settings.antialiasing = false;
+    let list = Backing {
+        kind: AcceleratorKind::List,
+        split: SplitMethod::Sah,
+    };
+    let measured = runner.measure(
+        &[
+            Setup::new("list", bunny, threads, no_aa)
+                .backed(list)
+                .shrunk(4),
+            Setup::new("kd-tree SAH", bunny, threads, no_aa).shrunk(4),
+        ],
+        None,
+    )?;
+    rows.extend(rows_of(
+        &[(
+            "list → kd-tree SAH (bunny, 27,864 triangles; quarter width)",
+            0,
+            1,
+            RatioKind::Faster,
+            "“hours into minutes”",
+            None,
+        )],
+        &measured,
+        "the list backend's image",
+    ));
+    let mut accelerators = vec![
+        Setup::new("kd-tree SAH", bunny, threads, no_aa),
+        Setup::new("kd-tree spatial median", bunny, threads, no_aa).backed(Backing {
+            kind: AcceleratorKind::KdTree,
+            split: SplitMethod::SpatialMedian,
+        }),
+    ];
+    let mut plans: Vec<RowPlan<'_>> = vec![(
+        "kd-tree SAH → spatial median (bunny)",
+        0,
+        1,
+        RatioKind::Slower,
+        "SAH best",
+        None,
+    )];
+    if AcceleratorKind::Embree.is_built() {
+        accelerators.push(Setup::new("Embree", bunny, threads, no_aa).backed(Backing {
+            kind: AcceleratorKind::Embree,
+            split: SplitMethod::Sah,
+        }));
+        plans.push((
+            "kd-tree SAH → Embree (bunny)",
+            0,
+            2,
+            RatioKind::Faster,
+            "",
+            None,
+        ));
+    }
+    // At full width the list would take minutes: the kd-tree's image is the reference here
+    // (the row above checks it against the list's).
+    let measured = runner.measure(&accelerators, None)?;
+    rows.extend(rows_of(&plans, &measured, "the kd-tree's image"));
+
+    // Threads.
+    let soft_reference = Setup::new(
+        format!("2 lights × {} rays", 48 * k),
+        shadows,
+        threads,
+        move |s| set_light_samples(s, 48 * k),
+    );
+    let reference = runner.reference(&soft_reference)?;
+    let measured = runner.measure(
+        &[
+            Setup::new("1 thread", shadows, 1, |_| {}),
+            Setup::new("2 threads", shadows, 2, |_| {}),
+        ],
+        Some(&reference),
+    )?;
+    rows.extend(rows_of(
+        &[(
+            "1 → 2 threads (soft shadows 48)",
+            0,
+            1,
+            RatioKind::Faster,
+            "“as many threads as cores”",
+            Some(Target {
+                speedup: 1.9,
+                max_rmse_increase: None,
+            }),
+        )],
+        &measured,
+        &soft_reference.label,
+    ));
+
+    let threads = if threads == 0 {
+        std::thread::available_parallelism().map_or(1, std::num::NonZero::get)
+    } else {
+        threads
+    };
+    Ok(SpeedChapter {
+        options: options.clone(),
+        rows,
+        threads,
+    })
+}
+
+impl SpeedChapter {
+    /// The chapter as a markdown table, with a line saying how it was measured.
+    #[must_use]
+    pub fn markdown(&self) -> String {
+        let o = &self.options;
+        let mut out = String::new();
+        let _ = writeln!(
+            out,
+            "turboray speed chapter: {} × {} (the AA + DOF row at half the width), {} thread(s), best of {}, references at {}× the samples (seed {REFERENCE_SEED:#x})\n",
+            self.rows.first().map_or(o.width, |r| r.baseline.width),
+            self.rows.first().map_or(0, |r| r.baseline.height),
+            self.threads,
+            o.repeats.max(1),
+            o.reference_factor.max(1)
+        );
+        out.push_str("| row | seconds | turboray | thesis | rays | RMSE | reference | target |\n|---|---|---|---|---|---|---|---|\n");
+        for row in &self.rows {
+            let (b, v) = (&row.baseline, &row.variant);
+            let ratio = match row.kind {
+                RatioKind::Slower => format!("{:.2}× slower", row.ratio()),
+                RatioKind::Faster => format!("{:.2}× faster", row.ratio()),
+            };
+            let mrays = |m: &Measurement| m.rays.total() as f64 / 1e6;
+            let increase = if row.rmse_increase().is_finite() {
+                format!(" ({:+.0} %)", 100.0 * row.rmse_increase())
+            } else {
+                String::new()
+            };
+            let target = match (row.target, row.target_met()) {
+                (Some(t), Some(met)) => {
+                    let rmse = t
+                        .max_rmse_increase
+                        .map_or_else(String::new, |m| format!(", ≤ {:.0} % more RMSE", 100.0 * m));
+                    format!(
+                        "≥ {}× faster{rmse}: {}",
+                        t.speedup,
+                        if met { "met" } else { "**missed**" }
+                    )
+                }
+                _ => String::new(),
+            };
+            let _ = writeln!(
+                out,
+                "| {} | {:.3} → {:.3} | {ratio} | {} | {:.2} M → {:.2} M | {:.5} → {:.5}{increase} | {} | {target} |",
+                row.name,
+                b.seconds,
+                v.seconds,
+                row.thesis,
+                mrays(b),
+                mrays(v),
+                b.rmse,
+                v.rmse,
+                row.reference
+            );
+        }
+        out
+    }
+}
