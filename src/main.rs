@@ -114,6 +114,33 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Measure the thesis' speed chapter (algorithms.md §6) and print it as a markdown table.
+    ///
+    /// Each row renders two settings of a scene of SCENES/speed (or the bunny), interleaved,
+    /// best of R: the time ratio, the rays and the RMSE against a converged reference.
+    SpeedChapter {
+        /// Image width (the height keeps 4:3; the AA + DOF row renders at half of it).
+        #[arg(long, default_value_t = 160, value_name = "PIXELS")]
+        width: u32,
+        /// Renders per setting; the fastest counts.
+        #[arg(long, default_value_t = 3, value_name = "R")]
+        repeats: usize,
+        /// References get this many times the samples of what they judge.
+        #[arg(long, default_value_t = 16, value_name = "K")]
+        reference_factor: u32,
+        /// Render threads (0 = all cores); the threads row always compares 1 and 2.
+        #[arg(short = 't', long, default_value_t = 0, value_name = "N")]
+        threads: usize,
+        /// The directory holding speed/*.ray and bunny.ray.
+        #[arg(long, default_value = "scenes", value_name = "DIR")]
+        scenes: PathBuf,
+        /// Where the references are kept between runs.
+        #[arg(long, default_value = "target/speed_chapter", value_name = "DIR")]
+        cache: PathBuf,
+        /// Render the references every time instead.
+        #[arg(long)]
+        no_cache: bool,
+    },
 }
 
 /// Set by the first Ctrl-C: the render stops starting tiles.
@@ -147,6 +174,17 @@ fn main() -> ExitCode {
         Some(Command::Compare { scene, accel, rays, seed, json }) => run_compare(scene, accel, *rays, *seed, *json),
         Some(Command::Bench { scene, accel, rays, repeats, width, json }) => {
             run_bench(scene, accel, *rays, *repeats, *width, *json)
+        }
+        Some(Command::SpeedChapter { width, repeats, reference_factor, threads, scenes, cache, no_cache }) => {
+            let mut options = turboray::tools::speed_chapter::SpeedChapterOptions::new(
+                scenes.clone(),
+                (!no_cache).then(|| cache.clone()),
+            );
+            (options.width, options.repeats, options.reference_factor, options.threads) =
+                (*width, *repeats, *reference_factor, *threads);
+            turboray::tools::speed_chapter::run(&options, &mut |line| eprintln!("{line}"))
+                .map(|chapter| print!("{}", chapter.markdown()))
+                .map_err(Failure)
         }
     };
     match result {

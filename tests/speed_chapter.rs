@@ -127,3 +127,21 @@ fn speed_chapter_runs_every_row_and_caches_its_references() {
         chapter.rows.len() + 1
     );
 }
+
+#[test]
+fn speed_chapter_reports_a_missing_scene_directory_and_a_bad_width() {
+    let mut options =
+        SpeedChapterOptions::new(Path::new("/nonexistent/scenes").to_path_buf(), None);
+    options.width = 16;
+    let message = run(&options, &mut |_| {}).unwrap_err();
+    assert!(
+        message.starts_with("cannot read /nonexistent/scenes/speed/shadows.ray"),
+        "{message}"
+    );
+    options.width = 0;
+    let message = run(&options, &mut |_| {}).unwrap_err();
+    assert_eq!(
+        message,
+        "speed chapter: width 0 is outside 8 to 4096 pixels"
+    );
+}

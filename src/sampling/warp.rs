@@ -45,7 +45,8 @@ impl JitteredGrid {
     #[inline]
     pub fn sample(&self, index: u32, jitter: Vec2) -> Vec2 {
         let (rows, columns) = (self.rows, self.columns);
-        let index = index % (rows * columns);
+        // In range (the usual case) no division is needed; the row and the column share one.
+        let index = if index < rows * columns { index } else { index % (rows * columns) };
         let (row, column) = (index / columns, index % columns);
         Vec2::new((column as f32 + jitter.x) / columns as f32, (row as f32 + jitter.y) / rows as f32)
     }

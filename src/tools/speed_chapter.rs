@@ -5,8 +5,9 @@
 //! for the accelerators), rendered in the same run, interleaved, best of a few repeats. Per
 //! setting it reports the render's wall time, its rays and its RMSE against a converged
 //! reference of the row (the same scene with many more samples, rendered with another seed so
-//! its noise is independent; cached as EXR when a cache directory is given). Targets are
-//! reported, never asserted: timings on a shared machine are noisy.
+//! its noise is independent; cached as EXR when a cache directory is given, keyed by the scene
+//! text, the setting, the size and the crate version: delete the cache after changing the
+//! renderer). Targets are reported, never asserted: timings on a shared machine are noisy.
 
 use std::collections::hash_map::DefaultHasher;
 use std::fmt::Write as _;
@@ -24,7 +25,12 @@ use crate::scene::Scene;
 
 /// The seed of every reference render (the measured renders keep the scene's seed 0), so a
 /// reference's noise is independent of the images it judges.
-pub const REFERENCE_SEED: u64 = 0x5eed_0f_2ef;
+pub const REFERENCE_SEED: u64 = 0x5EED_F00D;
+
+/// The narrowest image the chapter renders (the accelerator row renders a quarter of it).
+pub const MIN_WIDTH: u32 = 8;
+/// The widest.
+pub const MAX_WIDTH: u32 = 4096;
 
 /// What to measure and how hard.
 #[derive(Clone, Debug)]
@@ -295,6 +301,7 @@ impl Runner<'_, '_> {
             let mut hasher = DefaultHasher::new();
             (
                 env!("CARGO_PKG_VERSION"),
+                REFERENCE_SEED,
                 &text,
                 &setup.label,
                 scene.settings.width,
@@ -467,13 +474,19 @@ fn rows_of(plans: &[RowPlan<'_>], measured: &[Measurement], reference: &str) -> 
 /// Measures every row of the chapter; `log` hears of each render as it finishes.
 ///
 /// # Errors
-/// A message when a scene cannot be loaded, a backend cannot be built or a reference cannot
-/// be cached.
+/// A message when the width is outside [`MIN_WIDTH`]..=[`MAX_WIDTH`], a scene cannot be
+/// loaded, a backend cannot be built or a reference cannot be cached.
 #[allow(clippy::too_many_lines)]
 pub fn run(
     options: &SpeedChapterOptions,
     log: &mut dyn FnMut(&str),
 ) -> Result<SpeedChapter, String> {
+    if !(MIN_WIDTH..=MAX_WIDTH).contains(&options.width) {
+        return Err(format!(
+            "speed chapter: width {} is outside {MIN_WIDTH} to {MAX_WIDTH} pixels",
+            options.width
+        ));
+    }
     let mut runner = Runner { options, log };
     let threads = options.threads;
     let k = options.reference_factor.max(1);
