@@ -3,8 +3,9 @@
 //!
 //! Times (wall clock, and CPU time from /proc/self/stat, each the best of `--repeats`, all in
 //! this run, at 640 × 480 on 2 threads):
-//! POV-Ray's `area_light` 8 × 8 jittered, POV-Ray with `adaptive 1`, turboray's 64 shadow rays
-//! and turboray with shadow prediction (50 % and 25 % probes). POV-Ray runs as a process
+//! POV-Ray's `area_light` 8 × 8 jittered, POV-Ray with `adaptive 1`, turboray's 64 shadow rays,
+//! turboray with shadow prediction (50 % and 25 % probes) and turboray with 16 shadow rays
+//! (about POV-Ray's error). POV-Ray runs as a process
 //! (`+A0.0 +AM1 +R4 -J +WT2 +FE`); turboray runs in this process (loading, build, render and
 //! writing the EXR counted). Errors: each image against a converged reference *of the same
 //! program* (POV-Ray with a 32 × 32 area light, turboray with 1,024 shadow rays and another
@@ -230,6 +231,15 @@ fn main() -> Result<(), String> {
                 seed: 0,
             }),
         ),
+        (
+            "turboray 16 shadow rays (about POV-Ray's error)",
+            "turbo_16",
+            Setup::Turbo(Turboray {
+                samples: 16,
+                probes: 0.0,
+                seed: 0,
+            }),
+        ),
     ];
     let run = |setup: &Setup, width: u32, output: &Path| match setup {
         Setup::Pov(p) => povray(&settings, *p, width, output),
@@ -331,14 +341,18 @@ fn main() -> Result<(), String> {
     let ratio = |a: usize, b: usize| (best[a].wall / best[b].wall, best[a].cpu / best[b].cpu);
     let (wall, cpu) = ratio(0, 2);
     println!(
-        "\nturboray 64 rays vs POV-Ray 8×8: {wall:.2}× faster in wall time, {cpu:.2}× in CPU time (target ≥ 2×: {})",
+        "\nPOV-Ray 8×8 / turboray 64 rays, time: {wall:.2} (wall), {cpu:.2} (CPU) (target ≥ 2: {})",
         if wall >= 2.0 { "met" } else { "missed" }
     );
-    for (i, label) in [(3, "50 %"), (4, "25 %")] {
+    for (i, label) in [
+        (3, "prediction 50 %"),
+        (4, "prediction 25 %"),
+        (5, "16 rays"),
+    ] {
         let (wall, cpu) = ratio(1, i);
         let met = wall > 1.0 && errors[i] <= errors[1];
         println!(
-            "turboray prediction {label} vs POV-Ray adaptive 1: {wall:.2}× faster in wall time, {cpu:.2}× in CPU time, RMSE {:.5} vs {:.5} (target faster at no more error: {})",
+            "POV-Ray adaptive 1 / turboray {label}, time: {wall:.2} (wall), {cpu:.2} (CPU); RMSE {:.5} vs {:.5} (target: time ratio > 1 at no more error: {})",
             errors[i],
             errors[1],
             if met { "met" } else { "missed" }
