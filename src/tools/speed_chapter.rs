@@ -731,7 +731,7 @@ pub fn run(
             0,
             1,
             RatioKind::Faster,
-            "1.9× faster (50 → 26 min)",
+            "with mask 26 min; 5D 50 min",
             None,
         )],
         &measured,
