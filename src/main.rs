@@ -148,6 +148,33 @@ enum Command {
     /// depth, noise-target. The reference is the same scene and seed with the varied
     /// setting(s) raised to K (cached beside the outputs).
     Tradeoff(TradeoffArgs),
+    /// Measure the thesis' speed chapter (algorithms.md §6) and print it as a markdown table.
+    ///
+    /// Each row renders two settings of a scene of SCENES/speed (or the bunny), interleaved,
+    /// best of R: the time ratio, the rays and the RMSE against a converged reference.
+    SpeedChapter {
+        /// Image width (the height keeps 4:3; the AA + DOF row renders at half of it).
+        #[arg(long, default_value_t = 160, value_name = "PIXELS")]
+        width: u32,
+        /// Renders per setting; the fastest counts.
+        #[arg(long, default_value_t = 3, value_name = "R")]
+        repeats: usize,
+        /// References get this many times the samples of what they judge.
+        #[arg(long, default_value_t = 16, value_name = "K")]
+        reference_factor: u32,
+        /// Render threads (0 = all cores); the threads row always compares 1 and 2.
+        #[arg(short = 't', long, default_value_t = 0, value_name = "N")]
+        threads: usize,
+        /// The directory holding speed/*.ray and bunny.ray.
+        #[arg(long, default_value = "scenes", value_name = "DIR")]
+        scenes: PathBuf,
+        /// Where the references are kept between runs.
+        #[arg(long, default_value = "target/speed_chapter", value_name = "DIR")]
+        cache: PathBuf,
+        /// Render the references every time instead.
+        #[arg(long)]
+        no_cache: bool,
+    },
 }
 
 #[derive(clap::Args, Debug)]
@@ -169,7 +196,7 @@ struct TradeoffArgs {
     /// Directory for the outputs and the cached reference (default: the scene's directory).
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
-    /// Accelerator: list, kdtree or embree.
+    /// Accelerator: list, kdtree, embree or embree-native.
     #[arg(long, value_name = "KIND")]
     accel: Option<String>,
     /// Render threads (0 = all cores).
@@ -225,6 +252,17 @@ fn main() -> ExitCode {
             run_bench(scene, accel, *rays, *repeats, *width, *json)
         }
         Some(Command::Tradeoff(args)) => run_tradeoff(args),
+        Some(Command::SpeedChapter { width, repeats, reference_factor, threads, scenes, cache, no_cache }) => {
+            let mut options = turboray::tools::speed_chapter::SpeedChapterOptions::new(
+                scenes.clone(),
+                (!no_cache).then(|| cache.clone()),
+            );
+            (options.width, options.repeats, options.reference_factor, options.threads) =
+                (*width, *repeats, *reference_factor, *threads);
+            turboray::tools::speed_chapter::run(&options, &mut |line| eprintln!("{line}"))
+                .map(|chapter| print!("{}", chapter.markdown()))
+                .map_err(Failure)
+        }
     };
     match result {
         Ok(()) if INTERRUPTED.load(Ordering::SeqCst) => ExitCode::from(EXIT_INTERRUPTED),

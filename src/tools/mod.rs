@@ -1,10 +1,12 @@
 //! The command line's tools besides rendering: `compare` (the same rays through several
 //! backends, every difference classified), `bench` (build and trace speed per backend) and
-//! `tradeoff` (error against time per value of a sampling setting, with its `plot`).
+//! `tradeoff` (error against time per value of a sampling setting, with its `plot`) and
+//! `speed_chapter` (the thesis' speed chapter measured on turboray).
 
 pub mod bench;
 pub mod compare;
 pub mod plot;
+pub mod speed_chapter;
 pub mod tradeoff;
 
 use crate::accel::Accelerator;
