@@ -13,6 +13,7 @@
 //! * Equal-`t` hits are resolved to the smallest `PrimitiveId`, as the list backend does,
 //!   by letting a test accept `t` equal to the best one (`t_max` is set just above it).
 
+use arrayvec::ArrayVec;
 use glam::Vec3;
 
 use super::{KdTree, MovingRayCache, MAX_DEPTH};
@@ -24,7 +25,7 @@ pub(super) const WIDEN: f32 = 1.0e-6;
 const LOW: f32 = 1.0 - WIDEN;
 const HIGH: f32 = 1.0 + WIDEN;
 
-#[derive(Clone, Copy, Default)]
+#[derive(Clone, Copy)]
 struct Entry {
     node: u32,
     t_near: f32,
@@ -91,8 +92,8 @@ impl KdTree {
         let mut local = *ray;
         let mut best: Option<Hit> = None;
         let mut moving_cache = MovingRayCache::EMPTY;
-        let mut stack = [Entry::default(); MAX_DEPTH + 4];
-        let mut top = 0usize;
+        // At most one entry per level is pending: the capacity is never exceeded.
+        let mut stack: ArrayVec<Entry, { MAX_DEPTH + 4 }> = ArrayVec::new();
         let mut index = 0usize;
         loop {
             let node = self.nodes[index];
@@ -110,8 +111,7 @@ impl KdTree {
                     } else if o > split {
                         index = above;
                     } else {
-                        stack[top] = Entry { node: above as u32, t_near, t_far };
-                        top += 1;
+                        stack.push(Entry { node: above as u32, t_near, t_far });
                         index = below;
                     }
                     continue;
@@ -123,8 +123,7 @@ impl KdTree {
                 } else if hi < t_near {
                     index = far;
                 } else {
-                    stack[top] = Entry { node: far as u32, t_near: t_near.max(lo), t_far };
-                    top += 1;
+                    stack.push(Entry { node: far as u32, t_near: t_near.max(lo), t_far });
                     index = near;
                     t_far = t_far.min(hi);
                 }
@@ -151,11 +150,9 @@ impl KdTree {
             // Next cell: the nearest stacked one that begins before the best hit.
             let limit = best.map_or(f32::INFINITY, |b| widen(b.t).1);
             loop {
-                if top == 0 {
+                let Some(e) = stack.pop() else {
                     return best;
-                }
-                top -= 1;
-                let e = stack[top];
+                };
                 if e.t_near <= limit {
                     index = e.node as usize;
                     t_near = e.t_near;
