@@ -1,5 +1,5 @@
 //! Measurements behind the kd-tree's defaults (single-threaded, wall clock):
-//! `cargo run --release --example kd_measure [build|speed|sweep|all]`.
+//! `cargo run --release --example kd_measure [build|speed|sweep|all|binning [max triangles]]`.
 
 use std::time::Instant;
 
@@ -66,13 +66,19 @@ fn bunny() -> Geometry {
     scenes::load_mesh_geometry(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/bunny.obj"))).expect("bunny")
 }
 
+/// Runs `f` in a rayon pool of one thread, so that the build's parallel top levels run on
+/// the measuring thread and its CPU time is the whole build's.
+fn one_thread<T: Send>(f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("a one-thread pool").install(f)
+}
+
 fn build_times() {
     println!("== build (one thread, CPU time, best of 3 below 1M) ==");
     let mut previous: Option<(usize, f64)> = None;
     for (name, g) in scenes::size_ladder(usize::MAX) {
         let n = g.primitive_count();
         let runs = if n >= 1_000_000 { 1 } else { 3 };
-        let (seconds, tree) = best_of(runs, || timed(|| KdTree::build(&g, &KdTreeOptions::default())));
+        let (seconds, tree) = best_of(runs, || one_thread(|| timed(|| KdTree::build(&g, &KdTreeOptions::default()))));
         let s = tree.stats();
         let ratio = previous.map(|(pn, ps)| format!(" ({:.1}x time for {:.1}x triangles)", seconds / ps, n as f64 / pn as f64)).unwrap_or_default();
         println!(
@@ -168,6 +174,41 @@ fn sweep() {
     }
 }
 
+/// Build time (one thread) and trace time of the binned SAH's threshold and bin count,
+/// against the exact sweep everywhere.
+fn binning(max_triangles: usize) {
+    println!("== binned SAH: threshold x bins; CPU seconds of build (one thread) / trace (camera 512² + 262k random rays) ==");
+    let cases: Vec<(String, Geometry)> =
+        vec![("bunny".into(), bunny())].into_iter().chain(scenes::size_ladder(max_triangles).into_iter().skip(2)).collect();
+    let mut settings = vec![(usize::MAX, 128)];
+    for binned_above in [1024, 256, 64, 32] {
+        for sah_bins in [32, 128, 256] {
+            settings.push((binned_above, sah_bins));
+        }
+    }
+    for (name, g) in &cases {
+        let mut rays = conformance::camera_rays_at(&g.bounds(), 512, 512);
+        rays.extend(conformance::random_rays(&g.bounds(), 262_144, 1));
+        let mut reference: Option<(f64, f64)> = None;
+        for &(binned_above, sah_bins) in &settings {
+            let options = KdTreeOptions { binned_above, sah_bins, ..KdTreeOptions::default() };
+            let runs = if g.primitive_count() >= 1_000_000 { 1 } else { 3 };
+            let (build_s, tree) = best_of(runs, || one_thread(|| timed(|| KdTree::build(g, &options))));
+            let (s, _) = best_of(3, || trace(&tree, &rays));
+            let (rb, rt) = *reference.get_or_insert((build_s, s));
+            let st = tree.stats();
+            let label = if binned_above == usize::MAX { "exact".to_string() } else { format!("above {binned_above} bins {sah_bins}") };
+            println!(
+                "{name} {label}: build {build_s:.3} s ({:.2}x), trace {s:.3} s ({:.3}x), {} nodes, {:.2} refs/leaf",
+                build_s / rb,
+                s / rt,
+                st.nodes,
+                st.mean_primitives_per_leaf
+            );
+        }
+    }
+}
+
 fn main() {
     let what = std::env::args().nth(1).unwrap_or_else(|| "all".into());
     if what == "build" || what == "all" {
@@ -178,5 +219,8 @@ fn main() {
     }
     if what == "sweep" || what == "all" {
         sweep();
+    }
+    if what == "binning" {
+        binning(std::env::args().nth(2).and_then(|a| a.parse().ok()).unwrap_or(1_000_000));
     }
 }

@@ -1,41 +1,53 @@
-//! Long thin crossing triangles, where perfect splits pay off and BVHs suffer: kd-tree
-//! against Embree on one thread, the same rays. `cargo run --release --example thin_triangles`.
+//! Long thin triangles, where perfect splits pay off and BVHs suffer: kd-tree against Embree
+//! on one thread, the same random rays through the scene's bounds (best of 3).
+//! `cargo run --release --example thin_triangles [rays]` (default 20,000 rays).
+//!
+//! Two scenes: `crossing` ([`thin_crossing_triangles`]: random directions, every triangle
+//! through the central unit cube, so that every structure faces a dense knot of overlapping
+//! slivers there) and `diagonal` ([`thin_diagonal_triangles`]: slivers along the cube's
+//! diagonals spread through a larger cube, whose boxes overlap but whose triangles rarely
+//! meet).
 
 use std::time::Instant;
 
 use turboray::accel::backend::Backend;
 use turboray::accel::conformance::random_rays;
 use turboray::accel::kdtree::KdTreeOptions;
-use turboray::accel::testscenes::thin_crossing_triangles;
+use turboray::accel::testscenes::{thin_crossing_triangles, thin_diagonal_triangles};
 use turboray::accel::{Accelerator, AcceleratorKind};
+use turboray::geometry::Geometry;
 
 fn main() {
-    for count in [1_000usize, 10_000, 50_000] {
-        let geometry = thin_crossing_triangles(count, 7);
-        let rays = random_rays(&geometry.bounds(), 200_000, 3);
-        let mut line = format!("{count:>6} thin triangles, {} random rays:", rays.len());
-        let mut first = None;
-        for kind in [AcceleratorKind::KdTree, AcceleratorKind::Embree].into_iter().filter(|k| k.is_built()) {
-            let backend = Backend::build(kind, &geometry, &KdTreeOptions::default()).expect("builds");
-            if let Backend::KdTree(tree) = &backend {
-                let s = tree.static_part().stats();
-                eprintln!(
-                    "{count} thin triangles: kd-tree {} leaves ({} empty), depth max {} mean {:.1}, {:.1} primitives per leaf",
-                    s.leaves, s.empty_leaves, s.max_depth, s.mean_depth, s.mean_primitives_per_leaf
-                );
+    let ray_count: usize = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(20_000);
+    let scenes: [(&str, fn(usize, u64) -> Geometry); 2] = [("crossing", thin_crossing_triangles), ("diagonal", thin_diagonal_triangles)];
+    for (scene, make) in scenes {
+        for count in [1_000usize, 10_000, 50_000] {
+            let geometry = make(count, 7);
+            let rays = random_rays(&geometry.bounds(), ray_count, 3);
+            let mut line = format!("{scene} {count:>6} thin triangles, {} random rays:", rays.len());
+            let mut first = None;
+            for kind in [AcceleratorKind::KdTree, AcceleratorKind::Embree].into_iter().filter(|k| k.is_built()) {
+                let backend = Backend::build(kind, &geometry, &KdTreeOptions::default()).expect("builds");
+                if let Backend::KdTree(tree) = &backend {
+                    let s = tree.static_part().stats();
+                    eprintln!(
+                        "{scene} {count}: kd-tree built in {:.2} s, {} leaves ({} empty), depth max {} mean {:.1}, {:.1} primitives per leaf (at most {})",
+                        s.build_seconds, s.leaves, s.empty_leaves, s.max_depth, s.mean_depth, s.mean_primitives_per_leaf, s.max_primitives_per_leaf
+                    );
+                }
+                let mut best = f64::INFINITY;
+                for _ in 0..3 {
+                    let start = Instant::now();
+                    let hits = rays.iter().filter(|r| backend.intersect(r).is_some()).count();
+                    std::hint::black_box(hits);
+                    best = best.min(start.elapsed().as_secs_f64());
+                }
+                let rate = rays.len() as f64 / best / 1e6;
+                let ratio = first.map_or(String::new(), |f: f64| format!(" ({:.2}× the kd-tree)", rate / f));
+                first.get_or_insert(rate);
+                line += &format!("  {kind} {rate:.3} Mrays/s{ratio}");
             }
-            let mut best = f64::INFINITY;
-            for _ in 0..3 {
-                let start = Instant::now();
-                let hits = rays.iter().filter(|r| backend.intersect(r).is_some()).count();
-                std::hint::black_box(hits);
-                best = best.min(start.elapsed().as_secs_f64());
-            }
-            let rate = rays.len() as f64 / best / 1e6;
-            let ratio = first.map_or(String::new(), |f: f64| format!(" ({:.2}× the kd-tree)", rate / f));
-            first.get_or_insert(rate);
-            line += &format!("  {kind} {rate:.3} Mrays/s{ratio}");
+            println!("{line}");
         }
-        println!("{line}");
     }
 }

@@ -118,8 +118,12 @@ fn run_suite(
 }
 
 fn kdtree(split: SplitMethod, triangle_test: TriangleTest) -> impl for<'g> Fn(&'g Geometry) -> Box<dyn Accelerator + 'g> {
+    kdtree_with(KdTreeOptions { split, triangle_test, ..KdTreeOptions::default() })
+}
+
+fn kdtree_with(options: KdTreeOptions) -> impl for<'g> Fn(&'g Geometry) -> Box<dyn Accelerator + 'g> {
     move |g| {
-        let tree = KdTree::build(g, &KdTreeOptions { split, triangle_test, ..KdTreeOptions::default() });
+        let tree = KdTree::build(g, &options);
         // The invariant check costs about a build; tests/kdtree.rs covers the big scenes.
         if g.primitive_count() <= 5_000 {
             tree.assert_consistent();
@@ -138,6 +142,14 @@ const PROJECTION_TOLERANCES: Tolerances =
 #[test]
 fn kdtree_sah_watertight_matches_list_exactly() {
     run_suite("kdtree-sah-watertight", true, Tolerances::default(), kdtree(SplitMethod::Sah, TriangleTest::Watertight));
+}
+
+/// The binned SAH down to nodes of 8 primitives, with few bins: the large-node phase on
+/// every scene.
+#[test]
+fn kdtree_binned_watertight_matches_list_exactly() {
+    let options = KdTreeOptions { binned_above: 8, sah_bins: 5, ..KdTreeOptions::default() };
+    run_suite("kdtree-binned-watertight", true, Tolerances::default(), kdtree_with(options));
 }
 
 #[test]

@@ -118,3 +118,108 @@ fn the_tree_owns_its_data() {
     let rays = conformance::random_rays(&tree.bounds(), 1000, 5);
     assert!(rays.iter().any(|r| tree.intersect(r).is_some()));
 }
+
+/// The binned SAH of the large nodes (forced down to 8 primitives, with 2 to 4096 bins)
+/// keeps every invariant, including every primitive that overlaps a leaf being listed by it,
+/// and finds the same hits as the list.
+#[test]
+fn binned_trees_are_consistent_and_agree_with_the_list() {
+    for (name, g) in all_scenes() {
+        let list = ListAccelerator::new(&g);
+        let rays = conformance::random_rays(&g.bounds(), 4_000, 11);
+        for sah_bins in [2, 5, 64, 4096] {
+            let options = KdTreeOptions {
+                binned_above: 8,
+                sah_bins,
+                ..KdTreeOptions::default()
+            };
+            let tree = KdTree::build(&g, &options);
+            tree.assert_consistent();
+            let s = tree.stats();
+            assert_eq!(s.primitives, g.primitive_count(), "{name}");
+            assert!(s.leaves > 1, "{name} {sah_bins} bins: {s:?}");
+            let report = conformance::compare_backends(&g, &list, &tree, &rays);
+            assert!(report.is_clean(), "{name} {sah_bins} bins: {report}");
+        }
+    }
+}
+
+/// The exact sweep everywhere and the default binned top levels build trees of about the
+/// same size on a mesh large enough to bin (the binned planes are near the exact ones).
+#[test]
+fn binning_changes_the_tree_only_a_little() {
+    let g = scenes::geometry_from_meshes(vec![scenes::lumpy_sphere(30_000)]);
+    let exact = KdTree::build(
+        &g,
+        &KdTreeOptions {
+            binned_above: usize::MAX,
+            ..KdTreeOptions::default()
+        },
+    )
+    .stats();
+    let binned = KdTree::build(&g, &KdTreeOptions::default()).stats();
+    let ratio = binned.nodes as f64 / exact.nodes as f64;
+    assert!(
+        (0.97..1.03).contains(&ratio),
+        "{binned:?} against {exact:?}"
+    );
+    assert!(
+        (binned.mean_primitives_per_leaf - exact.mean_primitives_per_leaf).abs() < 0.05,
+        "{binned:?} against {exact:?}"
+    );
+}
+
+/// The build does not depend on the number of threads (its top levels run in parallel).
+#[test]
+fn the_build_is_independent_of_the_thread_count() {
+    let g = scenes::geometry_from_meshes(vec![scenes::lumpy_sphere(60_000)]);
+    for options in [
+        KdTreeOptions::default(),
+        KdTreeOptions {
+            binned_above: usize::MAX,
+            ..KdTreeOptions::default()
+        },
+        KdTreeOptions {
+            split: SplitMethod::SpatialMedian,
+            ..KdTreeOptions::default()
+        },
+    ] {
+        let build = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("pool");
+            pool.install(|| KdTree::build(&g, &options))
+        };
+        let (one, several) = (build(1), build(3));
+        assert_eq!(one.split_planes(), several.split_planes(), "{options:?}");
+        let (a, b) = (one.stats(), several.stats());
+        assert_eq!(
+            (a.nodes, a.leaves, a.references, a.max_depth),
+            (b.nodes, b.leaves, b.references, b.max_depth),
+            "{options:?}"
+        );
+        let rays = conformance::random_rays(&g.bounds(), 2_000, 2);
+        for r in &rays {
+            assert_eq!(one.intersect(r), several.intersect(r));
+        }
+    }
+}
+
+#[test]
+fn bin_counts_out_of_range_are_errors() {
+    let g = scenes::random_soup(10, 0.5, 1);
+    for sah_bins in [0, 1, 4097] {
+        let o = KdTreeOptions {
+            sah_bins,
+            ..KdTreeOptions::default()
+        };
+        assert!(
+            matches!(
+                KdTree::try_build(&g, &o),
+                Err(turboray::accel::kdtree::KdTreeError::InvalidOption(_))
+            ),
+            "{sah_bins}"
+        );
+    }
+}

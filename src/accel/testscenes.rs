@@ -165,19 +165,39 @@ pub fn random_spheres(count: usize, max_radius: f32, seed: u64) -> Geometry {
 #[must_use]
 pub fn thin_crossing_triangles(count: usize, seed: u64) -> Geometry {
     let mut rng = TestRng::new(seed);
-    let mut positions = Vec::new();
-    let mut triangles = Vec::new();
-    for i in 0..count {
+    let mut m = mesh(Vec::new(), Vec::new());
+    for _ in 0..count {
         let c = rng.point_in(Vec3::splat(-0.5), Vec3::splat(0.5));
         let d = rng.unit_vector();
-        let w = rng.unit_vector().cross(d).normalize_or(Vec3::X) * 1e-3;
-        positions.push(c - 1.5 * d);
-        positions.push(c + 1.5 * d);
-        positions.push(c - 1.5 * d + w);
-        let base = 3 * i as u32;
-        triangles.push([base, base + 1, base + 2]);
+        push_sliver(&mut m, c, d, rng.unit_vector());
     }
-    geometry_from_meshes(vec![mesh(positions, triangles)])
+    geometry_from_meshes(vec![m])
+}
+
+/// `count` long, thin triangles (length 3, about 1e-3 wide), each along one of the four
+/// diagonals of the cube, their centres spread through [−2, 2]³: every box is a cube of
+/// side 1.7 that overlaps those of hundreds of others, while the triangles themselves
+/// rarely come close (the case where bounding boxes are worst and clipped cells tight).
+#[must_use]
+pub fn thin_diagonal_triangles(count: usize, seed: u64) -> Geometry {
+    let diagonals = [Vec3::new(1.0, 1.0, 1.0), Vec3::new(-1.0, 1.0, 1.0), Vec3::new(1.0, -1.0, 1.0), Vec3::new(1.0, 1.0, -1.0)];
+    let mut rng = TestRng::new(seed);
+    let mut m = mesh(Vec::new(), Vec::new());
+    for _ in 0..count {
+        let c = rng.point_in(Vec3::splat(-2.0), Vec3::splat(2.0));
+        let d = diagonals[rng.below(4)].normalize();
+        push_sliver(&mut m, c, d, rng.unit_vector());
+    }
+    geometry_from_meshes(vec![m])
+}
+
+/// Adds a triangle 3 long along the unit `direction` through `center`, 1e-3 wide towards
+/// `across` (made perpendicular; any vector not parallel to `direction`).
+fn push_sliver(m: &mut Mesh, center: Vec3, direction: Vec3, across: Vec3) {
+    let w = across.cross(direction).normalize_or(Vec3::X) * 1e-3;
+    let base = m.positions.len() as u32;
+    m.positions.extend([center - 1.5 * direction, center + 1.5 * direction, center - 1.5 * direction + w]);
+    m.triangles.push([base, base + 1, base + 2]);
 }
 
 /// A closed icosphere of `radius` around `center` (20·4^`subdivisions` triangles), with

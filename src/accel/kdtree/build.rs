@@ -1,14 +1,31 @@
-//! Construction: the O(N log N) SAH build of Wald & Havran (2006) with perfect splits, and
+//! Construction: the O(N log N) SAH build of Wald & Havran (2006) with perfect splits, the
+//! binned SAH of Shevtsov, Soupikov & Kapustin (2007) and Wald (2007) for large nodes, and
 //! the thesis' trivial spatial-median split.
 //!
-//! Each node owns three lists of events (one per axis), each sorted by (position, kind).
-//! An event is packed into a `u64`: the position's order-preserving bits, then the kind
-//! (end < planar < start), then the primitive index, so that sorting the integers sorts
-//! the events. Splitting a node partitions its lists in order (primitives entirely on one
-//! side keep their events); primitives that straddle the plane are clipped to both child
-//! cells (Sutherland–Hodgman), their new events sorted and merged in. Nothing is sorted
-//! again, so every level costs linear time. The top levels build their two subtrees in
-//! parallel (rayon); the result does not depend on the number of threads.
+//! The build runs in two phases.
+//!
+//! * **Large nodes** (more than [`KdTreeOptions::binned_above`] primitives) hold an array of
+//!   references: a primitive and its box clipped to the node's cell. With the SAH the plane
+//!   is chosen among the boundaries of [`KdTreeOptions::sah_bins`] equal bins per axis
+//!   ("min/max binning": one pass counts where each box begins and ends), so a large node
+//!   costs linear time without any sorting. The references are then partitioned; those
+//!   that straddle the plane are clipped to both child cells (perfect splits), as below.
+//!   When the bins find no split cheaper than a leaf, the node goes to the exact phase,
+//!   which decides.
+//! * **Small nodes** run the exact sweep. The subtree's primitives get local indices
+//!   `0..n` and three lists of events (one per axis), each sorted by (position, kind). An
+//!   event is packed into a `u64`: the position's order-preserving bits, then the kind
+//!   (end < planar < start), then the local primitive index, so that sorting the integers
+//!   sorts the events. Splitting a node partitions its lists in order (primitives entirely
+//!   on one side keep their events); primitives that straddle the plane are clipped to both
+//!   child cells (Sutherland–Hodgman), their new events sorted and merged in. Nothing is
+//!   sorted again, so every level costs linear time. The lists live on three stacks that
+//!   are reused for the whole subtree (the node being split is on top; its children
+//!   replace it, the right child's events below the left child's), so splitting allocates
+//!   nothing.
+//!
+//! The top levels build their two subtrees in parallel (rayon); the result does not depend
+//! on the number of threads.
 
 use glam::Vec3;
 use rayon::prelude::*;
@@ -67,8 +84,18 @@ pub(super) fn clip_triangle_bounds(corners: &[Vec3; 3], cell: &Aabb) -> Option<A
     let mut count = 3;
     for axis in 0..3 {
         for upper in [false, true] {
+            // A plane the triangle does not reach out of cuts nothing off.
+            if (upper && own.max[axis] <= cell.max[axis]) || (!upper && own.min[axis] >= cell.min[axis]) {
+                continue;
+            }
             let plane = if upper { cell.max[axis] } else { cell.min[axis] };
-            let inside = |p: Vec3| if upper { p[axis] <= plane } else { p[axis] >= plane };
+            let inside = |p: Vec3| {
+                if upper {
+                    p[axis] <= plane
+                } else {
+                    p[axis] >= plane
+                }
+            };
             let mut out = 0;
             for i in 0..count {
                 let a = polygon[i];
@@ -102,6 +129,18 @@ pub(super) fn clip_triangle_bounds(corners: &[Vec3; 3], cell: &Aabb) -> Option<A
     bounds.max += margin;
     let bounds = bounds.intersection(limit);
     (!bounds.is_empty()).then_some(bounds)
+}
+
+/// The parts of a primitive that straddles a split plane inside the two child `cells`. A
+/// straddling primitive crosses the plane, so both parts are non-empty; if rounding lost
+/// one, the primitive's box clipped to that cell stands in for it (conservative).
+fn straddler_parts(primitive: &BuildPrimitive, cells: [&Aabb; 2]) -> [Option<Aabb>; 2] {
+    cells.map(|cell| {
+        primitive.clipped_bounds(cell).or_else(|| {
+            let b = primitive.bounds().intersection(*cell);
+            (!b.is_empty()).then_some(b)
+        })
+    })
 }
 
 const END: u64 = 0;
@@ -180,35 +219,84 @@ struct Plane {
     planar_left: bool,
 }
 
+impl Plane {
+    /// The (left, right) halves of `cell`.
+    fn children(&self, cell: &Aabb) -> (Aabb, Aabb) {
+        let mut left = *cell;
+        left.max[self.axis] = self.position;
+        let mut right = *cell;
+        right.min[self.axis] = self.position;
+        (left, right)
+    }
+
+    /// Where a primitive whose box spans `lo..=hi` on the plane's axis goes.
+    #[inline]
+    fn side(&self, lo: f32, hi: f32) -> Side {
+        let p = self.position;
+        if hi < p || (hi == p && (lo < p || self.planar_left)) {
+            Side::Left
+        } else if lo >= p {
+            Side::Right
+        } else {
+            Side::Both
+        }
+    }
+}
+
+/// The surface area heuristic of one cell on one axis.
+struct AxisCost {
+    lo: f32,
+    hi: f32,
+    /// Area of the faces perpendicular to the axis (one of them).
+    cap: f32,
+    /// Half the perimeter of those faces.
+    ring: f32,
+    /// 2 / the cell's surface area.
+    scale: f32,
+}
+
+impl AxisCost {
+    /// `None` when the cell is flat on `axis` (or its area is zero or not finite).
+    fn new(cell: &Aabb, axis: usize) -> Option<Self> {
+        let (lo, hi) = (cell.min[axis], cell.max[axis]);
+        let area = cell.surface_area();
+        if !(lo < hi) || !(area > 0.0) || !area.is_finite() {
+            return None;
+        }
+        let extent = cell.extent();
+        let (a, b) = (extent[(axis + 1) % 3], extent[(axis + 2) % 3]);
+        Some(Self { lo, hi, cap: a * b, ring: a + b, scale: 2.0 / area })
+    }
+
+    /// The probabilities (area ratios) of the left and right child for a plane at `position`.
+    #[inline]
+    fn probabilities(&self, position: f32) -> (f32, f32) {
+        ((self.cap + (position - self.lo) * self.ring) * self.scale, (self.cap + (self.hi - position) * self.ring) * self.scale)
+    }
+}
+
+/// The SAH cost of a split with child probabilities `(pl, pr)` and `nl`, `nr` primitives.
+#[inline]
+fn split_cost(o: &KdTreeOptions, (pl, pr): (f32, f32), nl: usize, nr: usize) -> f32 {
+    let c = o.traversal_cost + o.intersection_cost * (pl * nl as f32 + pr * nr as f32);
+    if nl == 0 || nr == 0 {
+        c * o.empty_bonus
+    } else {
+        c
+    }
+}
+
 /// The result of a build: nodes in depth-first order and the leaves' references.
 pub(super) struct Built {
     pub nodes: Vec<Node>,
     pub references: Vec<u32>,
 }
 
-struct Builder<'a> {
-    primitives: &'a [BuildPrimitive],
-    options: &'a KdTreeOptions,
-    max_depth: usize,
-    nodes: Vec<Node>,
-    references: Vec<u32>,
-    side: Vec<Side>,
-}
-
-/// Builds the tree over `primitives` (at most [`MAX_PRIMITIVES`]) inside `root` (which
-/// contains them all) to at most `max_depth` levels.
-pub(super) fn build(primitives: &[BuildPrimitive], root: Aabb, options: &KdTreeOptions, max_depth: usize) -> Built {
-    debug_assert!(primitives.len() <= MAX_PRIMITIVES);
-    let mut events: [Vec<u64>; 3] = std::array::from_fn(|_| Vec::with_capacity(2 * primitives.len()));
-    let mut count = 0;
-    for (index, primitive) in primitives.iter().enumerate() {
-        if let Some(b) = primitive.clipped_bounds(&root) {
-            push_events(&mut events, &b, index as u32);
-            count += 1;
-        }
-    }
-    events.par_iter_mut().for_each(|list| list.sort_unstable());
-    build_subtree(&Shared { primitives, options, max_depth }, events, count, root, 0, 0)
+/// A primitive in a large node: its index and its box clipped to the node's cell.
+#[derive(Clone, Copy, Debug)]
+struct Reference {
+    bounds: Aabb,
+    primitive: u32,
 }
 
 /// What every subtree build reads.
@@ -218,44 +306,42 @@ struct Shared<'a> {
     max_depth: usize,
 }
 
+/// Builds the tree over `primitives` (at most [`MAX_PRIMITIVES`]) inside `root` (which
+/// contains them all) to at most `max_depth` levels.
+pub(super) fn build(primitives: &[BuildPrimitive], root: Aabb, options: &KdTreeOptions, max_depth: usize) -> Built {
+    debug_assert!(primitives.len() <= MAX_PRIMITIVES);
+    let references: Vec<Reference> = primitives
+        .iter()
+        .enumerate()
+        .filter_map(|(index, p)| p.clipped_bounds(&root).map(|bounds| Reference { bounds, primitive: index as u32 }))
+        .collect();
+    let mut built = build_subtree(&Shared { primitives, options, max_depth }, references, root, 0, 0);
+    built.nodes.shrink_to_fit();
+    built.references.shrink_to_fit();
+    built
+}
+
 /// Subtrees with more primitives than this are built in parallel (rayon) down to
 /// [`PARALLEL_DEPTH`]; below, one thread builds the whole subtree.
 const PARALLEL_PRIMITIVES: usize = 20_000;
 const PARALLEL_DEPTH: usize = 6;
 
 /// Builds the subtree of a node with local node and reference indices.
-fn build_subtree(
-    shared: &Shared<'_>,
-    events: [Vec<u64>; 3],
-    count: usize,
-    cell: Aabb,
-    depth: usize,
-    stalled: usize,
-) -> Built {
-    let mut builder = Builder {
-        primitives: shared.primitives,
-        options: shared.options,
-        max_depth: shared.max_depth,
-        nodes: Vec::new(),
-        references: Vec::new(),
-        side: vec![Side::Both; shared.primitives.len()],
-    };
-    let parallel = count > PARALLEL_PRIMITIVES && depth < PARALLEL_DEPTH && rayon::current_num_threads() > 1;
-    let plane = if parallel { builder.choose_plane(&events, count, &cell, depth, stalled) } else { None };
+fn build_subtree(shared: &Shared<'_>, references: Vec<Reference>, cell: Aabb, depth: usize, stalled: usize) -> Built {
+    let parallel = references.len() > PARALLEL_PRIMITIVES && depth < PARALLEL_DEPTH && rayon::current_num_threads() > 1;
+    let plane = if parallel { large_plane(shared, &references, &cell, depth, stalled) } else { None };
     let Some(plane) = plane else {
-        builder.node(events, count, cell, depth, stalled);
+        let mut builder = Builder::new(shared);
+        builder.large_node(references, cell, depth, stalled);
         return Built { nodes: builder.nodes, references: builder.references };
     };
-    let (left_events, left_count, right_events, right_count) = builder.split(events, &cell, plane);
-    drop(builder);
-    let mut left_cell = cell;
-    left_cell.max[plane.axis] = plane.position;
-    let mut right_cell = cell;
-    right_cell.min[plane.axis] = plane.position;
-    let stalled = next_stalled(stalled, count, left_count, right_count);
+    let count = references.len();
+    let (left_references, right_references) = partition(shared.primitives, references, &cell, plane);
+    let (left_cell, right_cell) = plane.children(&cell);
+    let stalled = next_stalled(stalled, count, left_references.len(), right_references.len());
     let (left, right) = rayon::join(
-        || build_subtree(shared, left_events, left_count, left_cell, depth + 1, stalled),
-        || build_subtree(shared, right_events, right_count, right_cell, depth + 1, stalled),
+        || build_subtree(shared, left_references, left_cell, depth + 1, stalled),
+        || build_subtree(shared, right_references, right_cell, depth + 1, stalled),
     );
     // Concatenate: this node, the left subtree, the right subtree, with indices shifted.
     let mut nodes = Vec::with_capacity(1 + left.nodes.len() + right.nodes.len());
@@ -275,12 +361,167 @@ fn build_subtree(
     Built { nodes, references }
 }
 
-impl Builder<'_> {
-    /// The plane to split a node at, or `None` for a leaf. `stalled` counts the levels
-    /// above whose split kept every primitive on both sides.
-    fn choose_plane(&self, events: &[Vec<u64>; 3], count: usize, cell: &Aabb, depth: usize, stalled: usize) -> Option<Plane> {
-        if depth >= self.max_depth
-            || count <= self.options.min_leaf_primitives
+/// The plane of a large node, or `None` to hand the node to the exact phase (which makes
+/// the final choice, leaves included): at most [`KdTreeOptions::binned_above`] primitives,
+/// a leaf by depth or count, or no binned plane cheaper than a leaf.
+fn large_plane(shared: &Shared<'_>, references: &[Reference], cell: &Aabb, depth: usize, stalled: usize) -> Option<Plane> {
+    let o = shared.options;
+    if references.len() <= o.binned_above || references.len() <= o.min_leaf_primitives || depth >= shared.max_depth {
+        return None;
+    }
+    match o.split {
+        SplitMethod::Sah => binned_sah_plane(references, cell, o),
+        SplitMethod::SpatialMedian if stalled >= 3 => None,
+        SplitMethod::SpatialMedian => spatial_median_plane(cell, depth),
+    }
+}
+
+/// The cheapest plane among the bin boundaries (`sah_bins` equal bins per axis), or `None`
+/// when none is cheaper than a leaf. A box counts on the left of a boundary when the bin of
+/// its minimum is below it, on the right when the bin of its maximum is not: the counts
+/// are exact for boxes that do not end in the boundary's neighbouring bins, close otherwise.
+fn binned_sah_plane(references: &[Reference], cell: &Aabb, o: &KdTreeOptions) -> Option<Plane> {
+    let bins = o.sah_bins;
+    let costs: [Option<AxisCost>; 3] = std::array::from_fn(|axis| AxisCost::new(cell, axis));
+    if costs.iter().all(Option::is_none) {
+        return None;
+    }
+    // Per axis and bin: how many boxes begin there, how many end there.
+    let mut begins = vec![0u32; 3 * bins];
+    let mut ends = vec![0u32; 3 * bins];
+    let scale = Vec3::splat(bins as f32) / cell.extent().max(Vec3::splat(f32::MIN_POSITIVE));
+    let last = bins - 1;
+    // `as usize` saturates: below the cell (by rounding) or NaN → bin 0.
+    let bin = |x: f32, axis: usize| (((x - cell.min[axis]) * scale[axis]) as usize).min(last) + axis * bins;
+    for r in references {
+        for axis in 0..3 {
+            begins[bin(r.bounds.min[axis], axis)] += 1;
+            ends[bin(r.bounds.max[axis], axis)] += 1;
+        }
+    }
+    let count = references.len();
+    let mut best: Option<(f32, Plane)> = None;
+    for (axis, cost) in costs.iter().enumerate() {
+        let Some(cost) = cost else { continue };
+        let (mut left, mut right) = (0usize, count);
+        let extent = cost.hi - cost.lo;
+        for k in 1..bins {
+            left += begins[axis * bins + k - 1] as usize;
+            right -= ends[axis * bins + k - 1] as usize;
+            let position = cost.lo + extent * (k as f32 / bins as f32);
+            if !(position > cost.lo && position < cost.hi) {
+                continue;
+            }
+            let c = split_cost(o, cost.probabilities(position), left, right);
+            if best.is_none_or(|(b, _)| c < b) {
+                best = Some((c, Plane { axis, position, planar_left: true }));
+            }
+        }
+    }
+    best.filter(|&(c, _)| c < o.intersection_cost * count as f32).map(|(_, p)| p)
+}
+
+/// Splits a large node's references by `plane` into (left, right); straddling primitives
+/// are clipped to both child cells.
+fn partition(primitives: &[BuildPrimitive], references: Vec<Reference>, cell: &Aabb, plane: Plane) -> (Vec<Reference>, Vec<Reference>) {
+    let (left_cell, right_cell) = plane.children(cell);
+    let mut left = Vec::with_capacity(references.len() / 2);
+    let mut right = Vec::with_capacity(references.len() / 2);
+    for r in references {
+        match plane.side(r.bounds.min[plane.axis], r.bounds.max[plane.axis]) {
+            Side::Left => left.push(r),
+            Side::Right => right.push(r),
+            Side::Both => {
+                let [l, rr] = straddler_parts(&primitives[r.primitive as usize], [&left_cell, &right_cell]);
+                if let Some(bounds) = l {
+                    left.push(Reference { bounds, primitive: r.primitive });
+                }
+                if let Some(bounds) = rr {
+                    right.push(Reference { bounds, primitive: r.primitive });
+                }
+            }
+        }
+    }
+    (left, right)
+}
+
+/// One thread's builder: writes nodes and references of one subtree, and keeps the exact
+/// phase's buffers from one small subtree to the next.
+struct Builder<'a> {
+    shared: &'a Shared<'a>,
+    nodes: Vec<Node>,
+    references: Vec<u32>,
+    /// Global primitive index by local index, for the current exact subtree.
+    globals: Vec<u32>,
+    /// Classification by local index during a split.
+    side: Vec<Side>,
+    /// The event stacks, one per axis: every pending node's sorted events, the node being
+    /// split on top.
+    events: [Vec<u64>; 3],
+    /// Scratch of a split: straddling primitives (local), left events kept in order, the
+    /// straddlers' new events for the left and the right child.
+    straddling: Vec<u32>,
+    kept_left: Vec<u64>,
+    new_events: [[Vec<u64>; 3]; 2],
+}
+
+impl<'a> Builder<'a> {
+    fn new(shared: &'a Shared<'a>) -> Self {
+        Self {
+            shared,
+            nodes: Vec::new(),
+            references: Vec::new(),
+            globals: Vec::new(),
+            side: Vec::new(),
+            events: Default::default(),
+            straddling: Vec::new(),
+            kept_left: Vec::new(),
+            new_events: Default::default(),
+        }
+    }
+
+    /// Builds the subtree of a node of the large-node phase.
+    fn large_node(&mut self, references: Vec<Reference>, cell: Aabb, depth: usize, stalled: usize) {
+        let Some(plane) = large_plane(self.shared, &references, &cell, depth, stalled) else {
+            self.exact_subtree(&references, cell, depth, stalled);
+            return;
+        };
+        let count = references.len();
+        let (left, right) = partition(self.shared.primitives, references, &cell, plane);
+        let (left_cell, right_cell) = plane.children(&cell);
+        let stalled = next_stalled(stalled, count, left.len(), right.len());
+        let index = self.nodes.len();
+        self.nodes.push(Node::leaf(0, 0)); // replaced below
+        self.large_node(left, left_cell, depth + 1, stalled);
+        self.nodes[index] = Node::inner(plane.axis, plane.position, self.nodes.len() as u32);
+        self.large_node(right, right_cell, depth + 1, stalled);
+    }
+
+    /// Builds the subtree of `references` by the exact sweep.
+    fn exact_subtree(&mut self, references: &[Reference], cell: Aabb, depth: usize, stalled: usize) {
+        debug_assert!(self.events.iter().all(Vec::is_empty));
+        self.globals.clear();
+        self.globals.extend(references.iter().map(|r| r.primitive));
+        self.side.clear();
+        self.side.resize(references.len(), Side::Both);
+        for (local, r) in references.iter().enumerate() {
+            push_events(&mut self.events, &r.bounds, local as u32);
+        }
+        if references.len() > PARALLEL_PRIMITIVES {
+            self.events.par_iter_mut().for_each(|list| list.sort_unstable());
+        } else {
+            self.events.iter_mut().for_each(|list| list.sort_unstable());
+        }
+        self.node([0; 3], references.len(), cell, depth, stalled);
+    }
+
+    /// The plane to split an exact-phase node at, or `None` for a leaf. The node's events
+    /// are `events[axis][starts[axis]..]`. `stalled` counts the levels above whose split
+    /// kept every primitive on both sides.
+    fn choose_plane(&self, starts: [usize; 3], count: usize, cell: &Aabb, depth: usize, stalled: usize) -> Option<Plane> {
+        let o = self.shared.options;
+        if depth >= self.shared.max_depth
+            || count <= o.min_leaf_primitives
             || count == 0
             // Keep every index representable (never reached in practice).
             || self.nodes.len() + 2 >= MAX_NODE_INDEX as usize
@@ -288,8 +529,11 @@ impl Builder<'_> {
         {
             None
         } else {
-            match self.options.split {
-                SplitMethod::Sah => self.sah_plane(events, count, cell),
+            match o.split {
+                SplitMethod::Sah => {
+                    let lists: [&[u64]; 3] = std::array::from_fn(|axis| &self.events[axis][starts[axis]..]);
+                    sah_plane(lists, count, cell, o)
+                }
                 // Three useless splits in a row (one per axis, each cutting through at least
                 // half of the primitives): they overlap most of the cell (e.g. moving
                 // objects' boxes); more splits would mostly copy them.
@@ -299,139 +543,103 @@ impl Builder<'_> {
         }
     }
 
-    fn node(&mut self, events: [Vec<u64>; 3], count: usize, cell: Aabb, depth: usize, stalled: usize) {
-        let plane = self.choose_plane(&events, count, &cell, depth, stalled);
-        let Some(plane) = plane else {
-            self.leaf(&events[0]);
+    /// Builds the exact-phase node whose events are on top of the stacks from `starts` on;
+    /// returns with the stacks cut back to `starts`.
+    fn node(&mut self, starts: [usize; 3], count: usize, cell: Aabb, depth: usize, stalled: usize) {
+        let Some(plane) = self.choose_plane(starts, count, &cell, depth, stalled) else {
+            self.leaf(starts);
             return;
         };
-        let (left_events, left_count, right_events, right_count) = self.split(events, &cell, plane);
-        let mut left_cell = cell;
-        left_cell.max[plane.axis] = plane.position;
-        let mut right_cell = cell;
-        right_cell.min[plane.axis] = plane.position;
+        let (left_starts, left_count, right_count) = self.split(starts, &cell, plane);
+        let (left_cell, right_cell) = plane.children(&cell);
         let index = self.nodes.len();
         self.nodes.push(Node::leaf(0, 0)); // replaced below
         let stalled = next_stalled(stalled, count, left_count, right_count);
-        self.node(left_events, left_count, left_cell, depth + 1, stalled);
-        let right = self.nodes.len() as u32;
-        self.nodes[index] = Node::inner(plane.axis, plane.position, right);
-        self.node(right_events, right_count, right_cell, depth + 1, stalled);
+        // The left child's events are on top; the right child's lie below them, from `starts`.
+        self.node(left_starts, left_count, left_cell, depth + 1, stalled);
+        self.nodes[index] = Node::inner(plane.axis, plane.position, self.nodes.len() as u32);
+        self.node(starts, right_count, right_cell, depth + 1, stalled);
     }
 
-    fn leaf(&mut self, axis_events: &[u64]) {
-        let offset = self.references.len() as u32;
-        self.references.extend(axis_events.iter().filter(|&&e| event_kind(e) != END).map(|&e| event_primitive(e)));
+    fn leaf(&mut self, starts: [usize; 3]) {
+        let start = self.references.len();
+        let globals = &self.globals;
+        self.references
+            .extend(self.events[0][starts[0]..].iter().filter(|&&e| event_kind(e) != END).map(|&e| globals[event_primitive(e) as usize]));
         // Primitive order within a leaf does not matter; sorted keeps memory access tidy.
-        let start = offset as usize;
         self.references[start..].sort_unstable();
         let count = (self.references.len() - start) as u32;
-        self.nodes.push(Node::leaf(offset, count));
+        self.nodes.push(Node::leaf(start as u32, count));
+        for (list, &s) in self.events.iter_mut().zip(&starts) {
+            list.truncate(s);
+        }
     }
 
-    /// The cheapest SAH plane, or `None` when no split is cheaper than a leaf.
-    fn sah_plane(&self, events: &[Vec<u64>; 3], count: usize, cell: &Aabb) -> Option<Plane> {
-        let extent = cell.extent();
-        let area = cell.surface_area();
-        if !(area > 0.0) || !area.is_finite() {
-            return None;
-        }
-        let inverse_area = 1.0 / area;
-        let o = self.options;
-        let leaf_cost = o.intersection_cost * count as f32;
-        let mut best: Option<(f32, Plane)> = None;
-        for (axis, list) in events.iter().enumerate() {
-            let (lo, hi) = (cell.min[axis], cell.max[axis]);
-            if !(lo < hi) {
-                continue;
-            }
-            let a = extent[(axis + 1) % 3];
-            let b = extent[(axis + 2) % 3];
-            let cap = a * b;
-            let ring = a + b;
-            let (mut left, mut right) = (0usize, count);
-            let mut i = 0;
-            while i < list.len() {
-                let key = list[i] >> 32;
-                // Counts of end, planar and start events at this position.
-                let mut counts = [0usize; 4];
-                while i < list.len() && list[i] >> 32 == key {
-                    counts[event_kind(list[i]) as usize] += 1;
-                    i += 1;
-                }
-                let [ends, planars, starts, _] = counts;
-                let position = from_order_bits(key as u32);
-                right -= planars + ends;
-                if position > lo && position < hi {
-                    let left_area = 2.0 * (cap + (position - lo) * ring);
-                    let right_area = 2.0 * (cap + (hi - position) * ring);
-                    let (pl, pr) = (left_area * inverse_area, right_area * inverse_area);
-                    let cost = |nl: usize, nr: usize| {
-                        let c = o.traversal_cost + o.intersection_cost * (pl * nl as f32 + pr * nr as f32);
-                        if nl == 0 || nr == 0 {
-                            c * o.empty_bonus
-                        } else {
-                            c
-                        }
-                    };
-                    let with_left = cost(left + planars, right);
-                    let with_right = cost(left, right + planars);
-                    let (c, planar_left) =
-                        if with_left <= with_right { (with_left, true) } else { (with_right, false) };
-                    if best.is_none_or(|(b, _)| c < b) {
-                        best = Some((c, Plane { axis, position, planar_left }));
-                    }
-                }
-                left += starts + planars;
-            }
-        }
-        best.filter(|&(c, _)| c < leaf_cost).map(|(_, p)| p)
-    }
-
-    /// Splits the node's events by `plane`: (left events, left count, right events, right count).
-    fn split(&mut self, events: [Vec<u64>; 3], cell: &Aabb, plane: Plane) -> ([Vec<u64>; 3], usize, [Vec<u64>; 3], usize) {
+    /// Splits the node on top of the stacks (events from `starts` on) by `plane`: replaces
+    /// its events by the right child's (from `starts`) and then the left child's; returns
+    /// (where the left child's events start, left count, right count).
+    fn split(&mut self, starts: [usize; 3], cell: &Aabb, plane: Plane) -> ([usize; 3], usize, usize) {
+        let Self { shared, globals, side, events, straddling, kept_left, new_events, .. } = self;
         let p = plane.position;
         // Classify in one pass: a primitive's start event comes before its end event, so
         // the start sets "right" or "both" and the end may then say "left".
-        for &e in &events[plane.axis] {
+        for &e in &events[plane.axis][starts[plane.axis]..] {
             let x = event_position(e);
             let prim = event_primitive(e) as usize;
             match event_kind(e) {
-                START => self.side[prim] = if x >= p { Side::Right } else { Side::Both },
+                START => side[prim] = if x >= p { Side::Right } else { Side::Both },
                 END => {
                     if x <= p {
-                        self.side[prim] = Side::Left;
+                        side[prim] = Side::Left;
                     }
                 }
-                _ => {
-                    self.side[prim] = if x < p || (x == p && plane.planar_left) { Side::Left } else { Side::Right };
-                }
+                _ => side[prim] = plane.side(x, x),
             }
         }
-        let mut straddling = Vec::new();
+        straddling.clear();
         let (mut left_count, mut right_count) = (0, 0);
-        for &e in &events[0] {
+        for &e in &events[0][starts[0]..] {
             if event_kind(e) == END {
                 continue;
             }
             let prim = event_primitive(e);
-            match self.side[prim as usize] {
+            match side[prim as usize] {
                 Side::Left => left_count += 1,
                 Side::Right => right_count += 1,
                 Side::Both => straddling.push(prim),
             }
         }
-        // Left events go to new lists; right events are compacted in place.
-        let mut left: [Vec<u64>; 3] = Default::default();
-        let mut right = events;
+        for lists in new_events.iter_mut() {
+            lists.iter_mut().for_each(Vec::clear);
+        }
+        if !straddling.is_empty() {
+            let (left_cell, right_cell) = plane.children(cell);
+            for &prim in straddling.iter() {
+                let primitive = &shared.primitives[globals[prim as usize] as usize];
+                let parts = straddler_parts(primitive, [&left_cell, &right_cell]);
+                for ((part, new), child_count) in parts.iter().zip(new_events.iter_mut()).zip([&mut left_count, &mut right_count]) {
+                    if let Some(b) = part {
+                        push_events(new, b, prim);
+                        *child_count += 1;
+                    }
+                }
+            }
+            for lists in new_events.iter_mut() {
+                lists.iter_mut().for_each(|list| list.sort_unstable());
+            }
+        }
+        let [new_left, new_right] = new_events;
+        let mut left_starts = [0; 3];
         for axis in 0..3 {
-            let list = &mut right[axis];
-            let mut l = Vec::with_capacity(list.len());
-            let mut kept = 0;
-            for i in 0..list.len() {
+            let list = &mut events[axis];
+            let s = starts[axis];
+            // Right events compacted in place, left ones set aside, straddlers' dropped.
+            kept_left.clear();
+            let mut kept = s;
+            for i in s..list.len() {
                 let e = list[i];
-                match self.side[event_primitive(e) as usize] {
-                    Side::Left => l.push(e),
+                match side[event_primitive(e) as usize] {
+                    Side::Left => kept_left.push(e),
                     Side::Right => {
                         list[kept] = e;
                         kept += 1;
@@ -440,40 +648,48 @@ impl Builder<'_> {
                 }
             }
             list.truncate(kept);
-            left[axis] = l;
+            merge_into_tail(list, s, &new_right[axis]);
+            left_starts[axis] = list.len();
+            merge_append(list, kept_left, &new_left[axis]);
         }
-        if !straddling.is_empty() {
-            let mut left_cell = *cell;
-            left_cell.max[plane.axis] = p;
-            let mut right_cell = *cell;
-            right_cell.min[plane.axis] = p;
-            let mut new_left: [Vec<u64>; 3] = Default::default();
-            let mut new_right: [Vec<u64>; 3] = Default::default();
-            for &prim in &straddling {
-                let primitive = &self.primitives[prim as usize];
-                // A straddling primitive crosses the plane, so both parts are non-empty; if
-                // rounding lost one, keep the primitive's box there (conservative).
-                let own = primitive.bounds();
-                for (child_cell, new, child_count) in
-                    [(&left_cell, &mut new_left, &mut left_count), (&right_cell, &mut new_right, &mut right_count)]
-                {
-                    let b = primitive.clipped_bounds(child_cell).or_else(|| {
-                        let b = own.intersection(*child_cell);
-                        (!b.is_empty()).then_some(b)
-                    });
-                    if let Some(b) = b {
-                        push_events(new, &b, prim);
-                        *child_count += 1;
-                    }
+        (left_starts, left_count, right_count)
+    }
+}
+
+/// The cheapest exact SAH plane over a node's sorted event `lists` (one per axis), or
+/// `None` when no split is cheaper than a leaf of `count` primitives.
+fn sah_plane(lists: [&[u64]; 3], count: usize, cell: &Aabb, o: &KdTreeOptions) -> Option<Plane> {
+    let mut best: Option<(f32, Plane)> = None;
+    for (axis, list) in lists.into_iter().enumerate() {
+        let Some(cost) = AxisCost::new(cell, axis) else {
+            continue;
+        };
+        let (mut left, mut right) = (0usize, count);
+        let mut i = 0;
+        while i < list.len() {
+            let key = list[i] >> 32;
+            // Counts of end, planar and start events at this position.
+            let mut counts = [0usize; 4];
+            while i < list.len() && list[i] >> 32 == key {
+                counts[event_kind(list[i]) as usize] += 1;
+                i += 1;
+            }
+            let [ends, planars, starts, _] = counts;
+            let position = from_order_bits(key as u32);
+            right -= planars + ends;
+            if position > cost.lo && position < cost.hi {
+                let probabilities = cost.probabilities(position);
+                let with_left = split_cost(o, probabilities, left + planars, right);
+                let with_right = split_cost(o, probabilities, left, right + planars);
+                let (c, planar_left) = if with_left <= with_right { (with_left, true) } else { (with_right, false) };
+                if best.is_none_or(|(b, _)| c < b) {
+                    best = Some((c, Plane { axis, position, planar_left }));
                 }
             }
-            for axis in 0..3 {
-                merge_into(&mut left[axis], &mut new_left[axis]);
-                merge_into(&mut right[axis], &mut new_right[axis]);
-            }
+            left += starts + planars;
         }
-        (left, left_count, right, right_count)
     }
+    best.filter(|&(c, _)| c < o.intersection_cost * count as f32).map(|(_, p)| p)
 }
 
 /// The children's count of useless splits: one more when at least half of the primitives
@@ -486,18 +702,17 @@ fn next_stalled(stalled: usize, count: usize, left: usize, right: usize) -> usiz
     }
 }
 
-/// Sorts `extra` and merges it into the sorted `list` (in place, from the back).
-fn merge_into(list: &mut Vec<u64>, extra: &mut [u64]) {
+/// Merges the sorted `extra` into `list[start..]` (sorted), in place from the back.
+fn merge_into_tail(list: &mut Vec<u64>, start: usize, extra: &[u64]) {
     if extra.is_empty() {
         return;
     }
-    extra.sort_unstable();
     let old_len = list.len();
     list.resize(old_len + extra.len(), 0);
     let (mut i, mut j, mut k) = (old_len, extra.len(), list.len());
     while j > 0 {
         k -= 1;
-        if i > 0 && list[i - 1] > extra[j - 1] {
+        if i > start && list[i - 1] > extra[j - 1] {
             list[k] = list[i - 1];
             i -= 1;
         } else {
@@ -505,6 +720,23 @@ fn merge_into(list: &mut Vec<u64>, extra: &mut [u64]) {
             j -= 1;
         }
     }
+}
+
+/// Appends the merge of the sorted `a` and `b` to `list`.
+fn merge_append(list: &mut Vec<u64>, a: &[u64], b: &[u64]) {
+    list.reserve(a.len() + b.len());
+    let (mut i, mut j) = (0, 0);
+    while i < a.len() && j < b.len() {
+        if a[i] <= b[j] {
+            list.push(a[i]);
+            i += 1;
+        } else {
+            list.push(b[j]);
+            j += 1;
+        }
+    }
+    list.extend_from_slice(&a[i..]);
+    list.extend_from_slice(&b[j..]);
 }
 
 /// The thesis' trivial split: the middle of the cell, on x, y, z in turn by depth (skipping
@@ -533,10 +765,37 @@ mod tests {
         ];
         e.sort_unstable();
         let decoded: Vec<(f32, u64, u32)> = e.iter().map(|&e| (event_position(e), event_kind(e), event_primitive(e))).collect();
-        assert_eq!(
-            decoded,
-            vec![(-2.0, END, 1), (0.0, PLANAR, 3), (0.0, START, 2), (1.0, END, 9), (1.0, PLANAR, 0), (1.0, START, 5)]
-        );
+        assert_eq!(decoded, vec![(-2.0, END, 1), (0.0, PLANAR, 3), (0.0, START, 2), (1.0, END, 9), (1.0, PLANAR, 0), (1.0, START, 5)]);
+    }
+
+    #[test]
+    fn merging_into_the_top_of_a_stack_leaves_the_rest_alone() {
+        let mut list = vec![9, 10, 1, 5];
+        merge_into_tail(&mut list, 2, &[0, 3, 7]);
+        assert_eq!(list, vec![9, 10, 0, 1, 3, 5, 7]);
+        let mut list = vec![4];
+        merge_append(&mut list, &[1, 6], &[2, 3, 8]);
+        assert_eq!(list, vec![4, 1, 2, 3, 6, 8]);
+    }
+
+    #[test]
+    fn binned_counts_bound_the_plane_choice() {
+        // Ten unit boxes side by side on x in [0, 10]: 10 bins put every box in its own bin,
+        // so the counts are exact and the middle boundary x = 5 splits them 5 / 5.
+        let references: Vec<Reference> = (0..10)
+            .map(|i| Reference {
+                bounds: Aabb::new(Vec3::new(i as f32 + 0.1, 0.0, 0.0), Vec3::new(i as f32 + 0.9, 1.0, 1.0)),
+                primitive: i,
+            })
+            .collect();
+        let cell = Aabb::new(Vec3::ZERO, Vec3::new(10.0, 1.0, 1.0));
+        let options = KdTreeOptions { sah_bins: 10, empty_bonus: 1.0, ..KdTreeOptions::default() };
+        let plane = binned_sah_plane(&references, &cell, &options).expect("a split pays");
+        assert_eq!((plane.axis, plane.position), (0, 5.0));
+        let primitives: Vec<BuildPrimitive> = references.iter().map(|r| BuildPrimitive::Box(r.bounds)).collect();
+        let (left, right) = partition(&primitives, references, &cell, plane);
+        assert_eq!((left.len(), right.len()), (5, 5));
+        assert!(left.iter().all(|r| r.bounds.max.x < 5.0) && right.iter().all(|r| r.bounds.min.x > 5.0));
     }
 
     #[test]

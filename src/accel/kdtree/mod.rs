@@ -36,6 +36,9 @@ use build::BuildPrimitive;
 /// The deepest tree the traversal stack supports; deeper `max_depth` settings are clamped.
 pub const MAX_DEPTH: usize = 60;
 
+/// The most bins per axis [`KdTreeOptions::sah_bins`] may ask for.
+pub const MAX_SAH_BINS: usize = 4096;
+
 /// How inner nodes choose their split plane.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum SplitMethod {
@@ -78,6 +81,14 @@ pub struct KdTreeOptions {
     pub triangle_test: TriangleTest,
     /// A node with at most this many primitives becomes a leaf.
     pub min_leaf_primitives: usize,
+    /// SAH nodes with more primitives than this choose their plane among the boundaries of
+    /// [`KdTreeOptions::sah_bins`] equal bins per axis (binned SAH, approximate); smaller
+    /// nodes by the exact event sweep over every candidate plane. Both clip straddling
+    /// triangles to the child cells (perfect splits). `usize::MAX` = exact everywhere
+    /// (built on one thread). The spatial median builds the same tree either way.
+    pub binned_above: usize,
+    /// Bins per axis of the binned SAH, in 2..=[`MAX_SAH_BINS`].
+    pub sah_bins: usize,
 }
 
 impl Default for KdTreeOptions {
@@ -96,6 +107,8 @@ impl Default for KdTreeOptions {
             split: SplitMethod::Sah,
             triangle_test: TriangleTest::Watertight,
             min_leaf_primitives: 1,
+            binned_above: 1024,
+            sah_bins: 128,
         }
     }
 }
@@ -125,6 +138,8 @@ pub struct KdTreeStats {
     pub mean_depth: f64,
     /// Mean number of primitive references over all leaves (empty ones included).
     pub mean_primitives_per_leaf: f64,
+    /// Primitive references in the fullest leaf.
+    pub max_primitives_per_leaf: usize,
     /// Primitive references over all leaves (a primitive may be in several leaves).
     pub references: usize,
     /// Primitives in the tree.
@@ -189,6 +204,9 @@ impl KdTree {
         }
         if !(options.empty_bonus > 0.0 && options.empty_bonus <= 1.0) {
             return Err(KdTreeError::InvalidOption("empty_bonus must be in (0, 1]"));
+        }
+        if !(2..=MAX_SAH_BINS).contains(&options.sah_bins) {
+            return Err(KdTreeError::InvalidOption("sah_bins must be in 2..=4096"));
         }
         let mut corners = Vec::new();
         let mut triangle_ids = Vec::new();
@@ -304,6 +322,7 @@ impl KdTree {
         let mut leaves = 0;
         let mut empty_leaves = 0;
         let mut max_depth = 0;
+        let mut max_primitives_per_leaf = 0;
         let mut depth_sum = 0usize;
         let mut stack = vec![(0usize, 0usize)];
         if self.nodes.is_empty() {
@@ -314,6 +333,7 @@ impl KdTree {
             if n.is_leaf() {
                 leaves += 1;
                 empty_leaves += usize::from(n.primitive_count() == 0);
+                max_primitives_per_leaf = max_primitives_per_leaf.max(n.primitive_count());
                 max_depth = max_depth.max(depth);
                 depth_sum += depth;
             } else {
@@ -343,6 +363,7 @@ impl KdTree {
             max_depth,
             mean_depth: if leaves > 0 { depth_sum as f64 / leaves as f64 } else { 0.0 },
             mean_primitives_per_leaf: if leaves > 0 { self.references.len() as f64 / leaves as f64 } else { 0.0 },
+            max_primitives_per_leaf,
             references: self.references.len(),
             primitives: self.primitive_count(),
             memory_bytes,
