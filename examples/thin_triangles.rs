@@ -17,9 +17,12 @@ use turboray::accel::testscenes::{thin_crossing_triangles, thin_diagonal_triangl
 use turboray::accel::{Accelerator, AcceleratorKind};
 use turboray::geometry::Geometry;
 
+/// Makes a scene of `count` triangles from a seed.
+type SceneMaker = fn(usize, u64) -> Geometry;
+
 fn main() {
     let ray_count: usize = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(20_000);
-    let scenes: [(&str, fn(usize, u64) -> Geometry); 2] = [("crossing", thin_crossing_triangles), ("diagonal", thin_diagonal_triangles)];
+    let scenes: [(&str, SceneMaker); 2] = [("crossing", thin_crossing_triangles), ("diagonal", thin_diagonal_triangles)];
     for (scene, make) in scenes {
         for count in [1_000usize, 10_000, 50_000] {
             let geometry = make(count, 7);

@@ -515,10 +515,11 @@ impl<'a> Builder<'a> {
         self.node([0; 3], references.len(), cell, depth, stalled);
     }
 
-    /// The plane to split an exact-phase node at, or `None` for a leaf. The node's events
+    /// The plane to split an exact-phase node at (with the children's primitive counts when
+    /// known), or `None` for a leaf. The node's events
     /// are `events[axis][starts[axis]..]`. `stalled` counts the levels above whose split
     /// kept every primitive on both sides.
-    fn choose_plane(&self, starts: [usize; 3], count: usize, cell: &Aabb, depth: usize, stalled: usize) -> Option<Plane> {
+    fn choose_plane(&self, starts: [usize; 3], count: usize, cell: &Aabb, depth: usize, stalled: usize) -> Option<(Plane, Option<[usize; 2]>)> {
         let o = self.shared.options;
         if depth >= self.shared.max_depth
             || count <= o.min_leaf_primitives
@@ -532,13 +533,13 @@ impl<'a> Builder<'a> {
             match o.split {
                 SplitMethod::Sah => {
                     let lists: [&[u64]; 3] = std::array::from_fn(|axis| &self.events[axis][starts[axis]..]);
-                    sah_plane(lists, count, cell, o)
+                    sah_plane(lists, count, cell, o).map(|(p, counts)| (p, Some(counts)))
                 }
                 // Three useless splits in a row (one per axis, each cutting through at least
                 // half of the primitives): they overlap most of the cell (e.g. moving
                 // objects' boxes); more splits would mostly copy them.
                 SplitMethod::SpatialMedian if stalled >= 3 => None,
-                SplitMethod::SpatialMedian => spatial_median_plane(cell, depth),
+                SplitMethod::SpatialMedian => spatial_median_plane(cell, depth).map(|p| (p, None)),
             }
         }
     }
@@ -546,10 +547,30 @@ impl<'a> Builder<'a> {
     /// Builds the exact-phase node whose events are on top of the stacks from `starts` on;
     /// returns with the stacks cut back to `starts`.
     fn node(&mut self, starts: [usize; 3], count: usize, cell: Aabb, depth: usize, stalled: usize) {
-        let Some(plane) = self.choose_plane(starts, count, &cell, depth, stalled) else {
+        let Some((plane, counts)) = self.choose_plane(starts, count, &cell, depth, stalled) else {
             self.leaf(starts);
             return;
         };
+        if let Some([left_count, right_count]) = counts {
+            if left_count == 0 || right_count == 0 {
+                // An empty-space cut: every primitive lies on one side, whose events are
+                // this node's, unchanged (what `split` would produce).
+                let (left_cell, right_cell) = plane.children(&cell);
+                let stalled = next_stalled(stalled, count, left_count, right_count);
+                let index = self.nodes.len();
+                if left_count == 0 {
+                    self.nodes.push(Node::inner(plane.axis, plane.position, index as u32 + 2));
+                    self.nodes.push(Node::leaf(self.references.len() as u32, 0));
+                    self.node(starts, count, right_cell, depth + 1, stalled);
+                } else {
+                    self.nodes.push(Node::leaf(0, 0)); // replaced below
+                    self.node(starts, count, left_cell, depth + 1, stalled);
+                    self.nodes[index] = Node::inner(plane.axis, plane.position, self.nodes.len() as u32);
+                    self.nodes.push(Node::leaf(self.references.len() as u32, 0));
+                }
+                return;
+            }
+        }
         let (left_starts, left_count, right_count) = self.split(starts, &cell, plane);
         let (left_cell, right_cell) = plane.children(&cell);
         let index = self.nodes.len();
@@ -656,10 +677,11 @@ impl<'a> Builder<'a> {
     }
 }
 
-/// The cheapest exact SAH plane over a node's sorted event `lists` (one per axis), or
-/// `None` when no split is cheaper than a leaf of `count` primitives.
-fn sah_plane(lists: [&[u64]; 3], count: usize, cell: &Aabb, o: &KdTreeOptions) -> Option<Plane> {
-    let mut best: Option<(f32, Plane)> = None;
+/// The cheapest exact SAH plane over a node's sorted event `lists` (one per axis) with the
+/// children's primitive counts, or `None` when no split is cheaper than a leaf of `count`
+/// primitives.
+fn sah_plane(lists: [&[u64]; 3], count: usize, cell: &Aabb, o: &KdTreeOptions) -> Option<(Plane, [usize; 2])> {
+    let mut best: Option<(f32, Plane, [usize; 2])> = None;
     for (axis, list) in lists.into_iter().enumerate() {
         let Some(cost) = AxisCost::new(cell, axis) else {
             continue;
@@ -680,16 +702,25 @@ fn sah_plane(lists: [&[u64]; 3], count: usize, cell: &Aabb, o: &KdTreeOptions) -
             if position > cost.lo && position < cost.hi {
                 let probabilities = cost.probabilities(position);
                 let with_left = split_cost(o, probabilities, left + planars, right);
-                let with_right = split_cost(o, probabilities, left, right + planars);
-                let (c, planar_left) = if with_left <= with_right { (with_left, true) } else { (with_right, false) };
-                if best.is_none_or(|(b, _)| c < b) {
-                    best = Some((c, Plane { axis, position, planar_left }));
+                let (c, planar_left) = if planars == 0 {
+                    (with_left, true)
+                } else {
+                    let with_right = split_cost(o, probabilities, left, right + planars);
+                    if with_left <= with_right {
+                        (with_left, true)
+                    } else {
+                        (with_right, false)
+                    }
+                };
+                if best.is_none_or(|(b, _, _)| c < b) {
+                    let counts = if planar_left { [left + planars, right] } else { [left, right + planars] };
+                    best = Some((c, Plane { axis, position, planar_left }, counts));
                 }
             }
             left += starts + planars;
         }
     }
-    best.filter(|&(c, _)| c < o.intersection_cost * count as f32).map(|(_, p)| p)
+    best.filter(|&(c, _, _)| c < o.intersection_cost * count as f32).map(|(_, p, counts)| (p, counts))
 }
 
 /// The children's count of useless splits: one more when at least half of the primitives
