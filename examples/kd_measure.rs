@@ -180,12 +180,8 @@ fn binning(max_triangles: usize) {
     println!("== binned SAH: threshold x bins; CPU seconds of build (one thread) / trace (camera 512² + 262k random rays) ==");
     let cases: Vec<(String, Geometry)> =
         vec![("bunny".into(), bunny())].into_iter().chain(scenes::size_ladder(max_triangles).into_iter().skip(2)).collect();
-    let mut settings = vec![(usize::MAX, 128)];
-    for binned_above in [1024, 256, 64, 32] {
-        for sah_bins in [32, 128, 256] {
-            settings.push((binned_above, sah_bins));
-        }
-    }
+    let settings =
+        [(usize::MAX, 128), (65_536, 128), (16_384, 128), (4096, 128), (1024, 32), (1024, 128), (1024, 256), (256, 128), (64, 128)];
     for (name, g) in &cases {
         let mut rays = conformance::camera_rays_at(&g.bounds(), 512, 512);
         rays.extend(conformance::random_rays(&g.bounds(), 262_144, 1));

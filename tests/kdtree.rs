@@ -144,45 +144,28 @@ fn binned_trees_are_consistent_and_agree_with_the_list() {
     }
 }
 
-/// The exact sweep everywhere and the default binned top levels build trees of about the
-/// same size on a mesh large enough to bin (the binned planes are near the exact ones).
+/// The exact sweep everywhere and binned levels above 1024 primitives build trees of about
+/// the same size on a mesh large enough to bin (the binned planes are near the exact ones).
 #[test]
 fn binning_changes_the_tree_only_a_little() {
     let g = scenes::geometry_from_meshes(vec![scenes::lumpy_sphere(30_000)]);
-    let exact = KdTree::build(
-        &g,
-        &KdTreeOptions {
-            binned_above: usize::MAX,
-            ..KdTreeOptions::default()
-        },
-    )
-    .stats();
-    let binned = KdTree::build(&g, &KdTreeOptions::default()).stats();
+    let exact = KdTree::build(&g, &KdTreeOptions { binned_above: usize::MAX, ..KdTreeOptions::default() }).stats();
+    let binned = KdTree::build(&g, &KdTreeOptions { binned_above: 1024, ..KdTreeOptions::default() }).stats();
+    assert_ne!(binned.nodes, exact.nodes, "binning must have changed some planes");
     let ratio = binned.nodes as f64 / exact.nodes as f64;
-    assert!(
-        (0.97..1.03).contains(&ratio),
-        "{binned:?} against {exact:?}"
-    );
-    assert!(
-        (binned.mean_primitives_per_leaf - exact.mean_primitives_per_leaf).abs() < 0.05,
-        "{binned:?} against {exact:?}"
-    );
+    assert!((0.97..1.03).contains(&ratio), "{binned:?} against {exact:?}");
+    assert!((binned.mean_primitives_per_leaf - exact.mean_primitives_per_leaf).abs() < 0.05, "{binned:?} against {exact:?}");
 }
 
 /// The build does not depend on the number of threads (its top levels run in parallel).
 #[test]
 fn the_build_is_independent_of_the_thread_count() {
     let g = scenes::geometry_from_meshes(vec![scenes::lumpy_sphere(60_000)]);
+    // Nodes above `binned_above` (and 20,000 primitives) are split in parallel.
     for options in [
-        KdTreeOptions::default(),
-        KdTreeOptions {
-            binned_above: usize::MAX,
-            ..KdTreeOptions::default()
-        },
-        KdTreeOptions {
-            split: SplitMethod::SpatialMedian,
-            ..KdTreeOptions::default()
-        },
+        KdTreeOptions { binned_above: 1024, ..KdTreeOptions::default() },
+        KdTreeOptions { binned_above: usize::MAX, ..KdTreeOptions::default() },
+        KdTreeOptions { split: SplitMethod::SpatialMedian, binned_above: 1024, ..KdTreeOptions::default() },
     ] {
         let build = |threads: usize| {
             let pool = rayon::ThreadPoolBuilder::new()

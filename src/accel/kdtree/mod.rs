@@ -97,7 +97,10 @@ impl Default for KdTreeOptions {
     /// mesh and a mixed scene): traversal 25, intersection 20, empty bonus 0.9, automatic
     /// depth, SAH, watertight test, leaves at 1 primitive or fewer. Against the
     /// literature's 15 / 20 / 0.8 they trace as fast or slightly faster (within 5 %), build
-    /// about 25 % faster and use 25–45 % less memory (half the nodes).
+    /// about 25 % faster and use 25–45 % less memory (half the nodes). Binned SAH above
+    /// 65,536 primitives with 128 bins (`kd_measure binning`): on 1M triangles 4 % less build
+    /// time and the same trace time as the exact sweep; lower thresholds saved at most 7–10 %
+    /// of the build but cost the bunny 3–6 % (`turboray bench`), so smaller scenes stay exact.
     fn default() -> Self {
         Self {
             traversal_cost: 25.0,
@@ -107,7 +110,7 @@ impl Default for KdTreeOptions {
             split: SplitMethod::Sah,
             triangle_test: TriangleTest::Watertight,
             min_leaf_primitives: 1,
-            binned_above: 1024,
+            binned_above: 65_536,
             sah_bins: 128,
         }
     }
