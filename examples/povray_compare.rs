@@ -4,7 +4,8 @@
 //! Times (wall clock, and CPU time from /proc/self/stat, each the best of `--repeats`, all in
 //! this run, at 640 × 480 on 2 threads):
 //! POV-Ray's `area_light` 8 × 8 jittered, POV-Ray with `adaptive 1`, turboray's 64 shadow rays,
-//! turboray with shadow prediction (50 % and 25 % probes) and turboray with 16 shadow rays
+//! turboray with shadow prediction (50 % and 25 % probes), turboray with 24 shadow rays and 50 %
+//! prediction (to set against POV-Ray's adaptive light at equal error) and turboray with 16 shadow rays
 //! (about POV-Ray's error). POV-Ray runs as a process
 //! (`+A0.0 +AM1 +R4 -J +WT2 +FE`); turboray runs in this process (loading, build, render and
 //! writing the EXR counted). Errors: each image against a converged reference *of the same
@@ -232,6 +233,15 @@ fn main() -> Result<(), String> {
             }),
         ),
         (
+            "turboray 24 shadow rays, prediction 50 %",
+            "turbo_24_p50",
+            Setup::Turbo(Turboray {
+                samples: 24,
+                probes: 0.5,
+                seed: 0,
+            }),
+        ),
+        (
             "turboray 16 shadow rays (about POV-Ray's error)",
             "turbo_16",
             Setup::Turbo(Turboray {
@@ -347,7 +357,8 @@ fn main() -> Result<(), String> {
     for (i, label) in [
         (3, "prediction 50 %"),
         (4, "prediction 25 %"),
-        (5, "16 rays"),
+        (5, "24 rays, prediction 50 %"),
+        (6, "16 rays"),
     ] {
         let (wall, cpu) = ratio(1, i);
         let met = wall > 1.0 && errors[i] <= errors[1];
