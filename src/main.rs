@@ -36,7 +36,7 @@ struct RenderArgs {
     /// Output image (.png: 8-bit sRGB, .exr: linear float).
     #[arg(short, long, value_name = "FILE")]
     output: Option<PathBuf>,
-    /// Accelerator: list (brute force), kdtree or embree. Overrides the scene's <Accelerator>.
+    /// Accelerator: list (brute force), kdtree, embree (watertight) or embree-native (Embree's own triangles). Overrides the scene's <Accelerator>.
     #[arg(long, value_name = "KIND")]
     accel: Option<String>,
     /// Render threads (0 = all cores). Overrides the scene's `threads`.
