@@ -164,7 +164,7 @@ fn kdtree_sah_watertight_matches_list_exactly() {
 #[test]
 fn kdtree_binned_watertight_matches_list_exactly() {
     let options = KdTreeOptions { binned_above: 8, sah_bins: 5, ..KdTreeOptions::default() };
-    run_suite("kdtree-binned-watertight", true, Tolerances::default(), kdtree_with(options));
+    run_suite("kdtree-binned-watertight", Agreement::Exact, Tolerances::default(), kdtree_with(options));
 }
 
 #[test]
