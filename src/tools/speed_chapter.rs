@@ -13,6 +13,7 @@ use std::collections::hash_map::DefaultHasher;
 use std::fmt::Write as _;
 use std::hash::{Hash, Hasher};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
 
 use crate::accel::backend::Backend;
 use crate::accel::kdtree::{KdTreeOptions, SplitMethod};
@@ -20,7 +21,7 @@ use crate::accel::AcceleratorKind;
 use crate::film::Film;
 use crate::integrator::RayCounts;
 use crate::light::LightShape;
-use crate::render::{render, RenderStatistics};
+use crate::render::{render_backend, RenderStatistics};
 use crate::scene::Scene;
 
 /// The seed of every reference render (the measured renders keep the scene's seed 0), so a
@@ -282,13 +283,7 @@ impl Runner<'_, '_> {
         };
         let backend = Backend::build(setup.backing.kind, &scene.geometry, &options)?;
         let quiet = |_: usize, _: usize| {};
-        // One monomorphised render per backend, as the command line does.
-        let result = match &backend {
-            Backend::List(a) => render(scene, a, setup.threads, &quiet),
-            Backend::KdTree(a) => render(scene, a, setup.threads, &quiet),
-            #[cfg(any(feature = "embree", feature = "embree4"))]
-            Backend::Embree(a) => render(scene, a, setup.threads, &quiet),
-        };
+        let result = render_backend(scene, &backend, setup.threads, &quiet, &AtomicBool::new(false));
         result.map_err(|e| format!("cannot start the render threads: {e}"))
     }
 
