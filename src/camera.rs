@@ -77,9 +77,9 @@ impl Camera {
         match self.lens {
             Some(lens) if lens.radius > 0.0 => {
                 let focus = self.position + direction * (lens.focus_distance / direction.dot(self.forward));
-                let alpha = std::f32::consts::TAU * lens_sample.x;
+                let (sin, cos) = crate::sampling::warp::sin_cos_turns(lens_sample.x);
                 let d = lens.radius * lens_sample.y.sqrt();
-                let origin = self.position + d * alpha.sin() * self.right + d * alpha.cos() * self.up;
+                let origin = self.position + d * sin * self.right + d * cos * self.up;
                 Ray::new(origin, (focus - origin).normalize())
             }
             _ => Ray::new(self.position, direction),

@@ -3,7 +3,7 @@
 
 use glam::{Vec2, Vec3};
 use turboray::light::{Light, LightShape};
-use turboray::sampling::warp::{centred_square, grid_shape, jittered_grid, permute, uniform_disc, Shutter};
+use turboray::sampling::warp::{centred_square, grid_shape, jittered_grid, permute, sin_cos_turns, uniform_disc, Shutter};
 use turboray::sampling::SampleKey;
 
 /// The chi-square critical value for `df` degrees of freedom at significance 1e-3
@@ -71,6 +71,23 @@ fn the_disc_warp_is_uniform_over_the_disc() {
         counts[ring * 16 + sector] += 1;
     }
     assert_uniform(&counts, "disc");
+}
+
+#[test]
+fn sin_cos_turns_is_within_2e7_of_the_exact_values_over_a_turn() {
+    // Every multiple of 2^-20 in [0, 1], quarter turns and their neighbours included.
+    let mut worst = 0.0f64;
+    for i in 0..=(1u32 << 20) {
+        let x = i as f32 / (1u32 << 20) as f32;
+        let (sin, cos) = sin_cos_turns(x);
+        let angle = std::f64::consts::TAU * f64::from(x);
+        worst = worst.max((f64::from(sin) - angle.sin()).abs()).max((f64::from(cos) - angle.cos()).abs());
+    }
+    assert!(worst < 2e-7, "largest error {worst:e}");
+    assert_eq!(sin_cos_turns(0.0), (0.0, 1.0));
+    assert_eq!(sin_cos_turns(0.25), (1.0, 0.0));
+    assert_eq!(sin_cos_turns(0.5).1, -1.0);
+    assert_eq!(sin_cos_turns(1.0), (0.0, 1.0));
 }
 
 #[test]

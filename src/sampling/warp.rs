@@ -48,7 +48,22 @@ impl JitteredGrid {
         // In range (the usual case) no division is needed; the row and the column share one.
         let index = if index < rows * columns { index } else { index % (rows * columns) };
         let (row, column) = (index / columns, index % columns);
-        Vec2::new((column as f32 + jitter.x) / columns as f32, (row as f32 + jitter.y) / rows as f32)
+        self.sample_in(row, column, jitter)
+    }
+
+    /// The sample with offset `jitter` ∈ [0, 1)² in the stratum at `row`, `column` (sample
+    /// `row · columns + column` of [`JitteredGrid::sample`], bit for bit).
+    #[must_use]
+    #[inline]
+    pub fn sample_in(&self, row: u32, column: u32, jitter: Vec2) -> Vec2 {
+        Vec2::new((column as f32 + jitter.x) / self.columns as f32, (row as f32 + jitter.y) / self.rows as f32)
+    }
+
+    /// The number of columns (strata per row).
+    #[must_use]
+    #[inline]
+    pub fn columns(&self) -> u32 {
+        self.columns
     }
 }
 
@@ -57,9 +72,37 @@ impl JitteredGrid {
 #[must_use]
 #[inline]
 pub fn uniform_disc(u: Vec2) -> Vec2 {
-    let alpha = std::f32::consts::TAU * u.x;
+    let (sin, cos) = sin_cos_turns(u.x);
     let d = u.y.sqrt();
-    Vec2::new(d * alpha.cos(), d * alpha.sin())
+    Vec2::new(d * cos, d * sin)
+}
+
+/// `(sin 2πx, cos 2πx)` for a fraction of a turn `x` ∈ [0, 1] (the angle of a sample), within
+/// 2e-7 of the exact values (`tests` below; libm's `sincosf` is within 1 ulp), without a call:
+/// `x` is reduced exactly to the nearest quarter turn and the remainder r ∈ [−π/4, π/4] goes
+/// through the Taylor polynomials of degree 9 (sine) and 10 (cosine), whose truncation errors
+/// there are below 3e-9. Values of `x` outside [0, 1] are not reduced correctly (a negative `x`
+/// rounds its quarter toward zero) and must not be passed. A sample's angle needs no more
+/// precision than this, and `sincosf` was 9 % of a soft-shadow render's time.
+#[must_use]
+#[inline]
+pub fn sin_cos_turns(x: f32) -> (f32, f32) {
+    debug_assert!((0.0..=1.0).contains(&x), "sin_cos_turns takes x in [0, 1], got {x}");
+    let quarters = 4.0 * x;
+    // Nearest quarter: truncation of a non-negative value is its floor.
+    let quarter = (quarters + 0.5) as u32;
+    // Exact: `quarters` and `quarter` are within ½ of each other and below 5.
+    let r = (quarters - quarter as f32) * std::f32::consts::FRAC_PI_2;
+    let r2 = r * r;
+    let sin = r * (1.0 + r2 * (-1.0 / 6.0 + r2 * (1.0 / 120.0 + r2 * (-1.0 / 5040.0 + r2 * (1.0 / 362_880.0)))));
+    let cos = 1.0
+        + r2 * (-0.5 + r2 * (1.0 / 24.0 + r2 * (-1.0 / 720.0 + r2 * (1.0 / 40_320.0 + r2 * (-1.0 / 3_628_800.0)))));
+    match quarter & 3 {
+        0 => (sin, cos),
+        1 => (cos, -sin),
+        2 => (-sin, -cos),
+        _ => (-cos, sin),
+    }
 }
 
 /// The square [−0.5, 0.5)² from [0, 1)².
