@@ -1,13 +1,12 @@
 //! Whitted ray tracing (algorithms.md §1), written once, generic over the accelerator.
 
-use glam::Vec3;
-
-use glam::Vec2;
+use arrayvec::ArrayVec;
+use glam::{Vec2, Vec3};
 
 use crate::accel::Accelerator;
 use crate::geometry::SurfacePoint;
 use crate::material::Material;
-use crate::math::{spawn_ray, spawn_ray_to, Ray};
+use crate::math::{spawn_ray, spawn_ray_to, Ray, ShadowRayOrigins};
 use crate::sampling::warp::{centred_square, jittered_grid, JitteredGrid};
 use crate::sampling::SampleKey;
 use crate::scene::Scene;
@@ -113,6 +112,86 @@ fn bundle_direction(p: Vec3, dispersion: f32, index: u32, n: u32, key: &SampleKe
     p
 }
 
+/// Shadow rays of one bundle toward one light, traced in chunks of up to
+/// [`ShadowBatch::CHUNK`]: the sample points and unshadowed terms of a chunk are computed
+/// first, in a loop without calls, so that the processor overlaps consecutive samples; then
+/// the chunk's rays go to [`Accelerator::occluded_bundle`] together. The sum is taken in
+/// sample order, as a one-by-one loop would.
+struct ShadowBatch<'o> {
+    origins: &'o ShadowRayOrigins,
+    /// The light's bounding ball, which holds every target.
+    light: (Vec3, f32),
+    pending: ArrayVec<(Vec3, Vec3), { ShadowBatch::CHUNK }>,
+    /// The unshadowed terms of the visible samples so far.
+    sum: Vec3,
+    lit: u32,
+    blocked: u32,
+}
+
+impl<'o> ShadowBatch<'o> {
+    const CHUNK: usize = 64;
+
+    fn new(origins: &'o ShadowRayOrigins, light: (Vec3, f32)) -> Self {
+        Self { origins, light, pending: ArrayVec::new(), sum: Vec3::ZERO, lit: 0, blocked: 0 }
+    }
+
+    /// Queues the shadow ray to `target`, whose unshadowed term is `term`.
+    #[inline]
+    fn push(&mut self, target: Vec3, term: Vec3, counts: &mut RayCounts, accelerator: &impl Accelerator) {
+        self.pending.push((target, term));
+        if self.pending.is_full() {
+            self.flush(counts, accelerator);
+        }
+    }
+
+    /// Traces every queued ray.
+    fn flush(&mut self, counts: &mut RayCounts, accelerator: &impl Accelerator) {
+        if self.pending.is_empty() {
+            return;
+        }
+        counts.shadow += self.pending.len() as u64;
+        let rays: ArrayVec<Ray, { ShadowBatch::CHUNK }> = self.pending.iter().map(|&(t, _)| self.origins.ray_to(t)).collect();
+        let mut occluded = [false; ShadowBatch::CHUNK];
+        accelerator.occluded_bundle(&rays, self.light, &mut occluded);
+        for (&(_, term), &blocked) in self.pending.iter().zip(&occluded) {
+            if blocked {
+                self.blocked += 1;
+            } else {
+                self.lit += 1;
+                self.sum += term;
+            }
+        }
+        self.pending.clear();
+    }
+}
+
+/// Calls `body(i, row, column)` for each sample `i` of an `n`-sample bundle on `grid`, in
+/// order, that is a probe (`probes`) or is not one (`!probes`), with its stratum. The first
+/// `probe_count` of every `n` consecutive multiples of `probe_count` (mod `n`) are the probes:
+/// sample `i` is one when `(i · probe_count) mod n < probe_count`, which spreads them evenly
+/// over the strata; with `probe_count == n` every sample is a probe. Rows, columns and that
+/// phase advance without a division.
+#[inline]
+fn for_each_stratum(grid: JitteredGrid, n: u32, probe_count: u32, probes: bool, mut body: impl FnMut(u32, u32, u32)) {
+    debug_assert!(probe_count >= 1 && probe_count <= n);
+    let columns = grid.columns();
+    let (mut row, mut column, mut phase) = (0u32, 0u32, 0u32);
+    for i in 0..n {
+        if (probe_count == n || phase < probe_count) == probes {
+            body(i, row, column);
+        }
+        column += 1;
+        if column == columns {
+            column = 0;
+            row += 1;
+        }
+        phase += probe_count;
+        if phase >= n {
+            phase -= n;
+        }
+    }
+}
+
 impl<'a, A: Accelerator> Integrator<'a, A> {
     #[must_use]
     pub fn new(scene: &'a Scene, accelerator: &'a A) -> Self {
@@ -167,58 +246,56 @@ impl<'a, A: Accelerator> Integrator<'a, A> {
                 }
                 Some(c)
             };
-            let visible = |target: Vec3, counts: &mut RayCounts| -> bool {
-                counts.shadow += 1;
-                !self.accelerator.occluded(&spawn_ray_to(s.point, geometric_normal, s.magnitude, target, time))
-            };
             if !light.is_area() {
                 let target = light.center(time);
                 if let Some(c) = unshadowed(target) {
-                    if visible(target, counts) {
+                    counts.shadow += 1;
+                    let ray = spawn_ray_to(s.point, geometric_normal, s.magnitude, target, time);
+                    if !self.accelerator.occluded(&ray) {
                         color += light.color * c;
                     }
                 }
                 continue;
             }
             let n = light.samples;
-            // The light's axes and the grid's shape, once per bundle.
+            // The light's axes, the grid's shape and the rays' origins, once per bundle.
             let (sampler, grid) = (light.sampler(s.point, time), JitteredGrid::new(n));
-            let target = |i: u32| {
+            let origins = ShadowRayOrigins::new(s.point, geometric_normal, s.magnitude, time);
+            let target = |i: u32, row: u32, column: u32| {
                 let k = key.child(STREAM_SHADOW + j as u32, i);
-                sampler.point(grid.sample(i, Vec2::new(k.get(0), k.get(1))))
+                sampler.point(grid.sample_in(row, column, Vec2::new(k.get(0), k.get(1))))
             };
-            let mut sum = Vec3::ZERO;
             // Shadow prediction: a fraction of the bundle, spread evenly over the strata, goes
             // first; if those that could be blocked all agree, the rest is not traced.
             let probe_count = if probes > 0.0 { ((probes * n as f32).round() as u32).clamp(1, n) } else { n };
-            let is_probe = |i: u32| probe_count == n || (i * probe_count) % n < probe_count;
-            let (mut lit, mut blocked) = (0u32, 0u32);
-            for i in (0..n).filter(|&i| is_probe(i)) {
-                let t = target(i);
+            let mut batch = ShadowBatch::new(&origins, sampler.bounding_ball());
+            for_each_stratum(grid, n, probe_count, true, |i, row, column| {
+                let t = target(i, row, column);
                 if let Some(c) = unshadowed(t) {
-                    if visible(t, counts) {
-                        lit += 1;
-                        sum += c;
-                    } else {
-                        blocked += 1;
-                    }
+                    batch.push(t, c, counts, self.accelerator);
                 }
-            }
+            });
+            batch.flush(counts, self.accelerator);
             if probe_count < n {
-                let all_lit = blocked == 0 && lit > 0;
-                let all_blocked = lit == 0 && blocked > 0;
-                for i in (0..n).filter(|&i| !is_probe(i)) {
-                    if all_blocked {
-                        break;
-                    }
-                    let t = target(i);
-                    if let Some(c) = unshadowed(t) {
-                        if all_lit || visible(t, counts) {
-                            sum += c;
-                        }
-                    }
+                if batch.blocked == 0 && batch.lit > 0 {
+                    // Lit: the probes' own average is the light's unshadowed term; the other
+                    // sample points, which would only refine that smooth term, are skipped.
+                    color += light.color * batch.sum / probe_count as f32;
+                    continue;
                 }
+                if batch.lit == 0 && batch.blocked > 0 {
+                    // In shadow.
+                    continue;
+                }
+                for_each_stratum(grid, n, probe_count, false, |i, row, column| {
+                    let t = target(i, row, column);
+                    if let Some(c) = unshadowed(t) {
+                        batch.push(t, c, counts, self.accelerator);
+                    }
+                });
+                batch.flush(counts, self.accelerator);
             }
+            let sum = batch.sum;
             color += light.color * sum / n as f32;
         }
         color

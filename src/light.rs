@@ -103,6 +103,21 @@ pub struct LightSampler {
 }
 
 impl LightSampler {
+    /// A ball (centre, radius) holding every point [`LightSampler::point`] returns (up to
+    /// rounding).
+    #[must_use]
+    #[inline]
+    pub fn bounding_ball(&self) -> (Vec3, f32) {
+        match self.shape {
+            LightShape::Point => (self.center, 0.0),
+            LightShape::Sphere { radius } => (self.center, radius),
+            LightShape::Square { size } => (self.center, size * std::f32::consts::FRAC_1_SQRT_2),
+            LightShape::Rectangle { corner, edge_x, edge_y } => {
+                (corner + 0.5 * (edge_x + edge_y), 0.5 * (edge_x + edge_y).length().max((edge_x - edge_y).length()))
+            }
+        }
+    }
+
     /// The point of the light's area for the sample `u` ∈ [0, 1)² (see [`Light::sample_point`]).
     #[must_use]
     #[inline]

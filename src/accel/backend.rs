@@ -6,7 +6,7 @@ use crate::accel::list::ListAccelerator;
 use crate::accel::motion::WithMotion;
 use crate::accel::{Accelerator, AcceleratorKind};
 use crate::geometry::{Geometry, Hit};
-use crate::math::Ray;
+use crate::math::{Ray, Vec3};
 
 /// A built backend of any kind. Moving objects are handled by [`WithMotion`] in the kd-tree
 /// and Embree; the list backend tests them itself.
@@ -76,6 +76,15 @@ impl Accelerator for Backend<'_> {
             Backend::KdTree(a) => a.occluded(ray),
             #[cfg(any(feature = "embree", feature = "embree4"))]
             Backend::Embree(a) => a.occluded(ray),
+        }
+    }
+
+    fn occluded_bundle(&self, rays: &[Ray], light: (Vec3, f32), occluded: &mut [bool]) {
+        match self {
+            Backend::List(a) => a.occluded_bundle(rays, light, occluded),
+            Backend::KdTree(a) => a.occluded_bundle(rays, light, occluded),
+            #[cfg(any(feature = "embree", feature = "embree4"))]
+            Backend::Embree(a) => a.occluded_bundle(rays, light, occluded),
         }
     }
 }

@@ -15,7 +15,7 @@ pub mod motion;
 pub mod testscenes;
 
 pub use crate::geometry::{Hit, PrimitiveId};
-use crate::math::Ray;
+use crate::math::{Ray, Vec3};
 
 /// Answers the two ray queries the integrator asks. Implementations must agree on every hit.
 pub trait Accelerator: Send + Sync {
@@ -23,6 +23,25 @@ pub trait Accelerator: Send + Sync {
     fn intersect(&self, ray: &Ray) -> Option<Hit>;
     /// Any hit with t in (ray.t_min, ray.t_max), at ray.time: for shadow rays.
     fn occluded(&self, ray: &Ray) -> bool;
+
+    /// [`Accelerator::occluded`] for each ray of a shadow bundle, into `occluded[i]`. The
+    /// rays are those of one bundle toward a light: every ray's segment, from
+    /// `origin + t_min·direction` to `origin + t_max·direction` with 0 ≤ t_min ≤ t_max ≤ 1,
+    /// lies in the convex hull of the rays' origins and the ball `light` (centre, radius), so
+    /// a backend may first find the few primitives in that hull and test only those. The
+    /// answers are `self.occluded(&rays[i])`, except that a backend may refuse a triangle's
+    /// hit when the ray's segment does not cross the triangle's plane (exactly, in double
+    /// precision): such a hit is rounding, typically the surface the ray leaves. The default
+    /// asks [`Accelerator::occluded`] ray by ray.
+    ///
+    /// # Panics
+    /// When `occluded` is shorter than `rays`.
+    fn occluded_bundle(&self, rays: &[Ray], light: (Vec3, f32), occluded: &mut [bool]) {
+        let _ = light;
+        for (ray, out) in rays.iter().zip(&mut occluded[..rays.len()]) {
+            *out = self.occluded(ray);
+        }
+    }
 }
 
 /// The backends the program knows, by their command-line names.

@@ -10,7 +10,7 @@
 
 use crate::accel::Accelerator;
 use crate::geometry::{Geometry, Hit, Mesh, Motion, PrimitiveId, Shape};
-use crate::math::{Aabb, Ray};
+use crate::math::{Aabb, Ray, Vec3};
 
 /// One moving object: its index in the scene, its motion, its bounds over the shutter, and a
 /// backend over its shape in object space.
@@ -112,5 +112,13 @@ impl<A: Accelerator> Accelerator for WithMotion<A> {
     fn occluded(&self, ray: &Ray) -> bool {
         self.static_part.occluded(ray)
             || self.moving.iter().any(|m| Self::may_hit(m, ray) && m.inner.occluded(&Self::local_ray(m, ray)))
+    }
+
+    fn occluded_bundle(&self, rays: &[Ray], light: (Vec3, f32), occluded: &mut [bool]) {
+        self.static_part.occluded_bundle(rays, light, occluded);
+        for (ray, out) in rays.iter().zip(occluded.iter_mut()) {
+            *out = *out
+                || self.moving.iter().any(|m| Self::may_hit(m, ray) && m.inner.occluded(&Self::local_ray(m, ray)));
+        }
     }
 }

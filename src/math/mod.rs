@@ -6,7 +6,7 @@ mod ray;
 mod transform;
 
 pub use aabb::Aabb;
-pub use offset::{offset_ray_origin, spawn_ray, spawn_ray_to};
+pub use offset::{offset_ray_origin, spawn_ray, spawn_ray_to, ShadowRayOrigins};
 pub use ray::Ray;
 pub use transform::RigidTransform;
 

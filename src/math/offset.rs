@@ -50,5 +50,45 @@ pub fn spawn_ray(p: Vec3, geometric_normal: Vec3, magnitude: f32, direction: Vec
 pub fn spawn_ray_to(p: Vec3, geometric_normal: Vec3, magnitude: f32, target: Vec3, time: f32) -> Ray {
     let n = if (target - p).dot(geometric_normal) < 0.0 { -geometric_normal } else { geometric_normal };
     let origin = offset_ray_origin(p, n, magnitude);
+    shadow_ray(origin, target, time)
+}
+
+/// The shadow ray from an offset `origin` to `target` ([`spawn_ray_to`]).
+#[inline]
+fn shadow_ray(origin: Vec3, target: Vec3, time: f32) -> Ray {
     Ray { origin, direction: target - origin, t_min: 0.0, t_max: 1.0 - 1e-4, time }
+}
+
+/// The shadow rays of a whole bundle leaving one surface point: both offset origins (one per
+/// side of the surface) computed once, so that [`ShadowRayOrigins::ray_to`] equals
+/// [`spawn_ray_to`] bit for bit at a fraction of its cost.
+#[derive(Clone, Copy, Debug)]
+pub struct ShadowRayOrigins {
+    point: Vec3,
+    geometric_normal: Vec3,
+    front: Vec3,
+    back: Vec3,
+    time: f32,
+}
+
+impl ShadowRayOrigins {
+    #[must_use]
+    #[inline]
+    pub fn new(p: Vec3, geometric_normal: Vec3, magnitude: f32, time: f32) -> Self {
+        Self {
+            point: p,
+            geometric_normal,
+            front: offset_ray_origin(p, geometric_normal, magnitude),
+            back: offset_ray_origin(p, -geometric_normal, magnitude),
+            time,
+        }
+    }
+
+    /// `spawn_ray_to(p, geometric_normal, magnitude, target, time)`.
+    #[must_use]
+    #[inline]
+    pub fn ray_to(&self, target: Vec3) -> Ray {
+        let back = (target - self.point).dot(self.geometric_normal) < 0.0;
+        shadow_ray(if back { self.back } else { self.front }, target, self.time)
+    }
 }

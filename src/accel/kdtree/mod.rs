@@ -17,6 +17,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 mod build;
+mod bundle;
 mod node;
 mod traverse;
 
@@ -574,6 +575,10 @@ impl Accelerator for KdTree {
                 .search::<true>(ray, |slot, r| triangle::intersect_projection(r, &self.projection[slot]))
                 .is_some(),
         }
+    }
+
+    fn occluded_bundle(&self, rays: &[Ray], light: (Vec3, f32), occluded: &mut [bool]) {
+        self.occluded_bundle_impl(rays, light, occluded);
     }
 }
 

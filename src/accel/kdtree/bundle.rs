@@ -1,0 +1,266 @@
+//! Shadow bundles ([`Accelerator::occluded_bundle`](crate::accel::Accelerator::occluded_bundle)):
+//! the rays of a soft shadow all run from (nearly) one point to one light, so they all lie in
+//! the convex hull of a small ball around their origins and the light's ball. One walk down
+//! the tree collects the few primitives that may meet that hull; each ray is then tested
+//! against those alone, with the exact tests the traversal uses. Most bundles meet no
+//! primitive at all; when the hull holds too many (a light seen through a dense mesh) the
+//! rays are traced one by one.
+//!
+//! The culls by distance are conservative by a relative margin of 1e-4 of the numbers
+//! involved, far above the rounding of the exact tests. The cull by a triangle's plane is
+//! exact (up to double-precision rounding and the rounding of the rays' end points): a
+//! segment that stays on one side of the plane cannot meet the triangle, so the hits a
+//! single-precision test reports there (a ray re-hitting, through rounding, the surface it
+//! leaves) are refused. Apart from those, the answers are [`KdTree::occluded`]'s, ray for
+//! ray (`tests/shadow_bundles.rs`).
+//!
+//! [`KdTree::occluded`]: crate::accel::Accelerator::occluded
+
+use arrayvec::ArrayVec;
+use glam::{DVec3, Vec3};
+
+use super::{KdTree, MovingRayCache, TriangleTest, MAX_DEPTH};
+use crate::geometry::triangle::{self, WatertightRay};
+use crate::math::{Aabb, Ray};
+
+/// Bundles smaller than this are traced ray by ray: the walk would cost more than it saves.
+const MINIMUM_RAYS: usize = 4;
+/// At most this many candidate primitives; a bundle that meets more is traced ray by ray.
+const MAXIMUM_CANDIDATES: usize = 12;
+/// At most this many nodes visited by the walk before giving up on the bundle.
+const MAXIMUM_NODES: usize = 96;
+/// Relative margin of the culls by distance.
+const MARGIN: f64 = 1e-4;
+/// Relative margin of the cull by a triangle's plane (see [`Hull::triangle_plane`]): the
+/// rounding of a ray's end point (`origin + t·direction` with `direction` rounded), a few
+/// units of single-precision rounding of the coordinates.
+const ENDPOINT_MARGIN: f64 = 1e-6;
+
+/// A triangle's plane, `normal · x = offset` with a unit normal (zero for a degenerate
+/// triangle, which no segment is then said to miss).
+#[derive(Clone, Copy, Debug)]
+struct Plane {
+    normal: DVec3,
+    offset: f64,
+}
+
+impl Plane {
+    const NONE: Plane = Plane { normal: DVec3::ZERO, offset: 0.0 };
+
+    fn distance(&self, p: DVec3) -> f64 {
+        self.normal.dot(p) - self.offset
+    }
+
+    /// Whether the segment of `ray` (t in [t_min, t_max]) stays strictly on one side of the
+    /// plane, by more than the double-precision rounding of the test.
+    fn misses(&self, ray: &Ray) -> bool {
+        let (origin, direction) = (ray.origin.as_dvec3(), ray.direction.as_dvec3());
+        let start = origin + direction * f64::from(ray.t_min);
+        let end = origin + direction * f64::from(ray.t_max.min(f32::MAX));
+        let (d0, d1) = (self.distance(start), self.distance(end));
+        let rounding = 1e-9 * (self.offset.abs() + start.abs().max_element() + end.abs().max_element());
+        (d0 > rounding && d1 > rounding) || (d0 < -rounding && d1 < -rounding)
+    }
+}
+
+/// The convex hull of the balls (`a`, `radius_a`) and (`b`, `radius_b`), in double precision:
+/// the union of the balls whose centres and radii interpolate linearly between the two.
+struct Hull {
+    a: DVec3,
+    radius_a: f64,
+    /// Unit vector from `a` to `b`.
+    axis: DVec3,
+    length: f64,
+    /// (radius_b − radius_a) / length, in (−1, 1).
+    slope: f64,
+    /// `1 / √(1 − slope²)`.
+    secant: f64,
+    /// Absolute margin of the culls by distance.
+    margin: f64,
+    /// Absolute margin of the cull by a plane.
+    endpoint_margin: f64,
+}
+
+impl Hull {
+    /// The hull, or `None` when one ball is not clearly outside the other (a surface point
+    /// inside or against the light: no narrow hull to exploit).
+    fn new(a: Vec3, radius_a: f32, b: Vec3, radius_b: f32) -> Option<Self> {
+        let (a, b) = (a.as_dvec3(), b.as_dvec3());
+        let (radius_a, radius_b) = (f64::from(radius_a), f64::from(radius_b));
+        let length = (b - a).length();
+        let slope = (radius_b - radius_a) / length;
+        if !(length.is_finite() && slope.abs() < 0.999) {
+            return None;
+        }
+        let scale = a.abs().max_element().max(b.abs().max_element()) + length + radius_a + radius_b;
+        Some(Self {
+            a,
+            radius_a,
+            axis: (b - a) / length,
+            length,
+            slope,
+            secant: 1.0 / (1.0 - slope * slope).sqrt(),
+            margin: MARGIN * scale,
+            endpoint_margin: ENDPOINT_MARGIN * scale,
+        })
+    }
+
+    /// Whether the ball (`center`, `radius`) may come within the margin of the hull.
+    ///
+    /// The distance from `center` to the interpolated ball at `x` along the axis,
+    /// `f(x) = √(h² + (x − s)²) − radius_a − slope·x` (with `s`, `h` the axial and radial
+    /// coordinates of `center`), is convex; its minimum over [0, length] is at the clamped
+    /// stationary point `x = s + slope·h / √(1 − slope²)`.
+    fn may_touch_ball(&self, center: DVec3, radius: f64) -> bool {
+        let v = center - self.a;
+        let s = v.dot(self.axis);
+        let h = (v.length_squared() - s * s).max(0.0).sqrt();
+        let x = (s + self.slope * h * self.secant).clamp(0.0, self.length);
+        let distance = (h * h + (x - s) * (x - s)).sqrt() - self.radius_a - self.slope * x;
+        distance <= radius + self.margin * (1.0 + radius / self.length)
+    }
+
+    /// Whether the triangle may meet the hull: its bounding ball comes within the margin of
+    /// the hull, and the hull is not wholly on one side of its plane (a convex hull of two
+    /// balls is on one side exactly when both balls are). The plane test is exact up to the
+    /// double-precision rounding of the plane and the rounding of the rays' directions (a
+    /// relative [`ENDPOINT_MARGIN`]): a segment that does not cross the plane cannot meet the
+    /// triangle, whatever a single-precision test computes for it (the hits it reports there
+    /// are its own rounding, such as a ray re-hitting the surface it leaves). Returns the
+    /// plane when the triangle stays a candidate.
+    fn triangle_plane(&self, corners: [Vec3; 3]) -> Option<Plane> {
+        let [a, b, c] = corners.map(|p| p.as_dvec3());
+        let centroid = (a + b + c) / 3.0;
+        let radius = (a - centroid).length().max((b - centroid).length()).max((c - centroid).length());
+        if !self.may_touch_ball(centroid, radius) {
+            return None;
+        }
+        let normal = (b - a).cross(c - a);
+        let normal_length = normal.length();
+        if !(normal_length > 0.0 && normal_length.is_finite()) {
+            return Some(Plane::NONE);
+        }
+        let plane = Plane { normal: normal / normal_length, offset: (normal / normal_length).dot(a) };
+        let b_center = self.a + self.axis * self.length;
+        let radius_b = self.radius_a + self.slope * self.length;
+        let (da, db) = (plane.distance(self.a), plane.distance(b_center));
+        let margin = self.endpoint_margin;
+        let above = da - self.radius_a > margin && db - radius_b > margin;
+        let below = da + self.radius_a < -margin && db + radius_b < -margin;
+        (!(above || below)).then_some(plane)
+    }
+
+    /// Whether the box may come within the margin of the hull (by its bounding ball).
+    fn may_touch_box(&self, cell: &Aabb) -> bool {
+        let (min, max) = (cell.min.as_dvec3(), cell.max.as_dvec3());
+        self.may_touch_ball((min + max) * 0.5, (max - min).length() * 0.5)
+    }
+}
+
+impl KdTree {
+    /// The slots of the primitives that may touch `hull`, or `None` when there are more than
+    /// [`MAXIMUM_CANDIDATES`] or the walk visits more than [`MAXIMUM_NODES`] nodes.
+    fn bundle_candidates(&self, hull: &Hull) -> Option<ArrayVec<(u32, Plane), MAXIMUM_CANDIDATES>> {
+        let mut candidates = ArrayVec::new();
+        if self.nodes.is_empty() || !hull.may_touch_box(&self.bounds) {
+            return Some(candidates);
+        }
+        let mut stack: ArrayVec<(u32, Aabb), { MAX_DEPTH + 4 }> = ArrayVec::new();
+        stack.push((0, self.bounds));
+        let mut visited = 0usize;
+        let triangle_count = self.corners.len();
+        while let Some((index, cell)) = stack.pop() {
+            visited += 1;
+            if visited > MAXIMUM_NODES {
+                return None;
+            }
+            let node = self.nodes[index as usize];
+            if !node.is_leaf() {
+                let (axis, split) = (node.axis(), node.split());
+                let (mut below, mut above) = (cell, cell);
+                below.max[axis] = split;
+                above.min[axis] = split;
+                for (child, child_cell) in [(node.right_child(), above), (index as usize + 1, below)] {
+                    if hull.may_touch_box(&child_cell) {
+                        stack.push((child as u32, child_cell));
+                    }
+                }
+                continue;
+            }
+            let offset = node.primitive_offset();
+            for &slot in &self.references[offset..offset + node.primitive_count()] {
+                if candidates.iter().any(|&(c, _)| c == slot) {
+                    continue;
+                }
+                let s = slot as usize;
+                let candidate = if s < triangle_count {
+                    hull.triangle_plane(self.corners[s])
+                } else if s - triangle_count < self.spheres.len() {
+                    let (center, radius) = self.spheres[s - triangle_count];
+                    hull.may_touch_ball(center.as_dvec3(), f64::from(radius)).then_some(Plane::NONE)
+                } else {
+                    // A moving primitive: its box over the shutter interval.
+                    let (_, _, bounds) = self.moving[s - triangle_count - self.spheres.len()];
+                    hull.may_touch_box(&bounds).then_some(Plane::NONE)
+                };
+                if let Some(plane) = candidate {
+                    if candidates.try_push((slot, plane)).is_err() {
+                        return None;
+                    }
+                }
+            }
+        }
+        Some(candidates)
+    }
+
+    /// Whether one of the primitives in `candidates` blocks `ray`, by the tests of
+    /// [`KdTree::search`]; a triangle whose plane the ray's segment does not cross is not
+    /// tested (see [`Hull::triangle_plane`]).
+    fn occluded_among(&self, ray: &Ray, candidates: &[(u32, Plane)]) -> bool {
+        if !(ray.t_min < ray.t_max) {
+            return false;
+        }
+        let watertight = WatertightRay::new(ray.direction);
+        let mut moving_cache = MovingRayCache::EMPTY;
+        candidates.iter().any(|&(slot, plane)| {
+            let s = slot as usize;
+            if s < self.corners.len() {
+                if plane.misses(ray) {
+                    return false;
+                }
+                match self.options.triangle_test {
+                    TriangleTest::Watertight => {
+                        let [a, b, c] = self.corners[s];
+                        triangle::intersect_watertight_prepared(ray, &watertight, a, b, c).is_some()
+                    }
+                    TriangleTest::Projection => triangle::intersect_projection(ray, &self.projection[s]).is_some(),
+                }
+            } else {
+                self.intersect_other(s, ray, &mut moving_cache).0.is_some()
+            }
+        })
+    }
+
+    /// [`Accelerator::occluded_bundle`](crate::accel::Accelerator::occluded_bundle) for the
+    /// kd-tree: see the module documentation.
+    pub(super) fn occluded_bundle_impl(&self, rays: &[Ray], light: (Vec3, f32), occluded: &mut [bool]) {
+        let occluded = &mut occluded[..rays.len()];
+        let trace_each = |occluded: &mut [bool]| {
+            for (ray, out) in rays.iter().zip(occluded.iter_mut()) {
+                *out = crate::accel::Accelerator::occluded(self, ray);
+            }
+        };
+        if rays.len() < MINIMUM_RAYS {
+            return trace_each(occluded);
+        }
+        let origin = rays[0].origin;
+        let spread = rays.iter().map(|r| (r.origin - origin).length()).fold(0.0f32, f32::max);
+        let candidates = Hull::new(origin, spread, light.0, light.1).and_then(|hull| self.bundle_candidates(&hull));
+        let Some(candidates) = candidates else {
+            return trace_each(occluded);
+        };
+        for (ray, out) in rays.iter().zip(occluded.iter_mut()) {
+            *out = !candidates.is_empty() && self.occluded_among(ray, &candidates);
+        }
+    }
+}
