@@ -166,28 +166,32 @@ impl<'o> ShadowBatch<'o> {
 }
 
 /// Calls `body(i, row, column)` for each sample `i` of an `n`-sample bundle on `grid`, in
-/// order, that is a probe (`probes`) or is not one (`!probes`), with its stratum. The first
-/// `probe_count` of every `n` consecutive multiples of `probe_count` (mod `n`) are the probes:
-/// sample `i` is one when `(i · probe_count) mod n < probe_count`, which spreads them evenly
-/// over the strata; with `probe_count == n` every sample is a probe. Rows, columns and that
-/// phase advance without a division.
+/// order, that is a probe (`probes`) or is not one (`!probes`), with its stratum. With
+/// `probe_count == n` every sample is a probe. Otherwise the strata are renumbered with each
+/// row's columns rotated by the row's index, `k = row · columns + (column + row) mod columns`,
+/// and stratum `k` is a probe when `(k · probe_count) mod n < probe_count`: `probe_count` of
+/// every `n` consecutive strata, and, by the rotation, no two rows' probes in the same
+/// columns (half the strata make a checkerboard; an eighth, a diagonal). Without it the
+/// probes of every row would share columns, which the disc's polar warp maps to the same
+/// sectors of the light.
 #[inline]
 fn for_each_stratum(grid: JitteredGrid, n: u32, probe_count: u32, probes: bool, mut body: impl FnMut(u32, u32, u32)) {
     debug_assert!(probe_count >= 1 && probe_count <= n);
     let columns = grid.columns();
-    let (mut row, mut column, mut phase) = (0u32, 0u32, 0u32);
+    let (mut row, mut column) = (0u32, 0u32);
     for i in 0..n {
-        if (probe_count == n || phase < probe_count) == probes {
+        let is_probe = probe_count == n || {
+            // `row < rows ≤ columns`, so one subtraction reduces `column + row`.
+            let rotated = if column + row >= columns { column + row - columns } else { column + row };
+            (u64::from(row * columns + rotated) * u64::from(probe_count) % u64::from(n)) < u64::from(probe_count)
+        };
+        if is_probe == probes {
             body(i, row, column);
         }
         column += 1;
         if column == columns {
             column = 0;
             row += 1;
-        }
-        phase += probe_count;
-        if phase >= n {
-            phase -= n;
         }
     }
 }
@@ -278,9 +282,14 @@ impl<'a, A: Accelerator> Integrator<'a, A> {
             batch.flush(counts, self.accelerator);
             if probe_count < n {
                 if batch.blocked == 0 && batch.lit > 0 {
-                    // Lit: the probes' own average is the light's unshadowed term; the other
-                    // sample points, which would only refine that smooth term, are skipped.
-                    color += light.color * batch.sum / probe_count as f32;
+                    // Lit: every other sample point counts as visible, untraced (its terms are
+                    // still averaged: only visibility is predicted).
+                    for_each_stratum(grid, n, probe_count, false, |i, row, column| {
+                        if let Some(c) = unshadowed(target(i, row, column)) {
+                            batch.sum += c;
+                        }
+                    });
+                    color += light.color * batch.sum / n as f32;
                     continue;
                 }
                 if batch.lit == 0 && batch.blocked > 0 {
@@ -416,5 +425,44 @@ impl<'a, A: Accelerator> Integrator<'a, A> {
             }
         }
         color
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The probes of [`for_each_stratum`]: `probe_count` strata, the rest their complement,
+    /// in every row, in every column at the thesis' fractions, a checkerboard at one half.
+    #[test]
+    fn probes_are_spread_over_every_row_and_column() {
+        for n in [4u32, 9, 16, 36, 48, 64, 100] {
+            let grid = JitteredGrid::new(n);
+            let (rows, columns) = crate::sampling::warp::grid_shape(n);
+            for probe_count in 1..=n {
+                let mut seen = vec![0u32; n as usize];
+                let mut probe_rows = vec![0u32; rows as usize];
+                let mut probe_columns = vec![0u32; columns as usize];
+                for_each_stratum(grid, n, probe_count, true, |i, row, column| {
+                    assert_eq!(i, row * columns + column);
+                    seen[i as usize] += 1;
+                    probe_rows[row as usize] += 1;
+                    probe_columns[column as usize] += 1;
+                });
+                assert_eq!(seen.iter().sum::<u32>(), probe_count, "{n} samples, {probe_count} probes");
+                for_each_stratum(grid, n, probe_count, false, |i, _, _| seen[i as usize] += 1);
+                assert!(seen.iter().all(|&s| s == 1), "{n} samples, {probe_count} probes: not a partition");
+                if probe_count >= rows {
+                    assert!(probe_rows.iter().all(|&c| c > 0), "{n}/{probe_count}: a row without probes");
+                }
+                // The fractions the thesis measures (1/8, 1/4, 1/2, 3/4): every column too.
+                let thesis_fraction = [8, 4, 2].iter().any(|&d| probe_count * d == n) || 4 * probe_count == 3 * n;
+                if thesis_fraction && probe_count >= columns {
+                    assert!(probe_columns.iter().all(|&c| c > 0), "{n}/{probe_count}: a column without probes");
+                }
+            }
+        }
+        // 24 of 48 (6 × 8): a checkerboard.
+        for_each_stratum(JitteredGrid::new(48), 48, 24, true, |_, row, column| assert_eq!((row + column) % 2, 0));
     }
 }
