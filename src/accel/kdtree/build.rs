@@ -78,49 +78,56 @@ pub(super) fn clip_triangle_bounds(corners: &[Vec3; 3], cell: &Aabb) -> Option<A
     if own.min.cmpge(cell.min).all() && own.max.cmple(cell.max).all() {
         return Some(own);
     }
-    let mut polygon = [Vec3::ZERO; 9];
-    let mut scratch = [Vec3::ZERO; 9];
-    polygon[..3].copy_from_slice(corners);
+    // Sutherland–Hodgman, one cell plane at a time, between two buffers. Each edge runs from
+    // `polygon[i]` to the next vertex, so every clip point is computed the same way whichever
+    // buffer holds the polygon.
+    let mut buffers = [[[0.0f32; 3]; 9]; 2];
+    buffers[0][..3].copy_from_slice(&corners.map(|c| c.to_array()));
     let mut count = 3;
+    let mut current = 0;
+    let (own_min, own_max) = (own.min.to_array(), own.max.to_array());
+    let (cell_min, cell_max) = (cell.min.to_array(), cell.max.to_array());
     for axis in 0..3 {
         for upper in [false, true] {
             // A plane the triangle does not reach out of cuts nothing off.
-            if (upper && own.max[axis] <= cell.max[axis]) || (!upper && own.min[axis] >= cell.min[axis]) {
+            if (upper && own_max[axis] <= cell_max[axis]) || (!upper && own_min[axis] >= cell_min[axis]) {
                 continue;
             }
-            let plane = if upper { cell.max[axis] } else { cell.min[axis] };
-            let inside = |p: Vec3| {
-                if upper {
-                    p[axis] <= plane
-                } else {
-                    p[axis] >= plane
-                }
-            };
+            let plane = if upper { cell_max[axis] } else { cell_min[axis] };
+            let inside = |p: &[f32; 3]| if upper { p[axis] <= plane } else { p[axis] >= plane };
+            let [from, to] = &mut buffers;
+            let (polygon, out_polygon) = if current == 0 { (&*from, to) } else { (&*to, from) };
             let mut out = 0;
+            let mut a = polygon[0];
+            let mut ia = inside(&a);
             for i in 0..count {
-                let a = polygon[i];
-                let b = polygon[(i + 1) % count];
-                let (ia, ib) = (inside(a), inside(b));
+                let b = if i + 1 < count { polygon[i + 1] } else { polygon[0] };
+                let ib = inside(&b);
                 if ia {
-                    scratch[out] = a;
+                    out_polygon[out] = a;
                     out += 1;
                 }
                 if ia != ib {
                     let s = (plane - a[axis]) / (b[axis] - a[axis]);
-                    let mut p = a + s * (b - a);
+                    let mut p = [0.0f32; 3];
+                    for k in 0..3 {
+                        p[k] = a[k] + s * (b[k] - a[k]);
+                    }
                     p[axis] = plane;
-                    scratch[out] = p;
+                    out_polygon[out] = p;
                     out += 1;
                 }
+                (a, ia) = (b, ib);
             }
             count = out;
-            polygon[..count].copy_from_slice(&scratch[..count]);
+            current = 1 - current;
             if count == 0 {
                 return None;
             }
         }
     }
-    let mut bounds = Aabb::from_points(polygon[..count].iter().copied());
+    let polygon = buffers[current][..count].iter().map(|&p| Vec3::from_array(p));
+    let mut bounds = Aabb::from_points(polygon);
     // Widen by a few ulps of the triangle's coordinates where they were interpolated, then
     // stay within the cell and the triangle's own box (which keeps exact planar bounds).
     let magnitude = corners[0].abs().max(corners[1].abs()).max(corners[2].abs());
