@@ -285,7 +285,9 @@ impl AxisCost {
 /// The SAH cost of a split with child probabilities `(pl, pr)` and `nl`, `nr` primitives.
 #[inline]
 fn split_cost(o: &KdTreeOptions, (pl, pr): (f32, f32), nl: usize, nr: usize) -> f32 {
-    let c = o.traversal_cost + o.intersection_cost * (pl * nl as f32 + pr * nr as f32);
+    // Through u32 (exact: counts stay below 2^30): converting a usize to f32 takes a
+    // branch on x86-64, a u32 one instruction.
+    let c = o.traversal_cost + o.intersection_cost * (pl * nl as u32 as f32 + pr * nr as u32 as f32);
     if nl == 0 || nr == 0 {
         c * o.empty_bonus
     } else {
