@@ -611,34 +611,45 @@ impl<'a> Builder<'a> {
     fn split(&mut self, starts: [usize; 3], cell: &Aabb, plane: Plane) -> ([usize; 3], usize, usize) {
         let Self { shared, globals, side, events, straddling, kept_left, new_events, .. } = self;
         let p = plane.position;
-        // Classify in one pass: a primitive's start event comes before its end event, so
-        // the start sets "right" or "both" and the end may then say "left".
-        for &e in &events[plane.axis][starts[plane.axis]..] {
-            let x = event_position(e);
-            let prim = event_primitive(e) as usize;
-            match event_kind(e) {
-                START => side[prim] = if x >= p { Side::Right } else { Side::Both },
-                END => {
-                    if x <= p {
-                        side[prim] = Side::Left;
-                    }
-                }
-                _ => side[prim] = plane.side(x, x),
-            }
-        }
+        // Classify and count in one pass: a primitive's start event comes before its end
+        // event, so the start sets "right" or "both" (a straddler candidate) and the end
+        // may then say "left".
         straddling.clear();
         let (mut left_count, mut right_count) = (0, 0);
-        for &e in &events[0][starts[0]..] {
-            if event_kind(e) == END {
-                continue;
-            }
+        for &e in &events[plane.axis][starts[plane.axis]..] {
+            let x = event_position(e);
             let prim = event_primitive(e);
-            match side[prim as usize] {
-                Side::Left => left_count += 1,
-                Side::Right => right_count += 1,
-                Side::Both => straddling.push(prim),
+            match event_kind(e) {
+                START => {
+                    if x >= p {
+                        side[prim as usize] = Side::Right;
+                        right_count += 1;
+                    } else {
+                        side[prim as usize] = Side::Both;
+                        straddling.push(prim);
+                    }
+                }
+                END => {
+                    if x <= p {
+                        // Its start was below the plane (a box ending at p and starting at
+                        // or above it would be flat, with one planar event).
+                        side[prim as usize] = Side::Left;
+                        left_count += 1;
+                    }
+                }
+                _ => {
+                    let s = plane.side(x, x);
+                    side[prim as usize] = s;
+                    if s == Side::Left {
+                        left_count += 1;
+                    } else {
+                        right_count += 1;
+                    }
+                }
             }
         }
+        // Those that ended below the plane are on the left only.
+        straddling.retain(|&prim| side[prim as usize] == Side::Both);
         for lists in new_events.iter_mut() {
             lists.iter_mut().for_each(Vec::clear);
         }
