@@ -675,20 +675,21 @@ impl<'a> Builder<'a> {
             let list = &mut events[axis];
             let s = starts[axis];
             // Right events compacted in place, left ones set aside, straddlers' dropped.
+            // Without branches on the side: every event is written to both places and
+            // only the matching position advances.
             kept_left.clear();
-            let mut kept = s;
+            kept_left.resize(list.len() - s, 0);
+            let (mut kept, mut kept_l) = (s, 0);
             for i in s..list.len() {
                 let e = list[i];
-                match side[event_primitive(e) as usize] {
-                    Side::Left => kept_left.push(e),
-                    Side::Right => {
-                        list[kept] = e;
-                        kept += 1;
-                    }
-                    Side::Both => {}
-                }
+                let to = side[event_primitive(e) as usize];
+                list[kept] = e;
+                kept_left[kept_l] = e;
+                kept += usize::from(to == Side::Right);
+                kept_l += usize::from(to == Side::Left);
             }
             list.truncate(kept);
+            kept_left.truncate(kept_l);
             merge_into_tail(list, s, &new_right[axis]);
             left_starts[axis] = list.len();
             merge_append(list, kept_left, &new_left[axis]);
