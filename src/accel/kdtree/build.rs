@@ -78,49 +78,56 @@ pub(super) fn clip_triangle_bounds(corners: &[Vec3; 3], cell: &Aabb) -> Option<A
     if own.min.cmpge(cell.min).all() && own.max.cmple(cell.max).all() {
         return Some(own);
     }
-    let mut polygon = [Vec3::ZERO; 9];
-    let mut scratch = [Vec3::ZERO; 9];
-    polygon[..3].copy_from_slice(corners);
+    // Sutherland–Hodgman, one cell plane at a time, between two buffers. Each edge runs from
+    // `polygon[i]` to the next vertex, so every clip point is computed the same way whichever
+    // buffer holds the polygon.
+    let mut buffers = [[[0.0f32; 3]; 9]; 2];
+    buffers[0][..3].copy_from_slice(&corners.map(|c| c.to_array()));
     let mut count = 3;
+    let mut current = 0;
+    let (own_min, own_max) = (own.min.to_array(), own.max.to_array());
+    let (cell_min, cell_max) = (cell.min.to_array(), cell.max.to_array());
     for axis in 0..3 {
         for upper in [false, true] {
             // A plane the triangle does not reach out of cuts nothing off.
-            if (upper && own.max[axis] <= cell.max[axis]) || (!upper && own.min[axis] >= cell.min[axis]) {
+            if (upper && own_max[axis] <= cell_max[axis]) || (!upper && own_min[axis] >= cell_min[axis]) {
                 continue;
             }
-            let plane = if upper { cell.max[axis] } else { cell.min[axis] };
-            let inside = |p: Vec3| {
-                if upper {
-                    p[axis] <= plane
-                } else {
-                    p[axis] >= plane
-                }
-            };
+            let plane = if upper { cell_max[axis] } else { cell_min[axis] };
+            let inside = |p: &[f32; 3]| if upper { p[axis] <= plane } else { p[axis] >= plane };
+            let [from, to] = &mut buffers;
+            let (polygon, out_polygon) = if current == 0 { (&*from, to) } else { (&*to, from) };
             let mut out = 0;
+            let mut a = polygon[0];
+            let mut ia = inside(&a);
             for i in 0..count {
-                let a = polygon[i];
-                let b = polygon[(i + 1) % count];
-                let (ia, ib) = (inside(a), inside(b));
+                let b = if i + 1 < count { polygon[i + 1] } else { polygon[0] };
+                let ib = inside(&b);
                 if ia {
-                    scratch[out] = a;
+                    out_polygon[out] = a;
                     out += 1;
                 }
                 if ia != ib {
                     let s = (plane - a[axis]) / (b[axis] - a[axis]);
-                    let mut p = a + s * (b - a);
+                    let mut p = [0.0f32; 3];
+                    for k in 0..3 {
+                        p[k] = a[k] + s * (b[k] - a[k]);
+                    }
                     p[axis] = plane;
-                    scratch[out] = p;
+                    out_polygon[out] = p;
                     out += 1;
                 }
+                (a, ia) = (b, ib);
             }
             count = out;
-            polygon[..count].copy_from_slice(&scratch[..count]);
+            current = 1 - current;
             if count == 0 {
                 return None;
             }
         }
     }
-    let mut bounds = Aabb::from_points(polygon[..count].iter().copied());
+    let polygon = buffers[current][..count].iter().map(|&p| Vec3::from_array(p));
+    let mut bounds = Aabb::from_points(polygon);
     // Widen by a few ulps of the triangle's coordinates where they were interpolated, then
     // stay within the cell and the triangle's own box (which keeps exact planar bounds).
     let magnitude = corners[0].abs().max(corners[1].abs()).max(corners[2].abs());
@@ -278,7 +285,9 @@ impl AxisCost {
 /// The SAH cost of a split with child probabilities `(pl, pr)` and `nl`, `nr` primitives.
 #[inline]
 fn split_cost(o: &KdTreeOptions, (pl, pr): (f32, f32), nl: usize, nr: usize) -> f32 {
-    let c = o.traversal_cost + o.intersection_cost * (pl * nl as f32 + pr * nr as f32);
+    // Through u32 (exact: counts stay below 2^30): converting a usize to f32 takes a
+    // branch on x86-64, a u32 one instruction.
+    let c = o.traversal_cost + o.intersection_cost * (pl * nl as u32 as f32 + pr * nr as u32 as f32);
     if nl == 0 || nr == 0 {
         c * o.empty_bonus
     } else {
@@ -602,34 +611,45 @@ impl<'a> Builder<'a> {
     fn split(&mut self, starts: [usize; 3], cell: &Aabb, plane: Plane) -> ([usize; 3], usize, usize) {
         let Self { shared, globals, side, events, straddling, kept_left, new_events, .. } = self;
         let p = plane.position;
-        // Classify in one pass: a primitive's start event comes before its end event, so
-        // the start sets "right" or "both" and the end may then say "left".
-        for &e in &events[plane.axis][starts[plane.axis]..] {
-            let x = event_position(e);
-            let prim = event_primitive(e) as usize;
-            match event_kind(e) {
-                START => side[prim] = if x >= p { Side::Right } else { Side::Both },
-                END => {
-                    if x <= p {
-                        side[prim] = Side::Left;
-                    }
-                }
-                _ => side[prim] = plane.side(x, x),
-            }
-        }
+        // Classify and count in one pass: a primitive's start event comes before its end
+        // event, so the start sets "right" or "both" (a straddler candidate) and the end
+        // may then say "left".
         straddling.clear();
         let (mut left_count, mut right_count) = (0, 0);
-        for &e in &events[0][starts[0]..] {
-            if event_kind(e) == END {
-                continue;
-            }
+        for &e in &events[plane.axis][starts[plane.axis]..] {
+            let x = event_position(e);
             let prim = event_primitive(e);
-            match side[prim as usize] {
-                Side::Left => left_count += 1,
-                Side::Right => right_count += 1,
-                Side::Both => straddling.push(prim),
+            match event_kind(e) {
+                START => {
+                    if x >= p {
+                        side[prim as usize] = Side::Right;
+                        right_count += 1;
+                    } else {
+                        side[prim as usize] = Side::Both;
+                        straddling.push(prim);
+                    }
+                }
+                END => {
+                    if x <= p {
+                        // Its start was below the plane (a box ending at p and starting at
+                        // or above it would be flat, with one planar event).
+                        side[prim as usize] = Side::Left;
+                        left_count += 1;
+                    }
+                }
+                _ => {
+                    let s = plane.side(x, x);
+                    side[prim as usize] = s;
+                    if s == Side::Left {
+                        left_count += 1;
+                    } else {
+                        right_count += 1;
+                    }
+                }
             }
         }
+        // Those that ended below the plane are on the left only.
+        straddling.retain(|&prim| side[prim as usize] == Side::Both);
         for lists in new_events.iter_mut() {
             lists.iter_mut().for_each(Vec::clear);
         }
@@ -655,20 +675,21 @@ impl<'a> Builder<'a> {
             let list = &mut events[axis];
             let s = starts[axis];
             // Right events compacted in place, left ones set aside, straddlers' dropped.
+            // Without branches on the side: every event is written to both places and
+            // only the matching position advances.
             kept_left.clear();
-            let mut kept = s;
+            kept_left.resize(list.len() - s, 0);
+            let (mut kept, mut kept_l) = (s, 0);
             for i in s..list.len() {
                 let e = list[i];
-                match side[event_primitive(e) as usize] {
-                    Side::Left => kept_left.push(e),
-                    Side::Right => {
-                        list[kept] = e;
-                        kept += 1;
-                    }
-                    Side::Both => {}
-                }
+                let to = side[event_primitive(e) as usize];
+                list[kept] = e;
+                kept_left[kept_l] = e;
+                kept += usize::from(to == Side::Right);
+                kept_l += usize::from(to == Side::Left);
             }
             list.truncate(kept);
+            kept_left.truncate(kept_l);
             merge_into_tail(list, s, &new_right[axis]);
             left_starts[axis] = list.len();
             merge_append(list, kept_left, &new_left[axis]);
