@@ -1,6 +1,11 @@
 //! Long thin triangles, where perfect splits pay off and BVHs suffer: kd-tree against Embree
-//! on one thread, the same random rays through the scene's bounds (best of 3).
-//! `cargo run --release --example thin_triangles [rays]` (default 20,000 rays).
+//! on one thread, the same random rays through the scene's bounds.
+//! `cargo run --release --example thin_triangles [rays] [rounds]` (default 20,000 rays, 5 rounds).
+//!
+//! Three backends: `kdtree`, `embree` (Embree's BVH with turboray's watertight test in
+//! user-geometry callbacks) and `embree-native` (Embree's own triangles: Embree's real speed).
+//! The backends are timed in turn, round after round, and each keeps its best round, so that
+//! a shared machine's load falls on all of them alike; rates are relative to the kd-tree's.
 //!
 //! Two scenes: `crossing` ([`thin_crossing_triangles`]: random directions, every triangle
 //! through the central unit cube, so that every structure faces a dense knot of overlapping
@@ -22,32 +27,48 @@ type SceneMaker = fn(usize, u64) -> Geometry;
 
 fn main() {
     let ray_count: usize = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(20_000);
+    let rounds: usize = std::env::args().nth(2).and_then(|a| a.parse().ok()).unwrap_or(5).max(1);
     let scenes: [(&str, SceneMaker); 2] = [("crossing", thin_crossing_triangles), ("diagonal", thin_diagonal_triangles)];
+    let kinds = [AcceleratorKind::KdTree, AcceleratorKind::Embree, AcceleratorKind::EmbreeNative];
     for (scene, make) in scenes {
         for count in [1_000usize, 10_000, 50_000] {
             let geometry = make(count, 7);
             let rays = random_rays(&geometry.bounds(), ray_count, 3);
-            let mut line = format!("{scene} {count:>6} thin triangles, {} random rays:", rays.len());
-            let mut first = None;
-            for kind in [AcceleratorKind::KdTree, AcceleratorKind::Embree].into_iter().filter(|k| k.is_built()) {
-                let backend = Backend::build(kind, &geometry, &KdTreeOptions::default()).expect("builds");
-                if let Backend::KdTree(tree) = &backend {
+            let backends: Vec<(AcceleratorKind, Backend)> = kinds
+                .into_iter()
+                .filter(|k| k.is_built())
+                .map(|k| (k, Backend::build(k, &geometry, &KdTreeOptions::default()).expect("builds")))
+                .collect();
+            for (_, backend) in &backends {
+                if let Backend::KdTree(tree) = backend {
                     let s = tree.static_part().stats();
                     eprintln!(
-                        "{scene} {count}: kd-tree built in {:.2} s, {} leaves ({} empty), depth max {} mean {:.1}, {:.1} primitives per leaf (at most {})",
-                        s.build_seconds, s.leaves, s.empty_leaves, s.max_depth, s.mean_depth, s.mean_primitives_per_leaf, s.max_primitives_per_leaf
+                        "{scene} {count}: kd-tree built in {:.2} s, {} leaves ({} empty), depth max {} mean {:.1}, \
+                         {:.1} primitives per leaf (at most {})",
+                        s.build_seconds,
+                        s.leaves,
+                        s.empty_leaves,
+                        s.max_depth,
+                        s.mean_depth,
+                        s.mean_primitives_per_leaf,
+                        s.max_primitives_per_leaf
                     );
                 }
-                let mut best = f64::INFINITY;
-                for _ in 0..3 {
+            }
+            let mut best = vec![f64::INFINITY; backends.len()];
+            for _ in 0..rounds {
+                for (i, (_, backend)) in backends.iter().enumerate() {
                     let start = Instant::now();
                     let hits = rays.iter().filter(|r| backend.intersect(r).is_some()).count();
                     std::hint::black_box(hits);
-                    best = best.min(start.elapsed().as_secs_f64());
+                    best[i] = best[i].min(start.elapsed().as_secs_f64());
                 }
-                let rate = rays.len() as f64 / best / 1e6;
-                let ratio = first.map_or(String::new(), |f: f64| format!(" ({:.2}× the kd-tree)", rate / f));
-                first.get_or_insert(rate);
+            }
+            let mut line = format!("{scene} {count:>6} thin triangles, {} random rays:", rays.len());
+            let first = rays.len() as f64 / best[0] / 1e6;
+            for (i, (kind, _)) in backends.iter().enumerate() {
+                let rate = rays.len() as f64 / best[i] / 1e6;
+                let ratio = if i == 0 { String::new() } else { format!(" ({:.2}× the kd-tree)", rate / first) };
                 line += &format!("  {kind} {rate:.3} Mrays/s{ratio}");
             }
             println!("{line}");
