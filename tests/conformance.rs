@@ -167,6 +167,21 @@ fn kdtree_binned_watertight_matches_list_exactly() {
     run_suite("kdtree-binned-watertight", Agreement::Exact, Tolerances::default(), kdtree_with(options));
 }
 
+/// Every leaf's triangles tested 8 at a time (the SIMD block test, with its repeated lanes
+/// in leaves of fewer than 8), not only the big leaves' as by default.
+#[test]
+fn kdtree_blocks_everywhere_match_list_exactly() {
+    let options = KdTreeOptions { block_leaves_from: 1, ..KdTreeOptions::default() };
+    run_suite("kdtree-blocks-watertight", Agreement::Exact, Tolerances::default(), kdtree_with(options));
+}
+
+/// No leaf tested in blocks: the one-at-a-time path on every scene.
+#[test]
+fn kdtree_without_blocks_matches_list_exactly() {
+    let options = KdTreeOptions { block_leaves_from: usize::MAX, ..KdTreeOptions::default() };
+    run_suite("kdtree-scalar-watertight", Agreement::Exact, Tolerances::default(), kdtree_with(options));
+}
+
 #[test]
 fn kdtree_median_watertight_matches_list_exactly() {
     run_suite("kdtree-median-watertight", Agreement::Exact, Tolerances::default(), kdtree(SplitMethod::SpatialMedian, TriangleTest::Watertight));

@@ -46,9 +46,18 @@ fn no_ray_escapes_a_closed_mesh_through_an_edge_or_vertex() {
         let rays = conformance::rays_at_edges_and_vertices(&geometry, &origins, 340_000, 7);
         total += rays.len();
         for split in [SplitMethod::Sah, SplitMethod::SpatialMedian] {
-            let tree = KdTree::build(&geometry, &KdTreeOptions { split, ..KdTreeOptions::default() });
-            let (c, o) = escapes(&tree, &rays);
-            assert_eq!((c, o), (0, 0), "{name}, {split:?}: rays escaped (closest, occlusion) out of {}", rays.len());
+            // Big leaves tested in SIMD blocks (the default), and every leaf.
+            for block_leaves_from in [KdTreeOptions::default().block_leaves_from, 1] {
+                let options = KdTreeOptions { split, block_leaves_from, ..KdTreeOptions::default() };
+                let tree = KdTree::build(&geometry, &options);
+                let (c, o) = escapes(&tree, &rays);
+                assert_eq!(
+                    (c, o),
+                    (0, 0),
+                    "{name}, {split:?}, blocks from {block_leaves_from}: rays escaped (closest, occlusion) out of {}",
+                    rays.len()
+                );
+            }
         }
         // The list backend shares the test; check it on a subset.
         let list = ListAccelerator::new(&geometry);

@@ -101,6 +101,172 @@ pub fn intersect_watertight_prepared(
     Some((t, v * inv_det, w * inv_det))
 }
 
+/// Lanes of a [`TriangleBlock`].
+pub const BLOCK_LANES: usize = 8;
+
+/// Up to [`BLOCK_LANES`] triangles in structure-of-arrays form, tested at once by
+/// [`intersect_watertight_block`]: `corners[vertex][axis][lane]`. Unused lanes repeat a used
+/// one (a repeated lane reports the same hit twice, which changes no closest hit).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C, align(32))]
+pub struct TriangleBlock {
+    pub corners: [[[f32; BLOCK_LANES]; 3]; 3],
+}
+
+impl TriangleBlock {
+    /// The block of `triangles` (1 to [`BLOCK_LANES`] of them; the last fills the rest).
+    ///
+    /// # Panics
+    /// When `triangles` is empty or longer than [`BLOCK_LANES`].
+    #[must_use]
+    pub fn new(triangles: &[[Vec3; 3]]) -> Self {
+        assert!(!triangles.is_empty() && triangles.len() <= BLOCK_LANES, "1..=8 triangles per block");
+        let mut corners = [[[0.0; BLOCK_LANES]; 3]; 3];
+        for lane in 0..BLOCK_LANES {
+            let t = triangles[lane.min(triangles.len() - 1)];
+            for (vertex, p) in t.iter().enumerate() {
+                for axis in 0..3 {
+                    corners[vertex][axis][lane] = p[axis];
+                }
+            }
+        }
+        Self { corners }
+    }
+
+    /// The corners of the triangle in `lane`.
+    #[must_use]
+    #[inline]
+    pub fn triangle(&self, lane: usize) -> [Vec3; 3] {
+        let c = &self.corners;
+        [0, 1, 2].map(|v| Vec3::new(c[v][0][lane], c[v][1][lane], c[v][2][lane]))
+    }
+}
+
+/// The hits of one [`intersect_watertight_block`]: bit `i` of `mask` set when lane `i` is
+/// hit at `t[i]` with barycentrics `u[i]`, `v[i]` (the other lanes' values are meaningless).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct BlockHits {
+    pub mask: u32,
+    pub t: [f32; BLOCK_LANES],
+    pub u: [f32; BLOCK_LANES],
+    pub v: [f32; BLOCK_LANES],
+}
+
+/// [`intersect_watertight_prepared`] on every lane of `block`, with bit-identical results:
+/// the lanes run the same single-precision operations in the same order (Rust never fuses
+/// a multiply and an add), and a lane whose `u`, `v` or `w` is exactly zero is decided by the
+/// scalar test itself (its double-precision path). Uses AVX2 when the processor has it,
+/// else the same code for the baseline instruction set (SSE2 on x86-64).
+#[must_use]
+#[inline]
+pub fn intersect_watertight_block(ray: &Ray, k: &WatertightRay, block: &TriangleBlock) -> BlockHits {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            return block_avx2(ray, k, block);
+        }
+    }
+    block_kernel(ray, k, block)
+}
+
+/// [`block_kernel`] compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[allow(unsafe_code)]
+fn block_avx2(ray: &Ray, k: &WatertightRay, block: &TriangleBlock) -> BlockHits {
+    #[target_feature(enable = "avx2")]
+    unsafe fn kernel(ray: &Ray, k: &WatertightRay, block: &TriangleBlock) -> BlockHits {
+        block_kernel(ray, k, block)
+    }
+    // SAFETY: only called after `is_x86_feature_detected!("avx2")`; `kernel` is otherwise
+    // safe code (the portable kernel, compiled with AVX2 enabled).
+    unsafe { kernel(ray, k, block) }
+}
+
+/// The lane-parallel watertight test, written as loops over the lanes that the compiler
+/// vectorises; every lane computes exactly what [`intersect_watertight_prepared`] does.
+#[inline(always)]
+#[allow(clippy::needless_range_loop)] // lane loops over parallel arrays, meant to vectorise
+fn block_kernel(ray: &Ray, k: &WatertightRay, block: &TriangleBlock) -> BlockHits {
+    const N: usize = BLOCK_LANES;
+    let o = ray.origin;
+    let (ox, oy, oz) = (o[k.kx], o[k.ky], o[k.kz]);
+    let (sx, sy, sz) = (k.sx, k.sy, k.sz);
+    // Sheared x and y and the relative z of the three vertices.
+    let mut x = [[0.0f32; N]; 3];
+    let mut y = [[0.0f32; N]; 3];
+    let mut z = [[0.0f32; N]; 3];
+    for vertex in 0..3 {
+        let p = &block.corners[vertex];
+        let (px, py, pz) = (&p[k.kx], &p[k.ky], &p[k.kz]);
+        for i in 0..N {
+            let rz = pz[i] - oz;
+            z[vertex][i] = rz;
+            x[vertex][i] = (px[i] - ox) - sx * rz;
+            y[vertex][i] = (py[i] - oy) - sy * rz;
+        }
+    }
+    let [ax, bx, cx] = x;
+    let [ay, by, cy] = y;
+    let mut u = [0.0f32; N];
+    let mut v = [0.0f32; N];
+    let mut w = [0.0f32; N];
+    let mut zero = [false; N];
+    let mut inside = [false; N];
+    for i in 0..N {
+        u[i] = cx[i] * by[i] - cy[i] * bx[i];
+        v[i] = ax[i] * cy[i] - ay[i] * cx[i];
+        w[i] = bx[i] * ay[i] - by[i] * ax[i];
+        zero[i] = (u[i] == 0.0) | (v[i] == 0.0) | (w[i] == 0.0);
+        let negative = (u[i] < 0.0) | (v[i] < 0.0) | (w[i] < 0.0);
+        let positive = (u[i] > 0.0) | (v[i] > 0.0) | (w[i] > 0.0);
+        inside[i] = !zero[i] & !(negative & positive);
+    }
+    let zero_mask = lane_mask(&zero);
+    let inside_mask = lane_mask(&inside);
+    let mut hits = BlockHits::default();
+    if zero_mask | inside_mask == 0 {
+        return hits;
+    }
+    if inside_mask != 0 {
+        let [az, bz, cz] = z;
+        let mut ok = [false; N];
+        for i in 0..N {
+            let det = u[i] + v[i] + w[i];
+            let t_scaled = u[i] * (sz * az[i]) + v[i] * (sz * bz[i]) + w[i] * (sz * cz[i]);
+            let inv_det = 1.0 / det;
+            let t = t_scaled * inv_det;
+            hits.t[i] = t;
+            hits.u[i] = v[i] * inv_det;
+            hits.v[i] = w[i] * inv_det;
+            ok[i] = inside[i] & (det != 0.0) & (t > ray.t_min) & (t < ray.t_max);
+        }
+        hits.mask = lane_mask(&ok);
+    }
+    let mut rest = zero_mask;
+    while rest != 0 {
+        let lane = rest.trailing_zeros() as usize;
+        rest &= rest - 1;
+        let [a, b, c] = block.triangle(lane);
+        if let Some((t, hu, hv)) = intersect_watertight_prepared(ray, k, a, b, c) {
+            hits.mask |= 1 << lane;
+            hits.t[lane] = t;
+            hits.u[lane] = hu;
+            hits.v[lane] = hv;
+        }
+    }
+    hits
+}
+
+/// Bit `i` set for every true lane `i`.
+#[inline(always)]
+fn lane_mask(lanes: &[bool; BLOCK_LANES]) -> u32 {
+    let mut mask = 0;
+    for (i, &l) in lanes.iter().enumerate() {
+        mask |= u32::from(l) << i;
+    }
+    mask
+}
+
 /// The per-triangle coefficients of the original's projection test (after Badouel 1990 and
 /// Wald's "TriAccel"): the plane, normalised so that its dominant axis `k` has coefficient
 /// 1, and the 2D barycentric solve in the coordinate plane that drops `k`, folded into two
@@ -253,6 +419,134 @@ mod tests {
             }
         }
         assert!(checked > 50);
+    }
+
+    /// SplitMix64 in [0, 1): test data without a dependency on `accel`.
+    struct Rng(u64);
+
+    impl Rng {
+        fn next(&mut self) -> f32 {
+            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = self.0;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            ((z ^ (z >> 31)) >> 40) as f32 / (1u64 << 24) as f32
+        }
+
+        fn range(&mut self, lo: f32, hi: f32) -> f32 {
+            lo + (hi - lo) * self.next()
+        }
+
+        fn point(&mut self, r: f32) -> Vec3 {
+            Vec3::new(self.range(-r, r), self.range(-r, r), self.range(-r, r))
+        }
+
+        fn below(&mut self, n: usize) -> usize {
+            ((self.next() * n as f32) as usize).min(n - 1)
+        }
+    }
+
+    /// Asserts that every lane of `block` answers `ray` exactly as the scalar test does,
+    /// through the dispatching test and the portable kernel; returns the lanes hit.
+    fn assert_block_matches(ray: &Ray, block: &TriangleBlock) -> u32 {
+        let k = WatertightRay::new(ray.direction);
+        let simd = intersect_watertight_block(ray, &k, block);
+        let portable = block_kernel(ray, &k, block);
+        for hits in [simd, portable] {
+            assert_eq!(hits.mask, simd.mask, "{ray:?}");
+            for lane in 0..BLOCK_LANES {
+                let [a, b, c] = block.triangle(lane);
+                let scalar = intersect_watertight_prepared(ray, &k, a, b, c);
+                let lane_hit = (hits.mask >> lane & 1 == 1).then(|| (hits.t[lane], hits.u[lane], hits.v[lane]));
+                let bits = |h: Option<(f32, f32, f32)>| h.map(|(t, u, v)| (t.to_bits(), u.to_bits(), v.to_bits()));
+                assert_eq!(bits(lane_hit), bits(scalar), "lane {lane} of {ray:?} against {:?}", [a, b, c]);
+            }
+        }
+        simd.mask
+    }
+
+    #[test]
+    fn the_block_test_equals_the_scalar_test_bit_for_bit() {
+        let mut rng = Rng(12345);
+        let mut hit_lanes = 0usize;
+        let mut edge_lanes = 0usize;
+        for round in 0..4000 {
+            // Triangles: random, slivers, shared edges (a strip), integer corners (exact zeros),
+            // a degenerate one; 1 to 8 per block.
+            let count = 1 + rng.below(BLOCK_LANES);
+            let mut tris: Vec<[Vec3; 3]> = Vec::new();
+            let integer = round % 4 == 1;
+            for i in 0..count {
+                let mut t = [rng.point(2.0), rng.point(2.0), rng.point(2.0)];
+                if integer {
+                    t = t.map(|p| (p * 2.0).round());
+                }
+                match i % 4 {
+                    1 => t[2] = t[0] + (t[1] - t[0]) * 0.5 + rng.point(1e-3),
+                    2 if i > 0 => t = [tris[i - 1][1], tris[i - 1][2], t[2]],
+                    _ => {}
+                }
+                if round % 97 == 0 && i == 0 {
+                    t[2] = t[1];
+                }
+                tris.push(t);
+            }
+            let block = TriangleBlock::new(&tris);
+            for _ in 0..8 {
+                let tri = tris[rng.below(count)];
+                let (b1, b2) = (rng.next(), rng.next());
+                let target = match rng.below(6) {
+                    0 => tri[rng.below(3)],
+                    1 => tri[0].lerp(tri[1], b1),
+                    2 => tri[1].lerp(tri[2], b1),
+                    3 => tri[2].lerp(tri[0], (b1 * 8.0).round() / 8.0),
+                    4 => tri[0] + (tri[1] - tri[0]) * b1 * 0.5 + (tri[2] - tri[0]) * b2 * 0.5,
+                    _ => rng.point(2.5),
+                };
+                let mut origin = if integer { rng.point(4.0).round() } else { rng.point(4.0) };
+                let mut direction = target - origin;
+                match rng.below(5) {
+                    // ±0 components, axis-parallel rays.
+                    0 => direction[rng.below(3)] = if rng.next() < 0.5 { 0.0 } else { -0.0 },
+                    1 => {
+                        let keep = rng.below(3);
+                        for axis in 0..3 {
+                            if axis != keep {
+                                direction[axis] = if rng.next() < 0.5 { 0.0 } else { -0.0 };
+                            }
+                        }
+                        origin = target - direction;
+                    }
+                    // In the triangle's plane (parallel to it).
+                    2 => {
+                        origin = tri[0];
+                        direction = tri[1] - tri[0] + (tri[2] - tri[0]) * b1;
+                    }
+                    _ => {}
+                }
+                if direction == Vec3::ZERO || !direction.is_finite() {
+                    continue;
+                }
+                let mut ray = Ray::new(origin, direction);
+                if rng.below(4) == 0 {
+                    ray.t_min = rng.range(0.0, 0.9);
+                    ray.t_max = rng.range(0.9, 1.1);
+                }
+                let mask = assert_block_matches(&ray, &block);
+                hit_lanes += mask.count_ones() as usize;
+                let k = WatertightRay::new(ray.direction);
+                edge_lanes += (0..BLOCK_LANES)
+                    .filter(|&lane| {
+                        let [a, b, c] = block.triangle(lane).map(|p| p - ray.origin);
+                        let sx = |p: Vec3| (p[k.kx] - k.sx * p[k.kz], p[k.ky] - k.sy * p[k.kz]);
+                        let ((ax, ay), (bx, by), (cx, cy)) = (sx(a), sx(b), sx(c));
+                        cx * by - cy * bx == 0.0 || ax * cy - ay * cx == 0.0 || bx * ay - by * ax == 0.0
+                    })
+                    .count();
+            }
+        }
+        // The cases meant to be covered were: many hits, many lanes on the double path.
+        assert!(hit_lanes > 20_000 && edge_lanes > 2_000, "{hit_lanes} hits, {edge_lanes} lanes with a zero");
     }
 
     #[test]

@@ -28,7 +28,7 @@ use glam::Vec3;
 pub use node::Node;
 
 use crate::accel::Accelerator;
-use crate::geometry::triangle::{self, ProjectionTriangle, WatertightRay};
+use crate::geometry::triangle::{self, ProjectionTriangle, TriangleBlock, WatertightRay, BLOCK_LANES};
 use crate::geometry::{sphere, Geometry, Hit, Object, PrimitiveId, Shape};
 use crate::math::{Aabb, Ray};
 use build::BuildPrimitive;
@@ -89,6 +89,10 @@ pub struct KdTreeOptions {
     pub binned_above: usize,
     /// Bins per axis of the binned SAH, in 2..=[`MAX_SAH_BINS`].
     pub sah_bins: usize,
+    /// With the watertight test, a leaf with at least this many (≥ 1) triangle references
+    /// tests them [`BLOCK_LANES`] at a time ([`triangle::intersect_watertight_block`],
+    /// bit-identical to the one-at-a-time test); `usize::MAX` = never.
+    pub block_leaves_from: usize,
 }
 
 impl Default for KdTreeOptions {
@@ -112,6 +116,7 @@ impl Default for KdTreeOptions {
             min_leaf_primitives: 1,
             binned_above: 65_536,
             sah_bins: 128,
+            block_leaves_from: 8,
         }
     }
 }
@@ -153,10 +158,29 @@ pub struct KdTreeStats {
     pub build_seconds: f64,
 }
 
+/// A leaf whose triangles are tested in [`TriangleBlock`]s.
+#[derive(Clone, Copy, Debug)]
+struct BlockLeaf {
+    /// The leaf's reference offset (the key: leaves never share one unless empty).
+    offset: u32,
+    /// Its blocks: `blocks[first..first + count]`.
+    first_block: u32,
+    block_count: u32,
+    /// The leaf's triangle references (they come first in its reference range; the rest,
+    /// spheres and moving primitives, are tested one at a time).
+    triangles: u32,
+}
+
 /// A kd-tree over a copy of a [`Geometry`]'s primitives; see the module documentation.
 pub struct KdTree {
     nodes: Vec<Node>,
     references: Vec<u32>,
+    /// Leaves tested in blocks, by increasing offset.
+    block_leaves: Vec<BlockLeaf>,
+    /// Their triangles, [`BLOCK_LANES`] to a block, and each block's triangle slots (unused
+    /// lanes repeat the last used one).
+    blocks: Vec<TriangleBlock>,
+    block_slots: Vec<[u32; BLOCK_LANES]>,
     bounds: Aabb,
     /// Triangle corners, by slot (triangle slots come first in `references`).
     corners: Vec<[Vec3; 3]>,
@@ -210,6 +234,9 @@ impl KdTree {
         }
         if !(2..=MAX_SAH_BINS).contains(&options.sah_bins) {
             return Err(KdTreeError::InvalidOption("sah_bins must be in 2..=4096"));
+        }
+        if options.block_leaves_from == 0 {
+            return Err(KdTreeError::InvalidOption("block_leaves_from must be at least 1"));
         }
         let mut corners = Vec::new();
         let mut triangle_ids = Vec::new();
@@ -268,10 +295,16 @@ impl KdTree {
             .max_depth
             .unwrap_or_else(|| (8.0 + 1.3 * (count.max(1) as f64).log2()).round() as usize)
             .min(MAX_DEPTH);
-        let built = if count == 0 {
+        let mut built = if count == 0 {
             build::Built { nodes: Vec::new(), references: Vec::new() }
         } else {
             build::build(&primitives, bounds, options, max_depth)
+        };
+        let (block_leaves, blocks, block_slots) = match options.triangle_test {
+            TriangleTest::Watertight => {
+                make_blocks(&built.nodes, &mut built.references, &corners, options.block_leaves_from)
+            }
+            TriangleTest::Projection => (Vec::new(), Vec::new(), Vec::new()),
         };
         let projection = match options.triangle_test {
             TriangleTest::Watertight => Vec::new(),
@@ -280,6 +313,9 @@ impl KdTree {
         Ok(Self {
             nodes: built.nodes,
             references: built.references,
+            block_leaves,
+            blocks,
+            block_slots,
             bounds,
             corners,
             projection,
@@ -346,6 +382,9 @@ impl KdTree {
         }
         let memory_bytes = self.nodes.capacity() * std::mem::size_of::<Node>()
             + self.references.capacity() * 4
+            + self.block_leaves.capacity() * std::mem::size_of::<BlockLeaf>()
+            + self.blocks.capacity() * std::mem::size_of::<TriangleBlock>()
+            + self.block_slots.capacity() * std::mem::size_of::<[u32; BLOCK_LANES]>()
             + self.corners.capacity() * std::mem::size_of::<[Vec3; 3]>()
             + self.projection.capacity() * std::mem::size_of::<ProjectionTriangle>()
             + (self.triangle_ids.capacity() + self.sphere_ids.capacity()) * std::mem::size_of::<PrimitiveId>()
@@ -504,6 +543,44 @@ impl KdTree {
     }
 }
 
+/// The blocks of every leaf with at least `from` triangle references: moves each such leaf's
+/// triangle references to the front of its range (the order of a leaf's tests changes no
+/// answer) and packs them [`BLOCK_LANES`] to a block.
+fn make_blocks(
+    nodes: &[Node],
+    references: &mut [u32],
+    corners: &[[Vec3; 3]],
+    from: usize,
+) -> (Vec<BlockLeaf>, Vec<TriangleBlock>, Vec<[u32; BLOCK_LANES]>) {
+    let mut leaves = Vec::new();
+    let mut blocks = Vec::new();
+    let mut slots = Vec::new();
+    let triangle_count = corners.len() as u32;
+    for node in nodes.iter().filter(|n| n.is_leaf() && n.primitive_count() >= from) {
+        let offset = node.primitive_offset();
+        let refs = &mut references[offset..offset + node.primitive_count()];
+        // Stable: triangles first, in their built order.
+        refs.sort_by_key(|&r| r >= triangle_count);
+        let triangles = refs.iter().take_while(|&&r| r < triangle_count).count();
+        if triangles < from {
+            continue;
+        }
+        let first_block = blocks.len() as u32;
+        for chunk in refs[..triangles].chunks(BLOCK_LANES) {
+            let tris: Vec<[Vec3; 3]> = chunk.iter().map(|&r| corners[r as usize]).collect();
+            blocks.push(TriangleBlock::new(&tris));
+            slots.push(std::array::from_fn(|lane| chunk[lane.min(chunk.len() - 1)]));
+        }
+        leaves.push(BlockLeaf {
+            offset: offset as u32,
+            first_block,
+            block_count: blocks.len() as u32 - first_block,
+            triangles: triangles as u32,
+        });
+    }
+    (leaves, blocks, slots)
+}
+
 /// One ray's origin and direction in the space of the moving object it was last tested
 /// against (`object` = `u32::MAX`: none yet).
 #[derive(Clone, Copy, Debug)]
@@ -549,13 +626,13 @@ impl Accelerator for KdTree {
         match self.options.triangle_test {
             TriangleTest::Watertight => {
                 let k = WatertightRay::new(ray.direction);
-                self.search::<false>(ray, |slot, r| {
+                self.search::<false>(ray, Some(&k), |slot, r| {
                     let [a, b, c] = self.corners[slot];
                     triangle::intersect_watertight_prepared(r, &k, a, b, c)
                 })
             }
             TriangleTest::Projection => {
-                self.search::<false>(ray, |slot, r| triangle::intersect_projection(r, &self.projection[slot]))
+                self.search::<false>(ray, None, |slot, r| triangle::intersect_projection(r, &self.projection[slot]))
             }
         }
     }
@@ -564,14 +641,14 @@ impl Accelerator for KdTree {
         match self.options.triangle_test {
             TriangleTest::Watertight => {
                 let k = WatertightRay::new(ray.direction);
-                self.search::<true>(ray, |slot, r| {
+                self.search::<true>(ray, Some(&k), |slot, r| {
                     let [a, b, c] = self.corners[slot];
                     triangle::intersect_watertight_prepared(r, &k, a, b, c)
                 })
                 .is_some()
             }
             TriangleTest::Projection => self
-                .search::<true>(ray, |slot, r| triangle::intersect_projection(r, &self.projection[slot]))
+                .search::<true>(ray, None, |slot, r| triangle::intersect_projection(r, &self.projection[slot]))
                 .is_some(),
         }
     }

@@ -17,6 +17,7 @@ use arrayvec::ArrayVec;
 use glam::Vec3;
 
 use super::{KdTree, MovingRayCache, MAX_DEPTH};
+use crate::geometry::triangle::{self, WatertightRay};
 use crate::geometry::Hit;
 use crate::math::Ray;
 
@@ -75,12 +76,15 @@ impl KdTree {
         (t0 <= t1).then_some((t0, t1))
     }
 
-    /// Front-to-back search. `test_triangle(slot, ray)` is the exact triangle test. With
-    /// `ANY` the first hit found is returned.
+    /// Front-to-back search. `test_triangle(slot, ray)` is the exact triangle test; with
+    /// `blocks` (the watertight test's ray), leaves that have blocks test them with
+    /// [`triangle::intersect_watertight_block`] instead. With `ANY` the first hit found is
+    /// returned.
     #[inline]
     pub(super) fn search<const ANY: bool>(
         &self,
         ray: &Ray,
+        blocks: Option<&WatertightRay>,
         test_triangle: impl Fn(usize, &Ray) -> Option<(f32, f32, f32)>,
     ) -> Option<Hit> {
         if self.nodes.is_empty() || !(ray.t_min < ray.t_max) {
@@ -130,7 +134,35 @@ impl KdTree {
                 continue;
             }
             let offset = node.primitive_offset();
-            for &reference in &self.references[offset..offset + node.primitive_count()] {
+            let mut scalar = &self.references[offset..offset + node.primitive_count()];
+            if let Some(k) = blocks.filter(|_| scalar.len() >= self.options.block_leaves_from) {
+                if let Ok(i) = self.block_leaves.binary_search_by_key(&(offset as u32), |l| l.offset) {
+                    let leaf = self.block_leaves[i];
+                    let first = leaf.first_block as usize;
+                    for b in first..first + leaf.block_count as usize {
+                        // Every lane was tested against the same `t_max`; a lane beyond a
+                        // closer hit of the same block fails the comparison with `best`,
+                        // so the result is that of testing the lanes one by one.
+                        let hits = triangle::intersect_watertight_block(&local, k, &self.blocks[b]);
+                        let mut mask = hits.mask;
+                        while mask != 0 {
+                            let lane = mask.trailing_zeros() as usize;
+                            mask &= mask - 1;
+                            let (t, u, v) = (hits.t[lane], hits.u[lane], hits.v[lane]);
+                            let primitive = self.triangle_ids[self.block_slots[b][lane] as usize];
+                            if ANY {
+                                return Some(Hit { t, primitive, u, v });
+                            }
+                            if best.is_none_or(|b| t < b.t || (t == b.t && primitive < b.primitive)) {
+                                best = Some(Hit { t, primitive, u, v });
+                                local.t_max = next_up(t).min(ray.t_max);
+                            }
+                        }
+                    }
+                    scalar = &scalar[leaf.triangles as usize..];
+                }
+            }
+            for &reference in scalar {
                 let slot = reference as usize;
                 let (hit, primitive) = if slot < triangle_count {
                     (test_triangle(slot, &local), self.triangle_ids[slot])
