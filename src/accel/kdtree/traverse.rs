@@ -26,6 +26,16 @@ pub(super) const WIDEN: f32 = 1.0e-6;
 const LOW: f32 = 1.0 - WIDEN;
 const HIGH: f32 = 1.0 + WIDEN;
 
+/// What [`KdTree::block_leaf`] did.
+enum BlockLeaf {
+    /// The leaf has no blocks.
+    None,
+    /// Its first `n` references (its triangles) were tested.
+    Tested(usize),
+    /// With `ANY`: a hit.
+    Hit(Hit),
+}
+
 #[derive(Clone, Copy)]
 struct Entry {
     node: u32,
@@ -136,30 +146,10 @@ impl KdTree {
             let offset = node.primitive_offset();
             let mut scalar = &self.references[offset..offset + node.primitive_count()];
             if let Some(k) = blocks.filter(|_| scalar.len() >= self.options.block_leaves_from) {
-                if let Ok(i) = self.block_leaves.binary_search_by_key(&(offset as u32), |l| l.offset) {
-                    let leaf = self.block_leaves[i];
-                    let first = leaf.first_block as usize;
-                    for b in first..first + leaf.block_count as usize {
-                        // Every lane was tested against the same `t_max`; a lane beyond a
-                        // closer hit of the same block fails the comparison with `best`,
-                        // so the result is that of testing the lanes one by one.
-                        let hits = triangle::intersect_watertight_block(&local, k, &self.blocks[b]);
-                        let mut mask = hits.mask;
-                        while mask != 0 {
-                            let lane = mask.trailing_zeros() as usize;
-                            mask &= mask - 1;
-                            let (t, u, v) = (hits.t[lane], hits.u[lane], hits.v[lane]);
-                            let primitive = self.triangle_ids[self.block_slots[b][lane] as usize];
-                            if ANY {
-                                return Some(Hit { t, primitive, u, v });
-                            }
-                            if best.is_none_or(|b| t < b.t || (t == b.t && primitive < b.primitive)) {
-                                best = Some(Hit { t, primitive, u, v });
-                                local.t_max = next_up(t).min(ray.t_max);
-                            }
-                        }
-                    }
-                    scalar = &scalar[leaf.triangles as usize..];
+                match self.block_leaf::<ANY>(offset, ray, k, &mut local, &mut best) {
+                    BlockLeaf::None => {}
+                    BlockLeaf::Tested(triangles) => scalar = &scalar[triangles..],
+                    BlockLeaf::Hit(hit) => return Some(hit),
                 }
             }
             for &reference in scalar {
@@ -193,5 +183,45 @@ impl KdTree {
                 }
             }
         }
+    }
+
+    /// Tests the triangles of the leaf at reference `offset` in blocks, if it has them,
+    /// updating `best` and `local.t_max` as the one-at-a-time loop does. Out of line: the
+    /// traversal loop stays as small as without blocks.
+    #[inline(never)]
+    fn block_leaf<const ANY: bool>(
+        &self,
+        offset: usize,
+        ray: &Ray,
+        k: &WatertightRay,
+        local: &mut Ray,
+        best: &mut Option<Hit>,
+    ) -> BlockLeaf {
+        let Ok(i) = self.block_leaves.binary_search_by_key(&(offset as u32), |l| l.offset) else {
+            return BlockLeaf::None;
+        };
+        let leaf = self.block_leaves[i];
+        let first = leaf.first_block as usize;
+        for block in first..first + leaf.block_count as usize {
+            // Every lane was tested against the same `t_max`; a lane beyond a closer hit of
+            // the same block fails the comparison with `best`, so the result is that of
+            // testing the lanes one by one.
+            let hits = triangle::intersect_watertight_block(local, k, &self.blocks[block]);
+            let mut mask = hits.mask;
+            while mask != 0 {
+                let lane = mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                let (t, u, v) = (hits.t[lane], hits.u[lane], hits.v[lane]);
+                let primitive = self.triangle_ids[self.block_slots[block][lane] as usize];
+                if ANY {
+                    return BlockLeaf::Hit(Hit { t, primitive, u, v });
+                }
+                if best.is_none_or(|b| t < b.t || (t == b.t && primitive < b.primitive)) {
+                    *best = Some(Hit { t, primitive, u, v });
+                    local.t_max = next_up(t).min(ray.t_max);
+                }
+            }
+        }
+        BlockLeaf::Tested(leaf.triangles as usize)
     }
 }
