@@ -63,15 +63,18 @@ pub fn intersect_watertight_prepared(
     b: Vec3,
     c: Vec3,
 ) -> Option<(f32, f32, f32)> {
-    let a = a - ray.origin;
-    let b = b - ray.origin;
-    let c = c - ray.origin;
-    let ax = a[k.kx] - k.sx * a[k.kz];
-    let ay = a[k.ky] - k.sy * a[k.kz];
-    let bx = b[k.kx] - k.sx * b[k.kz];
-    let by = b[k.ky] - k.sy * b[k.kz];
-    let cx = c[k.kx] - k.sx * c[k.kz];
-    let cy = c[k.ky] - k.sy * c[k.kz];
+    // Permuted by indexing arrays of four (`& 3`: no bounds check, no branch per index;
+    // glam's `Vec3` index is a `match`).
+    let a = padded(a - ray.origin);
+    let b = padded(b - ray.origin);
+    let c = padded(c - ray.origin);
+    let (kx, ky, kz) = (k.kx & 3, k.ky & 3, k.kz & 3);
+    let ax = a[kx] - k.sx * a[kz];
+    let ay = a[ky] - k.sy * a[kz];
+    let bx = b[kx] - k.sx * b[kz];
+    let by = b[ky] - k.sy * b[kz];
+    let cx = c[kx] - k.sx * c[kz];
+    let cy = c[ky] - k.sy * c[kz];
     let mut u = cx * by - cy * bx;
     let mut v = ax * cy - ay * cx;
     let mut w = bx * ay - by * ax;
@@ -88,9 +91,9 @@ pub fn intersect_watertight_prepared(
     if det == 0.0 {
         return None;
     }
-    let az = k.sz * a[k.kz];
-    let bz = k.sz * b[k.kz];
-    let cz = k.sz * c[k.kz];
+    let az = k.sz * a[kz];
+    let bz = k.sz * b[kz];
+    let cz = k.sz * c[kz];
     let t_scaled = u * az + v * bz + w * cz;
     let inv_det = 1.0 / det;
     let t = t_scaled * inv_det;
@@ -99,6 +102,12 @@ pub fn intersect_watertight_prepared(
     }
     // u, v, w are the weights of a, b, c: return those of b and c.
     Some((t, v * inv_det, w * inv_det))
+}
+
+/// `[x, y, z, 0]`.
+#[inline(always)]
+fn padded(p: Vec3) -> [f32; 4] {
+    [p.x, p.y, p.z, 0.0]
 }
 
 /// Lanes of a [`TriangleBlock`].
