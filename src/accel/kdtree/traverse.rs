@@ -30,8 +30,8 @@ const HIGH: f32 = 1.0 + WIDEN;
 enum BlockLeaf {
     /// The leaf has no blocks.
     None,
-    /// Its first `n` references (its triangles) were tested.
-    Tested(usize),
+    /// Its first `triangles` references were tested: the best hit and `t_max` after them.
+    Tested { triangles: usize, best: Option<Hit>, t_max: f32 },
     /// With `ANY`: a hit.
     Hit(Hit),
 }
@@ -146,9 +146,14 @@ impl KdTree {
             let offset = node.primitive_offset();
             let mut scalar = &self.references[offset..offset + node.primitive_count()];
             if let Some(k) = blocks.filter(|_| scalar.len() >= self.options.block_leaves_from) {
-                match self.block_leaf::<ANY>(offset, ray, k, &mut local, &mut best) {
+                // By value: `best` and `local` stay in registers in this loop.
+                match self.block_leaf::<ANY>(offset, ray, k, local.t_max, best) {
                     BlockLeaf::None => {}
-                    BlockLeaf::Tested(triangles) => scalar = &scalar[triangles..],
+                    BlockLeaf::Tested { triangles, best: b, t_max } => {
+                        scalar = &scalar[triangles..];
+                        best = b;
+                        local.t_max = t_max;
+                    }
                     BlockLeaf::Hit(hit) => return Some(hit),
                 }
             }
@@ -186,27 +191,28 @@ impl KdTree {
     }
 
     /// Tests the triangles of the leaf at reference `offset` in blocks, if it has them,
-    /// updating `best` and `local.t_max` as the one-at-a-time loop does. Out of line: the
-    /// traversal loop stays as small as without blocks.
+    /// from the search state `t_max`, `best`, updating them as the one-at-a-time loop does.
+    /// Out of line: the traversal loop stays as small as without blocks.
     #[inline(never)]
     fn block_leaf<const ANY: bool>(
         &self,
         offset: usize,
         ray: &Ray,
         k: &WatertightRay,
-        local: &mut Ray,
-        best: &mut Option<Hit>,
+        t_max: f32,
+        mut best: Option<Hit>,
     ) -> BlockLeaf {
         let Ok(i) = self.block_leaves.binary_search_by_key(&(offset as u32), |l| l.offset) else {
             return BlockLeaf::None;
         };
         let leaf = self.block_leaves[i];
+        let mut local = Ray { t_max, ..*ray };
         let first = leaf.first_block as usize;
         for block in first..first + leaf.block_count as usize {
             // Every lane was tested against the same `t_max`; a lane beyond a closer hit of
             // the same block fails the comparison with `best`, so the result is that of
             // testing the lanes one by one.
-            let hits = triangle::intersect_watertight_block(local, k, &self.blocks[block]);
+            let hits = triangle::intersect_watertight_block(&local, k, &self.blocks[block]);
             let mut mask = hits.mask;
             while mask != 0 {
                 let lane = mask.trailing_zeros() as usize;
@@ -217,11 +223,11 @@ impl KdTree {
                     return BlockLeaf::Hit(Hit { t, primitive, u, v });
                 }
                 if best.is_none_or(|b| t < b.t || (t == b.t && primitive < b.primitive)) {
-                    *best = Some(Hit { t, primitive, u, v });
+                    best = Some(Hit { t, primitive, u, v });
                     local.t_max = next_up(t).min(ray.t_max);
                 }
             }
         }
-        BlockLeaf::Tested(leaf.triangles as usize)
+        BlockLeaf::Tested { triangles: leaf.triangles as usize, best, t_max: local.t_max }
     }
 }
