@@ -54,8 +54,10 @@ pub fn intersect_watertight(ray: &Ray, a: Vec3, b: Vec3, c: Vec3) -> Option<(f32
 }
 
 /// [`intersect_watertight`] with the per-ray precomputation done once by the caller.
+/// Always inlined: called out of line, its `Option` result went through memory (a
+/// store-forwarding stall in the kd-tree's leaf loop).
 #[must_use]
-#[inline]
+#[inline(always)]
 pub fn intersect_watertight_prepared(
     ray: &Ray,
     k: &WatertightRay,
