@@ -4,8 +4,9 @@
 //!
 //! Three backends: `kdtree`, `embree` (Embree's BVH with turboray's watertight test in
 //! user-geometry callbacks) and `embree-native` (Embree's own triangles: Embree's real speed).
-//! The backends are timed in turn, round after round, and each keeps its best round, so that
-//! a shared machine's load falls on all of them alike; rates are relative to the kd-tree's.
+//! The backends are timed in turn, round after round, by the CPU time of the measuring thread,
+//! and each keeps its best round, so that a shared machine's load falls on all of them alike;
+//! rates are relative to the kd-tree's.
 //!
 //! Two scenes: `crossing` ([`thin_crossing_triangles`]: random directions, every triangle
 //! through the central unit cube, so that every structure faces a dense knot of overlapping
@@ -58,10 +59,10 @@ fn main() {
             let mut best = vec![f64::INFINITY; backends.len()];
             for _ in 0..rounds {
                 for (i, (_, backend)) in backends.iter().enumerate() {
-                    let start = Instant::now();
-                    let hits = rays.iter().filter(|r| backend.intersect(r).is_some()).count();
-                    std::hint::black_box(hits);
-                    best[i] = best[i].min(start.elapsed().as_secs_f64());
+                    let seconds = timed(|| {
+                        std::hint::black_box(rays.iter().filter(|r| backend.intersect(r).is_some()).count());
+                    });
+                    best[i] = best[i].min(seconds);
                 }
             }
             let mut line = format!("{scene} {count:>6} thin triangles, {} random rays:", rays.len());
@@ -73,5 +74,22 @@ fn main() {
             }
             println!("{line}");
         }
+    }
+}
+
+/// CPU time of the calling thread in seconds (`/proc/thread-self/schedstat`, nanoseconds:
+/// what a shared machine's other load does not inflate).
+fn thread_cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    Some(stat.split_whitespace().next()?.parse::<u64>().ok()? as f64 * 1e-9)
+}
+
+/// Runs `f` and returns its thread CPU time (wall-clock time where that cannot be read).
+fn timed(f: impl FnOnce()) -> f64 {
+    let (cpu, wall) = (thread_cpu_seconds(), Instant::now());
+    f();
+    match (cpu, thread_cpu_seconds()) {
+        (Some(a), Some(b)) => b - a,
+        _ => wall.elapsed().as_secs_f64(),
     }
 }
