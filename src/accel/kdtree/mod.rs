@@ -166,8 +166,9 @@ struct BlockLeaf {
     /// Its blocks: `blocks[first..first + count]`.
     first_block: u32,
     block_count: u32,
-    /// The leaf's triangle references (they come first in its reference range; the rest,
-    /// spheres and moving primitives, are tested one at a time).
+    /// The leaf's triangle references in blocks (they come first in its reference range;
+    /// the rest, a short last chunk of triangles, spheres and moving primitives, are tested
+    /// one at a time).
     triangles: u32,
 }
 
@@ -565,8 +566,12 @@ fn make_blocks(
         if triangles < from {
             continue;
         }
+        // After full blocks, a short last chunk (3 of 8 lanes or fewer) is left to the
+        // one-at-a-time test; a leaf of fewer than 8 gets one block with repeated lanes.
+        let tail = triangles % BLOCK_LANES;
+        let blocked = if triangles > BLOCK_LANES && tail <= 3 { triangles - tail } else { triangles };
         let first_block = blocks.len() as u32;
-        for chunk in refs[..triangles].chunks(BLOCK_LANES) {
+        for chunk in refs[..blocked].chunks(BLOCK_LANES) {
             let tris: Vec<[Vec3; 3]> = chunk.iter().map(|&r| corners[r as usize]).collect();
             blocks.push(TriangleBlock::new(&tris));
             slots.push(std::array::from_fn(|lane| chunk[lane.min(chunk.len() - 1)]));
@@ -575,7 +580,7 @@ fn make_blocks(
             offset: offset as u32,
             first_block,
             block_count: blocks.len() as u32 - first_block,
-            triangles: triangles as u32,
+            triangles: blocked as u32,
         });
     }
     (leaves, blocks, slots)
