@@ -17,11 +17,14 @@ use turboray::math::Ray;
 use turboray::scene::Scene;
 use turboray::tools::{bench, camera_rays, shadow_rays};
 
+/// A named ray set and whether it asks the occlusion query.
+type RaySet = (&'static str, Vec<Ray>, bool);
+
 fn main() {
     let path = std::env::args().nth(1).unwrap_or_else(|| "scenes/bunny.ray".into());
     let rounds: usize = std::env::args().nth(2).and_then(|a| a.parse().ok()).unwrap_or(5).max(1);
     let thin = path.split_once(':').and_then(|(name, n)| Some((name, n.parse::<usize>().ok()?)));
-    let (geometry, sets): (Geometry, Vec<(&str, Vec<Ray>, bool)>) = match thin {
+    let (geometry, sets): (Geometry, Vec<RaySet>) = match thin {
         Some((name, count)) => {
             let geometry = match name {
                 "crossing" => thin_crossing_triangles(count, 7),
