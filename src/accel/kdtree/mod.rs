@@ -105,6 +105,9 @@ impl Default for KdTreeOptions {
     /// 65,536 primitives with 128 bins (`kd_measure binning`): on 1M triangles 4 % less build
     /// time and the same trace time as the exact sweep; lower thresholds saved at most 7–10 %
     /// of the build but cost the bunny 3–6 % (`turboray bench`), so smaller scenes stay exact.
+    /// Leaves of 8 or more triangles are tested in SIMD blocks (`kd_blocks`: 1.1–1.2× on thin
+    /// diagonal slivers, 7–9× on the `crossing` knot, the bunny unchanged at 2.7 instead of
+    /// 2.5 MiB; lower thresholds pad small leaves and cost memory and speed).
     fn default() -> Self {
         Self {
             traversal_cost: 25.0,
