@@ -192,7 +192,9 @@ impl KdTree {
 
     /// Tests the triangles of the leaf at reference `offset` in blocks, if it has them,
     /// from the search state `t_max`, `best`, updating them as the one-at-a-time loop does.
-    /// Out of line: the traversal loop stays as small as without blocks.
+    /// Out of line and `#[cold]`, so that the traversal loop is laid out as without blocks
+    /// (a block leaf's tests dwarf the call).
+    #[cold]
     #[inline(never)]
     fn block_leaf<const ANY: bool>(
         &self,
