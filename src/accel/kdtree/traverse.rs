@@ -17,6 +17,7 @@ use arrayvec::ArrayVec;
 use glam::Vec3;
 
 use super::{KdTree, MovingRayCache, MAX_DEPTH};
+use crate::geometry::triangle::{self, WatertightRay};
 use crate::geometry::Hit;
 use crate::math::Ray;
 
@@ -24,6 +25,16 @@ use crate::math::Ray;
 pub(super) const WIDEN: f32 = 1.0e-6;
 const LOW: f32 = 1.0 - WIDEN;
 const HIGH: f32 = 1.0 + WIDEN;
+
+/// What [`KdTree::block_leaf`] did.
+enum BlockLeaf {
+    /// The leaf has no blocks.
+    None,
+    /// Its first `triangles` references were tested: the best hit and `t_max` after them.
+    Tested { triangles: usize, best: Option<Hit>, t_max: f32 },
+    /// With `ANY`: a hit.
+    Hit(Hit),
+}
 
 #[derive(Clone, Copy)]
 struct Entry {
@@ -75,12 +86,15 @@ impl KdTree {
         (t0 <= t1).then_some((t0, t1))
     }
 
-    /// Front-to-back search. `test_triangle(slot, ray)` is the exact triangle test. With
-    /// `ANY` the first hit found is returned.
+    /// Front-to-back search. `test_triangle(slot, ray)` is the exact triangle test; with
+    /// `blocks` (the watertight test's ray), leaves that have blocks test them with
+    /// [`triangle::intersect_watertight_block`] instead. With `ANY` the first hit found is
+    /// returned.
     #[inline]
     pub(super) fn search<const ANY: bool>(
         &self,
         ray: &Ray,
+        blocks: Option<&WatertightRay>,
         test_triangle: impl Fn(usize, &Ray) -> Option<(f32, f32, f32)>,
     ) -> Option<Hit> {
         if self.nodes.is_empty() || !(ray.t_min < ray.t_max) {
@@ -130,7 +144,20 @@ impl KdTree {
                 continue;
             }
             let offset = node.primitive_offset();
-            for &reference in &self.references[offset..offset + node.primitive_count()] {
+            let mut scalar = &self.references[offset..offset + node.primitive_count()];
+            if let Some(k) = blocks.filter(|_| scalar.len() >= self.options.block_leaves_from) {
+                // By value: `best` and `local` stay in registers in this loop.
+                match self.block_leaf::<ANY>(offset, ray, k, local.t_max, best) {
+                    BlockLeaf::None => {}
+                    BlockLeaf::Tested { triangles, best: b, t_max } => {
+                        scalar = &scalar[triangles..];
+                        best = b;
+                        local.t_max = t_max;
+                    }
+                    BlockLeaf::Hit(hit) => return Some(hit),
+                }
+            }
+            for &reference in scalar {
                 let slot = reference as usize;
                 let (hit, primitive) = if slot < triangle_count {
                     (test_triangle(slot, &local), self.triangle_ids[slot])
@@ -161,5 +188,48 @@ impl KdTree {
                 }
             }
         }
+    }
+
+    /// Tests the triangles of the leaf at reference `offset` in blocks, if it has them,
+    /// from the search state `t_max`, `best`, updating them as the one-at-a-time loop does.
+    /// Out of line and `#[cold]`, so that the traversal loop is laid out as without blocks
+    /// (a block leaf's tests dwarf the call).
+    #[cold]
+    #[inline(never)]
+    fn block_leaf<const ANY: bool>(
+        &self,
+        offset: usize,
+        ray: &Ray,
+        k: &WatertightRay,
+        t_max: f32,
+        mut best: Option<Hit>,
+    ) -> BlockLeaf {
+        let Ok(i) = self.block_leaves.binary_search_by_key(&(offset as u32), |l| l.offset) else {
+            return BlockLeaf::None;
+        };
+        let leaf = self.block_leaves[i];
+        let mut local = Ray { t_max, ..*ray };
+        let first = leaf.first_block as usize;
+        for block in first..first + leaf.block_count as usize {
+            // Every lane was tested against the same `t_max`; a lane beyond a closer hit of
+            // the same block fails the comparison with `best`, so the result is that of
+            // testing the lanes one by one.
+            let hits = triangle::intersect_watertight_block(&local, k, &self.blocks[block]);
+            let mut mask = hits.mask;
+            while mask != 0 {
+                let lane = mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                let (t, u, v) = (hits.t[lane], hits.u[lane], hits.v[lane]);
+                let primitive = self.triangle_ids[self.block_slots[block][lane] as usize];
+                if ANY {
+                    return BlockLeaf::Hit(Hit { t, primitive, u, v });
+                }
+                if best.is_none_or(|b| t < b.t || (t == b.t && primitive < b.primitive)) {
+                    best = Some(Hit { t, primitive, u, v });
+                    local.t_max = next_up(t).min(ray.t_max);
+                }
+            }
+        }
+        BlockLeaf::Tested { triangles: leaf.triangles as usize, best, t_max: local.t_max }
     }
 }
