@@ -498,17 +498,23 @@ pub fn run(
     );
     let reference = runner.reference(&soft_reference)?;
     let probes = |p: u32| move |s: &mut Scene| s.settings.shadow_probes = p as f32 / 48.0;
-    let measured = runner.measure(
-        &[
-            Setup::new("2 point lights", shadows, threads, make_lights_points),
-            Setup::new("2 lights × 48 rays", shadows, threads, |_| {}),
-            Setup::new("probes 6/48", shadows, threads, probes(6)),
-            Setup::new("probes 12/48", shadows, threads, probes(12)),
-            Setup::new("probes 24/48", shadows, threads, probes(24)),
-            Setup::new("probes 36/48", shadows, threads, probes(36)),
-        ],
-        Some(&reference),
-    )?;
+    let mut setups = vec![
+        Setup::new("2 point lights", shadows, threads, make_lights_points),
+        Setup::new("2 lights × 48 rays", shadows, threads, |_| {}),
+        Setup::new("probes 6/48", shadows, threads, probes(6)),
+        Setup::new("probes 12/48", shadows, threads, probes(12)),
+        Setup::new("probes 24/48", shadows, threads, probes(24)),
+        Setup::new("probes 36/48", shadows, threads, probes(36)),
+    ];
+    // The kd-tree answers a bundle of shadow rays from the primitives in its hull; Embree's own
+    // triangles trace them one by one, as the thesis did: prediction measured there too.
+    let one_by_one = AcceleratorKind::EmbreeNative.is_built();
+    if one_by_one {
+        let native = Backing { kind: AcceleratorKind::EmbreeNative, split: SplitMethod::Sah };
+        setups.push(Setup::new("2 lights × 48 rays, Embree", shadows, threads, |_| {}).backed(native));
+        setups.push(Setup::new("probes 24/48, Embree", shadows, threads, probes(24)).backed(native));
+    }
+    let measured = runner.measure(&setups, Some(&reference))?;
     let prediction = Some(Target {
         speedup: 1.4,
         max_rmse_increase: Some(0.10),
@@ -559,6 +565,23 @@ pub fn run(
         &measured,
         &soft_reference.label,
     ));
+    if one_by_one {
+        rows.extend(rows_of(
+            &[
+                (
+                    "prediction 24/48, shadow rays one by one (Embree's own triangles)",
+                    6,
+                    7,
+                    RatioKind::Faster,
+                    "1.6× faster; “45 % faster”",
+                    prediction,
+                ),
+                ("soft 48: one by one (Embree's own triangles) → kd-tree bundles", 6, 1, RatioKind::Faster, "", None),
+            ],
+            &measured,
+            &soft_reference.label,
+        ));
+    }
 
     // Blurry reflection.
     let glossy = "speed/glossy.ray";
