@@ -6,7 +6,6 @@
 //! 5,000 random rays through the bounds, closest hit only).
 
 use std::path::Path;
-use std::time::Instant;
 
 use turboray::accel::conformance::random_rays;
 use turboray::accel::kdtree::{KdTree, KdTreeOptions};
@@ -16,6 +15,7 @@ use turboray::geometry::Geometry;
 use turboray::math::Ray;
 use turboray::scene::Scene;
 use turboray::tools::{bench, camera_rays, shadow_rays};
+use turboray::tools::timing::timed;
 
 /// A named ray set and whether it asks the occlusion query.
 type RaySet = (&'static str, Vec<Ray>, bool);
@@ -57,7 +57,7 @@ fn main() {
     for _ in 0..rounds {
         for (s, (_, rays, occlusion)) in sets.iter().enumerate() {
             for (i, tree) in trees.iter().enumerate() {
-                let seconds = timed(|| {
+                let (seconds, ()) = timed(|| {
                     let n = if *occlusion {
                         rays.iter().filter(|r| tree.occluded(r)).count()
                     } else {
@@ -79,22 +79,5 @@ fn main() {
             line += &format!("  {name} {rate:.3} Mrays/s ({:.3}×)", best[0][j] / best[i][j]);
         }
         println!("{line}");
-    }
-}
-
-/// CPU time of the calling thread in seconds (`/proc/thread-self/schedstat`, nanoseconds:
-/// what a shared machine's other load does not inflate).
-fn thread_cpu_seconds() -> Option<f64> {
-    let stat = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
-    Some(stat.split_whitespace().next()?.parse::<u64>().ok()? as f64 * 1e-9)
-}
-
-/// Runs `f` and returns its thread CPU time (wall-clock time where that cannot be read).
-fn timed(f: impl FnOnce()) -> f64 {
-    let (cpu, wall) = (thread_cpu_seconds(), Instant::now());
-    f();
-    match (cpu, thread_cpu_seconds()) {
-        (Some(a), Some(b)) => b - a,
-        _ => wall.elapsed().as_secs_f64(),
     }
 }

@@ -1,7 +1,6 @@
 //! Measurements behind the kd-tree's defaults (single-threaded, wall clock):
 //! `cargo run --release --example kd_measure [build|speed|sweep|all|binning [max triangles]]`.
 
-use std::time::Instant;
 
 use turboray::accel::conformance;
 use turboray::accel::kdtree::{KdTree, KdTreeOptions, SplitMethod, TriangleTest};
@@ -10,28 +9,7 @@ use turboray::accel::testscenes as scenes;
 use turboray::accel::Accelerator;
 use turboray::geometry::Geometry;
 use turboray::math::Ray;
-
-/// CPU seconds (user + system) of the calling thread, from /proc (10 ms resolution): less
-/// sensitive than wall-clock time to other processes on a busy machine. Falls back to wall
-/// clock when /proc is unavailable.
-fn thread_cpu_seconds() -> Option<f64> {
-    let stat = std::fs::read_to_string("/proc/thread-self/stat").ok()?;
-    let after = &stat[stat.rfind(')')? + 2..];
-    let fields: Vec<&str> = after.split_whitespace().collect();
-    let utime: f64 = fields.get(11)?.parse().ok()?;
-    let stime: f64 = fields.get(12)?.parse().ok()?;
-    Some((utime + stime) / 100.0)
-}
-
-/// Runs `f`, returning its CPU time (or wall time without /proc) and result.
-fn timed<T>(f: impl FnOnce() -> T) -> (f64, T) {
-    let (cpu0, wall) = (thread_cpu_seconds(), Instant::now());
-    let r = f();
-    match (cpu0, thread_cpu_seconds()) {
-        (Some(a), Some(b)) => (b - a, r),
-        _ => (wall.elapsed().as_secs_f64(), r),
-    }
-}
+use turboray::tools::timing::timed;
 
 /// CPU seconds per pass over `rays` (passes repeated until 0.5 s of CPU time) and hits.
 fn trace(backend: &dyn Accelerator, rays: &[Ray]) -> (f64, usize) {

@@ -14,7 +14,6 @@
 //! diagonals spread through a larger cube, whose boxes overlap but whose triangles rarely
 //! meet).
 
-use std::time::Instant;
 
 use turboray::accel::backend::Backend;
 use turboray::accel::conformance::random_rays;
@@ -22,6 +21,7 @@ use turboray::accel::kdtree::KdTreeOptions;
 use turboray::accel::testscenes::{thin_crossing_triangles, thin_diagonal_triangles};
 use turboray::accel::{Accelerator, AcceleratorKind};
 use turboray::geometry::Geometry;
+use turboray::tools::timing::timed;
 
 /// Makes a scene of `count` triangles from a seed.
 type SceneMaker = fn(usize, u64) -> Geometry;
@@ -60,7 +60,7 @@ fn main() {
             let mut best = vec![f64::INFINITY; backends.len()];
             for _ in 0..rounds {
                 for (i, (_, backend)) in backends.iter().enumerate() {
-                    let seconds = timed(|| {
+                    let (seconds, ()) = timed(|| {
                         std::hint::black_box(rays.iter().filter(|r| backend.intersect(r).is_some()).count());
                     });
                     best[i] = best[i].min(seconds);
@@ -75,22 +75,5 @@ fn main() {
             }
             println!("{line}");
         }
-    }
-}
-
-/// CPU time of the calling thread in seconds (`/proc/thread-self/schedstat`, nanoseconds:
-/// what a shared machine's other load does not inflate).
-fn thread_cpu_seconds() -> Option<f64> {
-    let stat = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
-    Some(stat.split_whitespace().next()?.parse::<u64>().ok()? as f64 * 1e-9)
-}
-
-/// Runs `f` and returns its thread CPU time (wall-clock time where that cannot be read).
-fn timed(f: impl FnOnce()) -> f64 {
-    let (cpu, wall) = (thread_cpu_seconds(), Instant::now());
-    f();
-    match (cpu, thread_cpu_seconds()) {
-        (Some(a), Some(b)) => b - a,
-        _ => wall.elapsed().as_secs_f64(),
     }
 }

@@ -1,0 +1,23 @@
+//! CPU time of the measuring thread, for the examples that compare speeds on a shared
+//! machine: other processes' load inflates wall-clock time, much less a thread's own CPU time.
+
+use std::time::Instant;
+
+/// CPU time of the calling thread in seconds (`/proc/thread-self/schedstat`, nanoseconds), or
+/// `None` where that file cannot be read.
+#[must_use]
+pub fn thread_cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    Some(stat.split_whitespace().next()?.parse::<u64>().ok()? as f64 * 1e-9)
+}
+
+/// Runs `f`, returning its thread CPU time (its wall-clock time where that cannot be read) and
+/// its result.
+pub fn timed<T>(f: impl FnOnce() -> T) -> (f64, T) {
+    let (cpu, wall) = (thread_cpu_seconds(), Instant::now());
+    let result = f();
+    match (cpu, thread_cpu_seconds()) {
+        (Some(a), Some(b)) => (b - a, result),
+        _ => (wall.elapsed().as_secs_f64(), result),
+    }
+}
