@@ -44,6 +44,13 @@ fn backends() -> Vec<Backend> {
             build: |g| kd(g, KdTreeOptions::default()),
         },
         Backend {
+            name: "kdtree-binned",
+            bench_build: true,
+            max_trace_primitives: usize::MAX,
+            max_rays: usize::MAX,
+            build: |g| kd(g, KdTreeOptions { binned_to_leaves: true, ..KdTreeOptions::default() }),
+        },
+        Backend {
             name: "kdtree-projection",
             bench_build: false,
             max_trace_primitives: usize::MAX,

@@ -1,6 +1,7 @@
 //! Builds the 100k-triangle ladder scene a few times (a target for `perf record`):
 //! `cargo run --release --example kd_build_profile [triangles] [repeats]`; `KD_BINNED_ABOVE=n`
-//! sets [`KdTreeOptions::binned_above`].
+//! sets [`KdTreeOptions::binned_above`], `KD_BINS=n` [`KdTreeOptions::sah_bins`], and
+//! `KD_BINNED_TO_LEAVES=1` [`KdTreeOptions::binned_to_leaves`].
 
 use turboray::accel::kdtree::{KdTree, KdTreeOptions};
 use turboray::accel::testscenes as scenes;
@@ -14,6 +15,10 @@ fn main() {
     if let Some(n) = std::env::var("KD_BINNED_ABOVE").ok().and_then(|v| v.parse().ok()) {
         options.binned_above = n;
     }
+    if let Some(n) = std::env::var("KD_BINS").ok().and_then(|v| v.parse().ok()) {
+        options.sah_bins = n;
+    }
+    options.binned_to_leaves = std::env::var("KD_BINNED_TO_LEAVES").is_ok_and(|v| v == "1");
     for _ in 0..repeats {
         let t = KdTree::build(&g, &options);
         let s = t.stats();

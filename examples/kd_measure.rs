@@ -1,5 +1,5 @@
 //! Measurements behind the kd-tree's defaults (single-threaded, wall clock):
-//! `cargo run --release --example kd_measure [build|speed|sweep|all|binning [max triangles]]`.
+//! `cargo run --release --example kd_measure [build|speed|sweep|all|binning|to_leaves|constants|fingerprints [max triangles]]`.
 
 
 use turboray::accel::conformance;
@@ -51,26 +51,31 @@ fn one_thread<T: Send>(f: impl FnOnce() -> T + Send) -> T {
 }
 
 fn build_times() {
-    println!("== build (one thread, CPU time, best of 3 below 1M) ==");
-    let mut previous: Option<(usize, f64)> = None;
-    for (name, g) in scenes::size_ladder(usize::MAX) {
-        let n = g.primitive_count();
-        let runs = if n >= 1_000_000 { 1 } else { 3 };
-        let (seconds, tree) = best_of(runs, || one_thread(|| timed(|| KdTree::build(&g, &KdTreeOptions::default()))));
-        let s = tree.stats();
-        let ratio = previous.map(|(pn, ps)| format!(" ({:.1}x time for {:.1}x triangles)", seconds / ps, n as f64 / pn as f64)).unwrap_or_default();
-        println!(
-            "{name}: {n} triangles, build {seconds:.3} s = {:.2} M tri/s{ratio}; {} nodes, {} leaves ({} empty), depth max {} mean {:.1}, {:.2} prims/leaf, {:.1} MB",
-            n as f64 / seconds / 1e6,
-            s.nodes,
-            s.leaves,
-            s.empty_leaves,
-            s.max_depth,
-            s.mean_depth,
-            s.mean_primitives_per_leaf,
-            s.memory_bytes as f64 / 1e6
-        );
-        previous = Some((n, seconds));
+    for (label, options) in [
+        ("exact sweep below 65,536 primitives (the default)", KdTreeOptions::default()),
+        ("binned to the leaves (kdtree-binned)", KdTreeOptions { binned_to_leaves: true, ..KdTreeOptions::default() }),
+    ] {
+        println!("== build, {label} (one thread, CPU time, best of 3 below 1M) ==");
+        let mut previous: Option<(usize, f64)> = None;
+        for (name, g) in scenes::size_ladder(usize::MAX) {
+            let n = g.primitive_count();
+            let runs = if n >= 1_000_000 { 1 } else { 3 };
+            let (seconds, tree) = best_of(runs, || one_thread(|| timed(|| KdTree::build(&g, &options))));
+            let s = tree.stats();
+            let ratio = previous.map(|(pn, ps)| format!(" ({:.1}x time for {:.1}x triangles)", seconds / ps, n as f64 / pn as f64)).unwrap_or_default();
+            println!(
+                "{name}: {n} triangles, build {seconds:.3} s = {:.2} M tri/s{ratio}; {} nodes, {} leaves ({} empty), depth max {} mean {:.1}, {:.2} prims/leaf, {:.1} MB",
+                n as f64 / seconds / 1e6,
+                s.nodes,
+                s.leaves,
+                s.empty_leaves,
+                s.max_depth,
+                s.mean_depth,
+                s.mean_primitives_per_leaf,
+                s.memory_bytes as f64 / 1e6
+            );
+            previous = Some((n, seconds));
+        }
     }
     let g = bunny();
     let t = KdTree::build(&g, &KdTreeOptions::default());
@@ -257,8 +262,43 @@ fn fingerprints(max_triangles: usize) {
     }
 }
 
+/// The build binned to the leaves against the default (exact below 65,536 primitives):
+/// build CPU seconds (one thread) and trace CPU seconds (camera 512² + 262k random rays),
+/// by `sah_bins` (`KD_BINS=a,b,…`, default 128: the small nodes get at most 32).
+fn to_leaves(max_triangles: usize) {
+    println!("== binned to the leaves: CPU seconds of build (one thread) / trace (camera 512² + 262k random rays) ==");
+    let cases: Vec<(String, Geometry)> =
+        vec![("bunny".into(), bunny())].into_iter().chain(scenes::size_ladder(max_triangles).into_iter().skip(2)).collect();
+    let bins: Vec<usize> = std::env::var("KD_BINS").ok().map(|v| v.split(',').filter_map(|b| b.parse().ok()).collect()).unwrap_or(vec![128]);
+    for (name, g) in &cases {
+        let mut rays = conformance::camera_rays_at(&g.bounds(), 512, 512);
+        rays.extend(conformance::random_rays(&g.bounds(), 262_144, 1));
+        let mut reference: Option<(f64, f64)> = None;
+        for &b in [0].iter().chain(&bins) {
+            let options = if b == 0 { KdTreeOptions::default() } else { KdTreeOptions { binned_to_leaves: true, sah_bins: b, ..KdTreeOptions::default() } };
+            let runs = if g.primitive_count() >= 1_000_000 { 1 } else { 3 };
+            let (build_s, tree) = best_of(runs, || one_thread(|| timed(|| KdTree::build(g, &options))));
+            let (s, _) = best_of(3, || trace(&tree, &rays));
+            let (rb, rt) = *reference.get_or_insert((build_s, s));
+            let st = tree.stats();
+            let label = if b == 0 { "default".to_string() } else { format!("binned to the leaves, sah_bins {b}") };
+            println!(
+                "{name} {label}: build {build_s:.3} s ({:.2}x, {:.2} M tri/s), trace {s:.3} s ({:.3}x), {} nodes, {:.2} refs/leaf",
+                build_s / rb,
+                g.primitive_count() as f64 / build_s / 1e6,
+                s / rt,
+                st.nodes,
+                st.mean_primitives_per_leaf
+            );
+        }
+    }
+}
+
 fn main() {
     let what = std::env::args().nth(1).unwrap_or_else(|| "all".into());
+    if what == "to_leaves" {
+        to_leaves(std::env::args().nth(2).and_then(|a| a.parse().ok()).unwrap_or(1_000_000));
+    }
     if what == "build" || what == "all" {
         build_times();
     }

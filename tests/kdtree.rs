@@ -25,8 +25,8 @@ fn all_scenes() -> Vec<(&'static str, Geometry)> {
 #[test]
 fn every_tree_is_consistent() {
     for (name, g) in all_scenes() {
-        for split in [SplitMethod::Sah, SplitMethod::SpatialMedian] {
-            let tree = KdTree::build(&g, &KdTreeOptions { split, ..KdTreeOptions::default() });
+        for (split, binned_to_leaves) in [(SplitMethod::Sah, false), (SplitMethod::SpatialMedian, false), (SplitMethod::Sah, true)] {
+            let tree = KdTree::build(&g, &KdTreeOptions { split, binned_to_leaves, ..KdTreeOptions::default() });
             tree.assert_consistent();
             let s = tree.stats();
             assert_eq!(s.primitives, g.primitive_count(), "{name}");
@@ -99,15 +99,15 @@ fn awkward_geometry_builds_and_agrees_with_the_list() {
         })));
     }
     let list = ListAccelerator::new(&g);
-    for split in [SplitMethod::Sah, SplitMethod::SpatialMedian] {
+    for (split, binned_to_leaves) in [(SplitMethod::Sah, false), (SplitMethod::SpatialMedian, false), (SplitMethod::Sah, true)] {
         for triangle_test in [TriangleTest::Watertight, TriangleTest::Projection] {
-            let tree = KdTree::build(&g, &KdTreeOptions { split, triangle_test, ..KdTreeOptions::default() });
+            let tree = KdTree::build(&g, &KdTreeOptions { split, triangle_test, binned_to_leaves, ..KdTreeOptions::default() });
             tree.assert_consistent();
             let mut rays = conformance::random_rays(&turboray::math::Aabb::new(Vec3::splat(-1.0), Vec3::splat(2.0)), 20_000, 3);
             rays.push(Ray::new(Vec3::new(0.25, 0.25, 5.0), Vec3::new(0.0, 0.0, -1.0)));
             rays.push(Ray::new(Vec3::new(1.5e30, 1.5e30, 0.0), Vec3::new(0.0, -0.0, 1.0)));
             let report = conformance::compare_backends(&g, &list, &tree, &rays);
-            assert!(report.is_clean(), "{split:?} {triangle_test:?}: {report}\n{:?}", report.examples);
+            assert!(report.is_clean(), "{split:?} {triangle_test:?} binned {binned_to_leaves}: {report}\n{:?}", report.examples);
             let hit = tree.intersect(&rays[rays.len() - 2]).expect("the duplicated triangle");
             assert_eq!(hit.primitive.index, 0, "ties go to the smallest id");
         }
@@ -163,6 +163,24 @@ fn binning_changes_the_tree_only_a_little() {
     assert!((0.97..1.03).contains(&leaf_ratio), "{binned:?} against {exact:?}");
 }
 
+/// Binned down to the leaves, the tree is another tree (some planes differ) but close to
+/// the exact one: bin boundaries near the exact planes, about as many nodes and references
+/// per leaf, empty space still cut off.
+#[test]
+fn binning_to_the_leaves_builds_a_tree_close_to_the_exact_one() {
+    let g = scenes::geometry_from_meshes(vec![scenes::lumpy_sphere(30_000)]);
+    let exact_tree = KdTree::build(&g, &KdTreeOptions::default());
+    let binned_tree = KdTree::build(&g, &KdTreeOptions { binned_to_leaves: true, ..KdTreeOptions::default() });
+    assert!(binned_tree.options().binned_to_leaves);
+    let (exact, binned) = (exact_tree.stats(), binned_tree.stats());
+    assert_ne!(exact_tree.split_planes(), binned_tree.split_planes());
+    let ratio = binned.nodes as f64 / exact.nodes as f64;
+    assert!((0.9..1.15).contains(&ratio), "{binned:?} against {exact:?}");
+    let leaf_ratio = binned.mean_primitives_per_leaf / exact.mean_primitives_per_leaf;
+    assert!((0.9..1.2).contains(&leaf_ratio), "{binned:?} against {exact:?}");
+    assert!(binned.empty_leaves > 0, "empty space is cut off: {binned:?}");
+}
+
 /// The build does not depend on the number of threads (its top levels run in parallel).
 #[test]
 fn the_build_is_independent_of_the_thread_count() {
@@ -172,6 +190,8 @@ fn the_build_is_independent_of_the_thread_count() {
         KdTreeOptions { binned_above: 1024, ..KdTreeOptions::default() },
         KdTreeOptions { binned_above: usize::MAX, ..KdTreeOptions::default() },
         KdTreeOptions { split: SplitMethod::SpatialMedian, binned_above: 1024, ..KdTreeOptions::default() },
+        KdTreeOptions { binned_to_leaves: true, ..KdTreeOptions::default() },
+        KdTreeOptions { binned_to_leaves: true, binned_above: 1024, ..KdTreeOptions::default() },
     ] {
         let build = |threads: usize| {
             let pool = rayon::ThreadPoolBuilder::new()

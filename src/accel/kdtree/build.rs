@@ -23,11 +23,16 @@
 //!   are reused for the whole subtree (the node being split is on top; its children
 //!   replace it, the right child's events below the left child's), so splitting allocates
 //!   nothing.
+//! * **Or, binned to the leaves** ([`KdTreeOptions::binned_to_leaves`]): the small nodes are
+//!   binned like the large ones, with at most [`SMALL_NODE_BINS`] bins per axis, on one
+//!   stack of references (the node being split on top, its children replacing it); a node
+//!   whose bins find no plane cheaper than a leaf becomes a leaf. About twice as fast to
+//!   build, for trees that trace a few per cent slower.
 //!
 //! The top levels build their two subtrees in parallel (rayon); the result does not depend
 //! on the number of threads.
 
-use glam::{Vec3, Vec3A};
+use glam::{Vec3, Vec3A, Vec4};
 use rayon::prelude::*;
 
 use super::node::{Node, MAX_NODE_INDEX};
@@ -128,11 +133,15 @@ pub(super) fn clip_triangle_bounds(corners: &[Vec3; 3], cell: &Aabb) -> Option<A
             }
         }
     }
-    let polygon = &buffers[current][..count];
+    polygon_bounds(&buffers[current][..count], corners, limit)
+}
+
+/// The box of a clipped `polygon` (not empty) of the triangle `corners`, widened by a few
+/// ulps of the triangle's coordinates where they were interpolated, then kept within
+/// `limit` (the cell and the triangle's own box, which keeps exact planar bounds).
+fn polygon_bounds(polygon: &[Vec3A], corners: &[Vec3; 3], limit: Aabb) -> Option<Aabb> {
     let (low, high) = polygon.iter().fold((polygon[0], polygon[0]), |(low, high), &p| (low.min(p), high.max(p)));
     let mut bounds = Aabb::new(low.into(), high.into());
-    // Widen by a few ulps of the triangle's coordinates where they were interpolated, then
-    // stay within the cell and the triangle's own box (which keeps exact planar bounds).
     let magnitude = corners[0].abs().max(corners[1].abs()).max(corners[2].abs());
     let margin = magnitude * (8.0 * f32::EPSILON);
     bounds.min -= margin;
@@ -141,13 +150,72 @@ pub(super) fn clip_triangle_bounds(corners: &[Vec3; 3], cell: &Aabb) -> Option<A
     (!bounds.is_empty()).then_some(bounds)
 }
 
-/// The parts of a primitive that straddles a split plane inside the two child `cells`. A
+/// [`clip_triangle_bounds`] of `corners` for both children of `cell` split by `plane`, in
+/// one pass over the edges, when the triangle lies inside `cell` and crosses the plane:
+/// then each child clips it by the plane alone, and both clips meet the same edges in the
+/// same order, so one clip point serves both and the boxes are bit-identical to the two
+/// clips'. `None` otherwise.
+fn split_triangle_bounds(corners: &[Vec3; 3], cell: &Aabb, plane: &Plane) -> Option<[Option<Aabb>; 2]> {
+    let own = Aabb::from_points(*corners);
+    let (axis, p) = (plane.axis, plane.position);
+    if !(own.min.cmpge(cell.min).all() && own.max.cmple(cell.max).all() && own.min[axis] < p && own.max[axis] > p) {
+        return None;
+    }
+    let mut polygons = [[Vec3A::ZERO; 4]; 2];
+    let mut counts = [0; 2];
+    let mut a = Vec3A::from(corners[0]);
+    for i in 0..3 {
+        let b = Vec3A::from(corners[(i + 1) % 3]);
+        let (a_x, b_x) = (a[axis], b[axis]);
+        // Inside the left child: at or below the plane; the right: at or above.
+        let (left_a, left_b, right_a, right_b) = (a_x <= p, b_x <= p, a_x >= p, b_x >= p);
+        if left_a {
+            polygons[0][counts[0]] = a;
+            counts[0] += 1;
+        }
+        if right_a {
+            polygons[1][counts[1]] = a;
+            counts[1] += 1;
+        }
+        if left_a != left_b || right_a != right_b {
+            let s = (p - a_x) / (b_x - a_x);
+            let mut q = a + s * (b - a);
+            q[axis] = p;
+            if left_a != left_b {
+                polygons[0][counts[0]] = q;
+                counts[0] += 1;
+            }
+            if right_a != right_b {
+                polygons[1][counts[1]] = q;
+                counts[1] += 1;
+            }
+        }
+        a = b;
+    }
+    let (left_cell, right_cell) = plane.children(cell);
+    Some([(0, left_cell), (1, right_cell)].map(|(side, child)| {
+        let limit = own.intersection(child);
+        if limit.is_empty() || counts[side] == 0 {
+            None
+        } else {
+            polygon_bounds(&polygons[side][..counts[side]], corners, limit)
+        }
+    }))
+}
+
+/// The parts of a primitive that straddles `plane` inside the two children of `cell`. A
 /// straddling primitive crosses the plane, so both parts are non-empty; if rounding lost
 /// one, the primitive's box clipped to that cell stands in for it (conservative).
-fn straddler_parts(primitive: &BuildPrimitive, cells: [&Aabb; 2]) -> [Option<Aabb>; 2] {
-    cells.map(|cell| {
-        primitive.clipped_bounds(cell).or_else(|| {
-            let b = primitive.bounds().intersection(*cell);
+fn straddler_parts(primitive: &BuildPrimitive, cell: &Aabb, plane: &Plane) -> [Option<Aabb>; 2] {
+    let (left_cell, right_cell) = plane.children(cell);
+    let parts = match primitive {
+        BuildPrimitive::Triangle(corners) => split_triangle_bounds(corners, cell, plane),
+        BuildPrimitive::Box(_) => None,
+    }
+    .unwrap_or_else(|| [left_cell, right_cell].map(|child| primitive.clipped_bounds(&child)));
+    [(parts[0], left_cell), (parts[1], right_cell)].map(|(part, child)| {
+        part.or_else(|| {
+            let b = primitive.bounds().intersection(child);
             (!b.is_empty()).then_some(b)
         })
     })
@@ -266,14 +334,19 @@ struct AxisCost {
 }
 
 impl AxisCost {
-    /// `None` when the cell is flat on `axis` (or its area is zero or not finite).
-    fn new(cell: &Aabb, axis: usize) -> Option<Self> {
+    /// The heuristic of each axis of `cell`: `None` for an axis on which the cell is flat
+    /// (or every axis when its area is zero or not finite).
+    fn all(cell: &Aabb) -> [Option<Self>; 3] {
+        let (area, extent) = (cell.surface_area(), cell.extent());
+        std::array::from_fn(|axis| Self::with_area(cell, axis, area, extent))
+    }
+
+    #[inline]
+    fn with_area(cell: &Aabb, axis: usize, area: f32, extent: Vec3) -> Option<Self> {
         let (lo, hi) = (cell.min[axis], cell.max[axis]);
-        let area = cell.surface_area();
         if !(lo < hi) || !(area > 0.0) || !area.is_finite() {
             return None;
         }
-        let extent = cell.extent();
         let (a, b) = (extent[(axis + 1) % 3], extent[(axis + 2) % 3]);
         Some(Self { lo, hi, cap: a * b, ring: a + b, scale: 2.0 / area })
     }
@@ -351,7 +424,7 @@ impl CostModel {
         }
         // Above the table every size gets blocks, where the formula of `leaf` holds.
         let priced = model.blocks_from != u32::MAX;
-        let size = if priced { LEAF_COST_TABLE.max(o.block_leaves_from + BLOCK_LANES).max(largest + 1) } else { LEAF_COST_TABLE };
+        let size = if priced { LEAF_COST_TABLE.max(o.block_leaves_from + BLOCK_LANES) } else { LEAF_COST_TABLE }.max(largest + 1);
         let mut cheapest = if priced { model.leaf(size as u32) } else { f32::INFINITY };
         model.table = vec![0.0; size];
         for n in (0..size).rev() {
@@ -391,8 +464,9 @@ impl CostModel {
         }
     }
 
-    /// The SAH cost of a split with child probabilities `(pl, pr)` and `nl`, `nr` primitives.
-    #[inline]
+    /// The SAH cost of a split with child probabilities `(pl, pr)` and `nl`, `nr` primitives
+    /// (the reference of the tests; the searches evaluate the same arithmetic).
+    #[cfg(test)]
     fn split(&self, probabilities: (f32, f32), nl: usize, nr: usize) -> f32 {
         // Through u32 (exact: counts stay below 2^30): converting a usize to f32 takes a
         // branch on x86-64, a u32 one instruction.
@@ -470,6 +544,10 @@ fn build_subtree(shared: &Shared<'_>, references: Vec<Reference>, cell: Aabb, de
     let plane = if parallel { large_plane(shared, &references, &cell, depth, stalled) } else { None };
     let Some(plane) = plane else {
         let mut builder = Builder::new(shared);
+        // Room for about what the SAH builds (nodes and references about 2× and 3× the
+        // primitives; reserved, not touched), so that the arrays are not moved as they grow.
+        builder.nodes.reserve(2 * references.len());
+        builder.references.reserve(3 * references.len());
         builder.large_node(references, cell, depth, stalled);
         return Built { nodes: builder.nodes, references: builder.references };
     };
@@ -513,56 +591,113 @@ fn large_plane(shared: &Shared<'_>, references: &[Reference], cell: &Aabb, depth
                 let triangles = references.iter().filter(|r| matches!(shared.primitives[r.primitive as usize], BuildPrimitive::Triangle(_))).count();
                 mostly_triangles(triangles, references.len())
             };
-            binned_sah_plane(references, cell, o, &CostModel::new(o, mostly))
+            let model = CostModel::new(o, mostly);
+            binned_plane(references, cell, &model, o.sah_bins, &mut vec![0; 8 * o.sah_bins + 6], |n| model.leaf(n))
         }
         SplitMethod::SpatialMedian if stalled >= 3 => None,
         SplitMethod::SpatialMedian => spatial_median_plane(cell, depth),
     }
 }
 
-/// The cheapest plane among the bin boundaries (`sah_bins` equal bins per axis), or `None`
-/// when none is cheaper than a leaf. A box counts on the left of a boundary when the bin of
-/// its minimum is below it, on the right when the bin of its maximum is not: the counts
-/// are exact for boxes that do not end in the boundary's neighbouring bins, close otherwise.
-fn binned_sah_plane(references: &[Reference], cell: &Aabb, o: &KdTreeOptions, model: &CostModel) -> Option<Plane> {
-    let bins = o.sah_bins;
-    let costs: [Option<AxisCost>; 3] = std::array::from_fn(|axis| AxisCost::new(cell, axis));
-    if costs.iter().all(Option::is_none) {
-        return None;
-    }
-    // Per axis and bin: how many boxes begin there, how many end there.
-    let mut begins = vec![0u32; 3 * bins];
-    let mut ends = vec![0u32; 3 * bins];
-    let scale = Vec3::splat(bins as f32) / cell.extent().max(Vec3::splat(f32::MIN_POSITIVE));
-    let last = bins - 1;
-    // `as usize` saturates: below the cell (by rounding) or NaN → bin 0.
-    let bin = |x: f32, axis: usize| (((x - cell.min[axis]) * scale[axis]) as usize).min(last) + axis * bins;
-    for r in references {
-        for axis in 0..3 {
-            begins[bin(r.bounds.min[axis], axis)] += 1;
-            ends[bin(r.bounds.max[axis], axis)] += 1;
-        }
-    }
+/// The cheapest plane among the boundaries of `bins` equal bins per axis, or `None` when
+/// none is cheaper than a leaf. A box counts on the left of a boundary when the bin of its
+/// minimum is below it, on the right when the bin of its maximum is not: the counts are
+/// exact for boxes that do not end in the boundary's neighbouring bins, close otherwise.
+/// `counts` (`8 · bins + 6` zeros) is scratch. `price(n)` is
+/// [`CostModel::leaf`] of `n` (a faster rule when the caller has one). A split costs
+/// [`CostModel::split`], the same operations four boundaries at a time; equal costs go to
+/// the lower axis, then the lower boundary.
+fn binned_plane(references: &[Reference], cell: &Aabb, model: &CostModel, bins: usize, counts: &mut [u32], price: impl Fn(u32) -> f32) -> Option<Plane> {
     let count = references.len();
+    let (counts, prefix) = counts.split_at_mut(6 * bins);
+    let (begins, ends) = counts.split_at_mut(3 * bins);
+    let (begins_x, rest) = begins.split_at_mut(bins);
+    let (begins_y, begins_z) = rest.split_at_mut(bins);
+    let (ends_x, rest) = ends.split_at_mut(bins);
+    let (ends_y, ends_z) = rest.split_at_mut(bins);
+    let origin = Vec3A::from(cell.min);
+    let scale = Vec3A::splat(bins as f32) / Vec3A::from(cell.extent()).max(Vec3A::splat(f32::MIN_POSITIVE));
+    let last = Vec3A::splat((bins - 1) as f32);
+    for r in references {
+        let lo = bin_indices((Vec3A::from(r.bounds.min) - origin) * scale, last);
+        let hi = bin_indices((Vec3A::from(r.bounds.max) - origin) * scale, last);
+        begins_x[lo[0] as usize] += 1;
+        begins_y[lo[1] as usize] += 1;
+        begins_z[lo[2] as usize] += 1;
+        ends_x[hi[0] as usize] += 1;
+        ends_y[hi[1] as usize] += 1;
+        ends_z[hi[2] as usize] += 1;
+    }
+    let (begins, ends) = counts.split_at(3 * bins);
+    let linear = model.blocks_from == u32::MAX;
+    let (traversal, intersection, bonus) = (Vec4::splat(model.traversal), Vec4::splat(model.intersection), Vec4::splat(model.empty_bonus));
     let mut best: Option<(f32, Plane)> = None;
-    for (axis, cost) in costs.iter().enumerate() {
+    for (axis, cost) in AxisCost::all(cell).into_iter().enumerate() {
         let Some(cost) = cost else { continue };
-        let (mut left, mut right) = (0usize, count);
+        let (begins, ends) = (&begins[axis * bins..(axis + 1) * bins], &ends[axis * bins..(axis + 1) * bins]);
         let extent = cost.hi - cost.lo;
+        let (lo, hi) = (Vec4::splat(cost.lo), Vec4::splat(cost.hi));
+        let (mut lane_cost, mut lane_k) = (Vec4::INFINITY, Vec4::ZERO);
+        // The counts on either side of boundary k = 1..bins, at k - 1 (then padding).
+        let (lefts, rights) = prefix.split_at_mut(bins + 3);
+        let (mut left, mut right) = (0u32, count as u32);
         for k in 1..bins {
-            left += begins[axis * bins + k - 1] as usize;
-            right -= ends[axis * bins + k - 1] as usize;
-            let position = cost.lo + extent * (k as f32 / bins as f32);
-            if !(position > cost.lo && position < cost.hi) {
-                continue;
-            }
-            let c = model.split(cost.probabilities(position), left, right);
-            if best.is_none_or(|(b, _)| c < b) {
-                best = Some((c, Plane { axis, position, planar_left: true }));
+            left += begins[k - 1];
+            right -= ends[k - 1];
+            lefts[k - 1] = left;
+            rights[k - 1] = right;
+        }
+        // Boundaries k = first..first + 4 (those past the last bin are masked out).
+        for first in (1..bins).step_by(4) {
+            let nl: [u32; 4] = lefts[first - 1..first + 3].try_into().expect("four counts");
+            let nr: [u32; 4] = rights[first - 1..first + 3].try_into().expect("four counts");
+            let k = Vec4::splat(first as f32) + Vec4::new(0.0, 1.0, 2.0, 3.0);
+            let position = lo + Vec4::splat(extent) * (k / Vec4::splat(bins as f32));
+            let pl = (Vec4::splat(cost.cap) + (position - lo) * Vec4::splat(cost.ring)) * Vec4::splat(cost.scale);
+            let pr = (Vec4::splat(cost.cap) + (hi - position) * Vec4::splat(cost.ring)) * Vec4::splat(cost.scale);
+            let c = if linear {
+                let (l, r) = (Vec4::from_array(nl.map(|n| n as f32)), Vec4::from_array(nr.map(|n| n as f32)));
+                traversal + intersection * (pl * l + pr * r)
+            } else {
+                traversal + (pl * Vec4::from_array(nl.map(&price)) + pr * Vec4::from_array(nr.map(&price)))
+            };
+            let empty = glam::BVec4A::from_array(std::array::from_fn(|j| nl[j] == 0 || nr[j] == 0));
+            let c = Vec4::select(empty, c * bonus, c);
+            let valid = position.cmpgt(lo) & position.cmplt(hi) & k.cmplt(Vec4::splat(bins as f32));
+            let better = valid & c.cmplt(lane_cost);
+            lane_cost = Vec4::select(better, c, lane_cost);
+            lane_k = Vec4::select(better, k, lane_k);
+        }
+        // The cheapest lane, the lowest boundary among equal costs.
+        let (costs, ks) = (lane_cost.to_array(), lane_k.to_array());
+        let mut j = 0;
+        for m in 1..4 {
+            if costs[m] < costs[j] || (costs[m] == costs[j] && ks[m] < ks[j]) {
+                j = m;
             }
         }
+        if costs[j] < best.map_or(f32::INFINITY, |(b, _)| b) {
+            let position = cost.lo + extent * (ks[j] / bins as f32);
+            best = Some((costs[j], Plane { axis, position, planar_left: true }));
+        }
     }
-    best.filter(|&(c, _)| c < model.leaf(count as u32)).map(|(_, p)| p)
+    best.filter(|&(c, _)| c < price(count as u32)).map(|(_, p)| p)
+}
+
+/// Most bins per axis of the binned build's nodes at or below
+/// [`KdTreeOptions::binned_above`] primitives.
+const SMALL_NODE_BINS: usize = 32;
+
+/// The bins `0..=last` of `x`'s three coordinates (`last` < 2^22): the coordinates clamped
+/// to `0..=last` (NaN → 0) and rounded down, in SIMD. Adding 2^23 rounds a float in that
+/// range to an integer held in its low mantissa bits.
+#[inline]
+fn bin_indices(x: Vec3A, last: Vec3A) -> [u32; 3] {
+    const SHIFT: f32 = 8_388_608.0; // 2^23
+    let clamped = x.max(Vec3A::ZERO).min(last);
+    let nearest = (clamped + Vec3A::splat(SHIFT)) - Vec3A::splat(SHIFT);
+    let floor = nearest - Vec3A::select(nearest.cmpgt(clamped), Vec3A::ONE, Vec3A::ZERO);
+    (floor + Vec3A::splat(SHIFT)).to_array().map(|f| f.to_bits() - SHIFT.to_bits())
 }
 
 /// Splits a large node's references by `plane` into (left, right); straddling primitives
@@ -570,7 +705,6 @@ fn binned_sah_plane(references: &[Reference], cell: &Aabb, o: &KdTreeOptions, mo
 /// buffer (each reference makes at most one left one, written no further than it was read),
 /// so only the right child's buffer is new.
 fn partition(primitives: &[BuildPrimitive], mut references: Vec<Reference>, cell: &Aabb, plane: Plane) -> (Vec<Reference>, Vec<Reference>) {
-    let (left_cell, right_cell) = plane.children(cell);
     let mut right = Vec::with_capacity(references.len() / 2 + references.len() / 8);
     let mut kept = 0;
     for i in 0..references.len() {
@@ -582,7 +716,7 @@ fn partition(primitives: &[BuildPrimitive], mut references: Vec<Reference>, cell
             }
             Side::Right => right.push(r),
             Side::Both => {
-                let [l, rr] = straddler_parts(&primitives[r.primitive as usize], [&left_cell, &right_cell]);
+                let [l, rr] = straddler_parts(&primitives[r.primitive as usize], cell, &plane);
                 if let Some(bounds) = l {
                     references[kept] = Reference { bounds, primitive: r.primitive };
                     kept += 1;
@@ -624,6 +758,10 @@ struct Builder<'a> {
     model: CostModel,
     /// Scratch of the SAH search.
     chunks: Vec<SweepChunk>,
+    /// The binned-to-the-leaves build's stack of references (the node being split on top)
+    /// and, during a split, the left child's references.
+    arena: Vec<Reference>,
+    left_references: Vec<Reference>,
 }
 
 impl<'a> Builder<'a> {
@@ -642,13 +780,28 @@ impl<'a> Builder<'a> {
             new_events: Default::default(),
             model: CostModel::new(shared.options, false),
             chunks: Default::default(),
+            arena: Vec::new(),
+            left_references: Vec::new(),
         }
     }
 
     /// Builds the subtree of a node of the large-node phase.
     fn large_node(&mut self, references: Vec<Reference>, cell: Aabb, depth: usize, stalled: usize) {
         let Some(plane) = large_plane(self.shared, &references, &cell, depth, stalled) else {
-            self.exact_subtree(&references, cell, depth, stalled);
+            if self.shared.options.binned_to_leaves && self.shared.options.split == SplitMethod::Sah {
+                let triangles = if self.shared.all_triangles {
+                    references.len()
+                } else {
+                    references.iter().filter(|r| matches!(self.shared.primitives[r.primitive as usize], BuildPrimitive::Triangle(_))).count()
+                };
+                self.model = CostModel::covering(self.shared.options, mostly_triangles(triangles, references.len()), references.len());
+                debug_assert!(self.arena.is_empty());
+                self.arena.extend_from_slice(&references);
+                drop(references);
+                self.binned_node(0, cell, depth);
+            } else {
+                self.exact_subtree(&references, cell, depth, stalled);
+            }
             return;
         };
         let count = references.len();
@@ -660,6 +813,71 @@ impl<'a> Builder<'a> {
         self.large_node(left, left_cell, depth + 1, stalled);
         self.nodes[index] = Node::inner(plane.axis, plane.position, self.nodes.len() as u32);
         self.large_node(right, right_cell, depth + 1, stalled);
+    }
+
+    /// Builds a node of the binned-to-the-leaves build whose references are on top of the
+    /// arena from `start` on; returns with the arena cut back to `start`.
+    fn binned_node(&mut self, start: usize, cell: Aabb, depth: usize) {
+        let o = self.shared.options;
+        let count = self.arena.len() - start;
+        let plane = if depth >= self.shared.max_depth
+            || count <= o.min_leaf_primitives
+            || self.nodes.len() + 2 >= MAX_NODE_INDEX as usize
+            || self.references.len() + 2 * count >= u32::MAX as usize
+        {
+            None
+        } else {
+            // The table covers the subtree's largest node (no child has more references
+            // than its parent).
+            let prices = &self.model.table[..=count];
+            let bins = o.sah_bins.min(SMALL_NODE_BINS).min(count.max(4));
+            let mut counts = [0; 8 * SMALL_NODE_BINS + 6];
+            binned_plane(&self.arena[start..], &cell, &self.model, bins, &mut counts, |n| prices[(n as usize).min(count)])
+        };
+        let Some(plane) = plane else {
+            let first = self.references.len();
+            self.references.extend(self.arena[start..].iter().map(|r| r.primitive));
+            self.references[first..].sort_unstable();
+            self.nodes.push(Node::leaf(first as u32, count as u32));
+            self.arena.truncate(start);
+            return;
+        };
+        let primitives = self.shared.primitives;
+        let Self { arena, left_references: lefts, .. } = self;
+        // The right references are compacted in place, the left ones gathered aside (each
+        // reference makes at most one of each, so the right ones never outrun the reading);
+        // then the left ones go on top.
+        lefts.clear();
+        let mut kept = start;
+        for i in start..start + count {
+            let r = arena[i];
+            match plane.side(r.bounds.min[plane.axis], r.bounds.max[plane.axis]) {
+                Side::Left => lefts.push(r),
+                Side::Right => {
+                    arena[kept] = r;
+                    kept += 1;
+                }
+                Side::Both => {
+                    let [l, rr] = straddler_parts(&primitives[r.primitive as usize], &cell, &plane);
+                    if let Some(bounds) = l {
+                        lefts.push(Reference { bounds, primitive: r.primitive });
+                    }
+                    if let Some(bounds) = rr {
+                        arena[kept] = Reference { bounds, primitive: r.primitive };
+                        kept += 1;
+                    }
+                }
+            }
+        }
+        arena.truncate(kept);
+        let left_start = kept;
+        arena.extend_from_slice(lefts);
+        let (left_cell, right_cell) = plane.children(&cell);
+        let index = self.nodes.len();
+        self.nodes.push(Node::leaf(0, 0)); // replaced below
+        self.binned_node(left_start, left_cell, depth + 1);
+        self.nodes[index] = Node::inner(plane.axis, plane.position, self.nodes.len() as u32);
+        self.binned_node(start, right_cell, depth + 1);
     }
 
     /// Builds the subtree of `references` by the exact sweep.
@@ -821,10 +1039,9 @@ impl<'a> Builder<'a> {
             lists.iter_mut().for_each(Vec::clear);
         }
         if !straddling.is_empty() {
-            let (left_cell, right_cell) = plane.children(cell);
             for &prim in straddling.iter() {
                 let primitive = &locals[prim as usize];
-                let parts = straddler_parts(primitive, [&left_cell, &right_cell]);
+                let parts = straddler_parts(primitive, cell, &plane);
                 for ((part, new), child_count) in parts.iter().zip(new_events.iter_mut()).zip([&mut left_count, &mut right_count]) {
                     if let Some(b) = part {
                         push_events(new, b, prim);
@@ -945,7 +1162,7 @@ fn sah_plane_with(
     split: impl Fn((f32, f32), u32, u32) -> f32,
 ) -> Option<(Plane, [usize; 2])> {
     let leaf = model.leaf(count as u32);
-    let costs: [Option<AxisCost>; 3] = std::array::from_fn(|axis| AxisCost::new(cell, axis));
+    let costs = AxisCost::all(cell);
     let mut best = Candidate { cost: leaf, axis: usize::MAX, key: 0, planar_left: true, counts: [0; 2] };
     if count < BOUNDED_SWEEP_FROM {
         for (axis, list) in lists.iter().enumerate() {
@@ -1136,6 +1353,150 @@ fn spatial_median_plane(cell: &Aabb, depth: usize) -> Option<Plane> {
 mod tests {
     use super::*;
 
+    /// The one-pass clip of a triangle inside its cell gives both children the boxes of
+    /// two separate clips, bit for bit, including vertices on the plane.
+    #[test]
+    fn splitting_a_triangle_in_one_pass_matches_two_clips() {
+        let mut state = 0x1234_5678_9abc_def1u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let cell = Aabb::new(Vec3::new(-1.0, 2.0, -3.0), Vec3::new(1.5, 2.5, 0.0));
+        let (mut fast, mut other) = (0, 0);
+        for round in 0..20_000 {
+            // Corners on a coarse grid in (or, one time in four, around) the cell, so that
+            // corners on the plane occur.
+            let grow = if round % 4 == 0 { 0.3 } else { 0.0 };
+            let corner = |next: &mut dyn FnMut() -> u64| {
+                let t = Vec3::new((next() % 9) as f32, (next() % 9) as f32, (next() % 9) as f32) / 8.0;
+                cell.min - Vec3::splat(grow) + t * (cell.extent() + Vec3::splat(2.0 * grow))
+            };
+            let corners = [corner(&mut next), corner(&mut next), corner(&mut next)];
+            let axis = (next() % 3) as usize;
+            let position = cell.min[axis] + cell.extent()[axis] * ((1 + next() % 7) as f32 / 8.0);
+            let plane = Plane { axis, position, planar_left: true };
+            let (left_cell, right_cell) = plane.children(&cell);
+            let separate = [clip_triangle_bounds(&corners, &left_cell), clip_triangle_bounds(&corners, &right_cell)];
+            match split_triangle_bounds(&corners, &cell, &plane) {
+                Some(parts) => {
+                    fast += 1;
+                    let bits = |b: Option<Aabb>| b.map(|b| (b.min.to_array().map(f32::to_bits), b.max.to_array().map(f32::to_bits)));
+                    assert_eq!(parts.map(bits), separate.map(bits), "{corners:?} split at {position} on {axis}");
+                }
+                None => other += 1,
+            }
+        }
+        assert!(fast > 2_000 && other > 2_000, "{fast} one-pass, {other} not");
+    }
+
+    #[test]
+    fn bin_indices_round_down_and_clamp() {
+        let last = 31.0;
+        let values = [0.0, -0.0, 0.5, 0.999_999_9, 1.0, 1.5, 2.999_999_8, 3.0, 30.999_998, 31.0, 31.5, 32.0, 1e30, f32::INFINITY];
+        let odd = [-1e-30, -0.5, -7.0, f32::NEG_INFINITY, f32::NAN];
+        for &x in values.iter().chain(&odd) {
+            // `as usize` saturates (NaN and below zero: 0).
+            let expected = ((x as usize).min(31)) as u32;
+            let got = bin_indices(Vec3A::new(x, x, x), Vec3A::splat(last));
+            assert_eq!(got, [expected; 3], "{x}");
+        }
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        for _ in 0..100_000 {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            let x = f32::from_bits(state as u32 & 0x7fff_ffff) % 40.0 - 4.0;
+            let bins = (state >> 40) as u32 % 4096 + 1;
+            let last = (bins - 1) as f32;
+            let expected = (x as usize).min(bins as usize - 1) as u32;
+            assert_eq!(bin_indices(Vec3A::new(x, 0.0, last + 3.0), Vec3A::splat(last)), [expected, 0, bins - 1], "{x} of {bins} bins");
+        }
+    }
+
+    /// The binned search (four boundaries at a time) finds the plane of a plain search over
+    /// every boundary in turn with [`CostModel::split`], on random nodes under several cost
+    /// models and bin counts.
+    #[test]
+    fn the_binned_search_matches_the_boundary_by_boundary_search() {
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let cell = Aabb::new(Vec3::new(-4.0, -2.0, 0.0), Vec3::new(4.0, 6.0, 1.0));
+        let base = KdTreeOptions::default();
+        let models = [
+            CostModel::new(&base, true),
+            CostModel::covering(&base, true, 3000),
+            CostModel::new(&KdTreeOptions { empty_bonus: 1.0, ..base }, true),
+            CostModel::new(&KdTreeOptions { empty_bonus: 0.5, block_intersection_cost: Some(30.0), ..base }, true),
+            CostModel::new(&base, false),
+        ];
+        let (mut splits, mut leaves) = (0, 0);
+        for round in 0..400 {
+            let count = [1, 3, 9, 40, 300, 3000][round % 6] + (next() % 7) as usize;
+            let bins = [2, 3, 4, 5, 8, 13, 32, 128, 1000][round % 9];
+            let grid = [4, 32, 1000][round % 3] as f32;
+            let near_full = round % 5 == 4;
+            let references: Vec<Reference> = (0..count)
+                .map(|primitive| {
+                    let mut b = Aabb::EMPTY;
+                    for corner in 0..2 {
+                        let mut t = Vec3::new((next() % 1001) as f32, (next() % 1001) as f32, (next() % 1001) as f32) / 1000.0;
+                        if near_full {
+                            t = if corner == 0 { t * 0.05 } else { Vec3::ONE - t * 0.05 };
+                        }
+                        b = b.grow(cell.min + ((t * grid).round() / grid) * cell.extent());
+                    }
+                    if !near_full && next() % 5 == 0 {
+                        let axis = (next() % 3) as usize;
+                        b.max[axis] = b.min[axis];
+                    }
+                    Reference { bounds: b, primitive: primitive as u32 }
+                })
+                .collect();
+            for model in &models {
+                let mut counts = vec![0; 8 * bins + 6];
+                let found = binned_plane(&references, &cell, model, bins, &mut counts, |n| model.leaf(n));
+                // Every boundary in turn, axes in order, the first of equal costs kept.
+                let bin = |x: f32, axis: usize| {
+                    let scale = bins as f32 / cell.extent()[axis].max(f32::MIN_POSITIVE);
+                    (((x - cell.min[axis]) * scale) as usize).min(bins - 1)
+                };
+                let mut best: Option<(f32, Plane)> = None;
+                for axis in 0..3 {
+                    let cost = AxisCost::all(&cell).into_iter().nth(axis).flatten().unwrap();
+                    for k in 1..bins {
+                        let left = references.iter().filter(|r| bin(r.bounds.min[axis], axis) < k).count();
+                        let right = references.iter().filter(|r| bin(r.bounds.max[axis], axis) >= k).count();
+                        let position = cost.lo + (cost.hi - cost.lo) * (k as f32 / bins as f32);
+                        if !(position > cost.lo && position < cost.hi) {
+                            continue;
+                        }
+                        let c = model.split(cost.probabilities(position), left, right);
+                        if best.is_none_or(|(b, _)| c < b) {
+                            best = Some((c, Plane { axis, position, planar_left: true }));
+                        }
+                    }
+                }
+                let expected = best.filter(|&(c, _)| c < model.leaf(count as u32)).map(|(_, p)| p);
+                let key = |p: Option<Plane>| p.map(|p| (p.axis, p.position.to_bits()));
+                assert_eq!(key(found), key(expected), "round {round}: {count} boxes, {bins} bins, grid {grid}");
+                if expected.is_some() {
+                    splits += 1;
+                } else {
+                    leaves += 1;
+                }
+            }
+        }
+        assert!(splits > 200 && leaves > 50, "{splits} splits, {leaves} leaves: both outcomes covered");
+    }
+
     #[test]
     fn event_packing_sorts_by_position_then_kind() {
         let mut e = [
@@ -1232,7 +1593,7 @@ mod tests {
                 // The full sweep, axes in order, the first of equal costs kept.
                 let mut best = Candidate { cost: f32::INFINITY, axis: usize::MAX, key: 0, planar_left: true, counts: [0; 2] };
                 for (axis, list) in lists.iter().enumerate() {
-                    let cost = AxisCost::new(&cell, axis).unwrap();
+                    let cost = AxisCost::all(&cell).into_iter().nth(axis).flatten().unwrap();
                     let split = |probabilities, nl, nr| model.split_before_bonus(probabilities, nl, nr);
                     sweep_axis(list, (0, count as u32), &cost, axis, model.empty_bonus, &mut best, &split);
                 }
@@ -1293,7 +1654,8 @@ mod tests {
             .collect();
         let cell = Aabb::new(Vec3::ZERO, Vec3::new(10.0, 1.0, 1.0));
         let options = KdTreeOptions { sah_bins: 10, empty_bonus: 1.0, ..KdTreeOptions::default() };
-        let plane = binned_sah_plane(&references, &cell, &options, &CostModel::new(&options, false)).expect("a split pays");
+        let model = CostModel::new(&options, false);
+        let plane = binned_plane(&references, &cell, &model, 10, &mut [0; 86], |n| model.leaf(n)).expect("a split pays");
         assert_eq!((plane.axis, plane.position), (0, 5.0));
         let primitives: Vec<BuildPrimitive> = references.iter().map(|r| BuildPrimitive::Box(r.bounds)).collect();
         let (left, right) = partition(&primitives, references, &cell, plane);

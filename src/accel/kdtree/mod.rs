@@ -90,6 +90,15 @@ pub struct KdTreeOptions {
     pub binned_above: usize,
     /// Bins per axis of the binned SAH, in 2..=[`MAX_SAH_BINS`].
     pub sah_bins: usize,
+    /// With the SAH, nodes of at most [`KdTreeOptions::binned_above`] primitives are binned
+    /// too instead of swept exactly: at most 32 bins per axis (no more than the node's
+    /// references, at least 4), straddlers still clipped (perfect splits), and a node whose
+    /// bins find no plane cheaper than a leaf becomes one. On one core it builds 1.9–2.1×
+    /// faster than the exact sweep (1M triangles: 1.07–1.09 M triangles/s against 0.56) for
+    /// rays 4–7 % slower (`cargo run --release --example kd_measure to_leaves`, `turboray
+    /// bench`): for scenes whose build outweighs their rays (previews of big meshes). The
+    /// backend `kdtree-binned`; the spatial median ignores it.
+    pub binned_to_leaves: bool,
     /// With the watertight test, a leaf with at least this many (≥ 1) triangle references
     /// tests them [`BLOCK_LANES`] at a time ([`triangle::intersect_watertight_block`],
     /// bit-identical to the one-at-a-time test); `usize::MAX` = never.
@@ -136,6 +145,7 @@ impl Default for KdTreeOptions {
             min_leaf_primitives: 1,
             binned_above: 65_536,
             sah_bins: 128,
+            binned_to_leaves: false,
             block_leaves_from: 8,
             block_intersection_cost: Some(60.0),
         }
