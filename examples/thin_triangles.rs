@@ -2,7 +2,7 @@
 //! on one thread, the same random rays through the scene's bounds.
 //! `cargo run --release --example thin_triangles [rays] [rounds]` (default 20,000 rays, 5 rounds).
 //!
-//! Three backends: `kdtree`, `embree` (Embree's BVH with turboray's watertight test in
+//! Four backends: `kdtree`, `kdtree-binned`, `embree` (Embree's BVH with turboray's watertight test in
 //! user-geometry callbacks) and `embree-native` (Embree's own triangles: Embree's real speed).
 //! The backends are timed in turn, round after round, by the CPU time of the measuring thread,
 //! and each keeps its best round, so that a shared machine's load falls on all of them alike;
@@ -31,7 +31,7 @@ fn main() {
     let rounds: usize = std::env::args().nth(2).and_then(|a| a.parse().ok()).unwrap_or(5).max(1);
     let scenes: [(&str, SceneMaker); 2] =
         [("crossing", thin_crossing_triangles), ("diagonal", thin_diagonal_triangles)];
-    let kinds = [AcceleratorKind::KdTree, AcceleratorKind::Embree, AcceleratorKind::EmbreeNative];
+    let kinds = [AcceleratorKind::KdTree, AcceleratorKind::KdTreeBinned, AcceleratorKind::Embree, AcceleratorKind::EmbreeNative];
     for (scene, make) in scenes {
         for count in [1_000usize, 10_000, 50_000] {
             let geometry = make(count, 7);
@@ -45,8 +45,9 @@ fn main() {
                 if let Backend::KdTree(tree) = backend {
                     let s = tree.static_part().stats();
                     eprintln!(
-                        "{scene} {count}: kd-tree built in {:.2} s, {} leaves ({} empty), depth max {} mean {:.1}, \
+                        "{scene} {count}: {} built in {:.2} s, {} leaves ({} empty), depth max {} mean {:.1}, \
                          {:.1} primitives per leaf (at most {})",
+                        backend.kind(),
                         s.build_seconds,
                         s.leaves,
                         s.empty_leaves,

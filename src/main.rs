@@ -36,7 +36,7 @@ struct RenderArgs {
     /// Output image (.png: 8-bit sRGB, .exr: linear float).
     #[arg(short, long, value_name = "FILE")]
     output: Option<PathBuf>,
-    /// Accelerator: list (brute force), kdtree, embree (watertight) or embree-native (Embree's own triangles). Overrides the scene's <Accelerator>.
+    /// Accelerator: list (brute force), kdtree, kdtree-binned (the kd-tree binned to its leaves: faster to build), embree (watertight) or embree-native (Embree's own triangles). Overrides the scene's <Accelerator>.
     #[arg(long, value_name = "KIND")]
     accel: Option<String>,
     /// Render threads (0 = all cores). Overrides the scene's `threads`.
@@ -196,7 +196,7 @@ struct TradeoffArgs {
     /// Directory for the outputs and the cached reference (default: the scene's directory).
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
-    /// Accelerator: list, kdtree, embree or embree-native.
+    /// Accelerator: list, kdtree, kdtree-binned, embree or embree-native.
     #[arg(long, value_name = "KIND")]
     accel: Option<String>,
     /// Render threads (0 = all cores).
@@ -278,7 +278,7 @@ fn main() -> ExitCode {
 fn choose_accelerator(requested: Option<&str>, scene: &Scene) -> Result<AcceleratorKind, Failure> {
     let kind = match requested {
         Some(name) => AcceleratorKind::from_name(name)
-            .ok_or_else(|| Failure(format!("--accel {name}: unknown accelerator (expected list, kdtree, embree or embree-native)")))?,
+            .ok_or_else(|| Failure(format!("--accel {name}: unknown accelerator (expected list, kdtree, kdtree-binned, embree or embree-native)")))?,
         None => scene.settings.accelerator.unwrap_or(AcceleratorKind::KdTree),
     };
     if !kind.is_built() {
@@ -552,7 +552,7 @@ fn parse_backends(names: &[String]) -> Result<Vec<AcceleratorKind>, Failure> {
         .iter()
         .map(|name| {
             let kind = AcceleratorKind::from_name(name.trim())
-                .ok_or_else(|| Failure(format!("--accel {name}: unknown accelerator (expected list, kdtree, embree or embree-native)")))?;
+                .ok_or_else(|| Failure(format!("--accel {name}: unknown accelerator (expected list, kdtree, kdtree-binned, embree or embree-native)")))?;
             if kind.is_built() {
                 Ok(kind)
             } else {

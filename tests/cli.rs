@@ -222,3 +222,47 @@ fn reference_adds_the_error_to_the_summary() {
     assert!(!wrong.status.success());
     assert!(String::from_utf8_lossy(&wrong.stderr).contains("the reference is 32×24, the image 16×12"));
 }
+
+/// `turboray compare` traces the same rays through the named backends and prints one JSON
+/// line per compared backend with the documented keys; the two kd-tree builds agree on
+/// every ray (exit 0), and an unknown backend is an error naming the known ones.
+#[test]
+fn compare_prints_the_documented_json_and_the_kd_tree_builds_agree() {
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/billiard.ray");
+    let run = turboray().arg("compare").arg(&scene).args(["--accel", "kdtree,kdtree-binned", "--rays", "3000", "--json"]).output().unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    let json: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+    for key in ["rays", "same", "ties", "edge", "mismatches", "max_rel_t_error"] {
+        assert!(json.get(key).is_some(), "missing {key} in {stdout}");
+    }
+    assert_eq!(json["accel"], "kdtree-binned");
+    assert_eq!(json["mismatches"], 0, "{stdout}");
+    assert!(json["rays"].as_u64().unwrap() > 3000, "camera, random and shadow rays: {stdout}");
+    let bad = turboray().arg("compare").arg(&scene).args(["--accel", "kdtree,bvh"]).output().unwrap();
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("expected list, kdtree, kdtree-binned, embree or embree-native"));
+}
+
+/// `turboray bench` prints one JSON line per backend with the documented keys, the kd-tree
+/// builds under their own names.
+#[test]
+fn bench_prints_one_json_line_per_backend() {
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/billiard.ray");
+    let run = turboray()
+        .arg("bench")
+        .arg(&scene)
+        .args(["--accel", "kdtree,kdtree-binned", "--rays", "2000", "--repeats", "1", "--width", "24", "--json"])
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    let lines: Vec<serde_json::Value> = stdout.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(lines.len(), 2, "{stdout}");
+    for (line, name) in lines.iter().zip(["kdtree", "kdtree-binned"]) {
+        assert_eq!(line["accel"], name);
+        for key in ["primitives", "build_s", "primary_mrays_s", "shadow_mrays_s", "incoherent_mrays_s"] {
+            assert!(line[key].as_f64().is_some_and(|v| v >= 0.0), "{key} in {stdout}");
+        }
+    }
+}

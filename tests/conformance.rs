@@ -169,6 +169,16 @@ fn kdtree_binned_watertight_matches_list_exactly() {
     run_suite("kdtree-binned-watertight", Agreement::Exact, Tolerances::default(), kdtree_with(options));
 }
 
+/// The kd-tree binned down to its leaves (`--accel kdtree-binned`), as the command line
+/// builds it, and forced to bin every node with few bins (2–5 per axis): perfect splits
+/// and leaves decided by the bins keep every hit of the list.
+#[test]
+fn kdtree_binned_to_the_leaves_matches_list_exactly() {
+    run_suite("kdtree-binned-to-leaves", Agreement::Exact, Tolerances::default(), backend(AcceleratorKind::KdTreeBinned));
+    let options = KdTreeOptions { binned_to_leaves: true, binned_above: 8, sah_bins: 5, ..KdTreeOptions::default() };
+    run_suite("kdtree-binned-to-leaves-5-bins", Agreement::Exact, Tolerances::default(), kdtree_with(options));
+}
+
 /// Every leaf's triangles tested 8 at a time (the SIMD block test, with its repeated lanes
 /// in leaves of fewer than 8), not only the big leaves' as by default.
 #[test]

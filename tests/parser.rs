@@ -602,7 +602,13 @@ fn motion_blur() {
 
 #[test]
 fn accelerator() {
-    for (name, kind) in [("kdtree", AcceleratorKind::KdTree), ("embree", AcceleratorKind::Embree), ("list", AcceleratorKind::List)] {
+    for (name, kind) in [
+        ("kdtree", AcceleratorKind::KdTree),
+        ("kdtree-binned", AcceleratorKind::KdTreeBinned),
+        ("embree", AcceleratorKind::Embree),
+        ("embree-native", AcceleratorKind::EmbreeNative),
+        ("list", AcceleratorKind::List),
+    ] {
         assert_eq!(render("", &format!("<Accelerator type=\"{name}\"/>")).accelerator, Some(kind));
     }
     assert_eq!(render("", "<Accelerator/>").accelerator, Some(AcceleratorKind::KdTree), "type defaults to kdtree");

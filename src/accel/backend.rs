@@ -18,7 +18,8 @@ pub enum Backend<'g> {
 }
 
 impl<'g> Backend<'g> {
-    /// Builds the backend `kind` over `geometry` (the kd-tree with `options`; `embree` with
+    /// Builds the backend `kind` over `geometry` (the kd-tree with `options`, binned to the
+    /// leaves for `kdtree-binned` and not for `kdtree` whatever `options` say; `embree` with
     /// the watertight triangle test, `embree-native` with Embree's own triangles).
     ///
     /// # Errors
@@ -26,9 +27,12 @@ impl<'g> Backend<'g> {
     pub fn build(kind: AcceleratorKind, geometry: &'g Geometry, options: &KdTreeOptions) -> Result<Self, String> {
         match kind {
             AcceleratorKind::List => Ok(Backend::List(ListAccelerator::new(geometry))),
-            AcceleratorKind::KdTree => WithMotion::build(geometry, |g| KdTree::try_build(g, options))
-                .map(Backend::KdTree)
-                .map_err(|e| format!("cannot build the kd-tree: {e}")),
+            AcceleratorKind::KdTree | AcceleratorKind::KdTreeBinned => {
+                let options = KdTreeOptions { binned_to_leaves: kind == AcceleratorKind::KdTreeBinned, ..*options };
+                WithMotion::build(geometry, |g| KdTree::try_build(g, &options))
+                    .map(Backend::KdTree)
+                    .map_err(|e| format!("cannot build the kd-tree: {e}"))
+            }
             #[cfg(any(feature = "embree", feature = "embree4"))]
             AcceleratorKind::Embree | AcceleratorKind::EmbreeNative => {
                 use crate::accel::embree::{Device, EmbreeAccelerator, TriangleTest};
@@ -50,6 +54,7 @@ impl<'g> Backend<'g> {
     pub fn kind(&self) -> AcceleratorKind {
         match self {
             Backend::List(_) => AcceleratorKind::List,
+            Backend::KdTree(a) if a.static_part().options().binned_to_leaves => AcceleratorKind::KdTreeBinned,
             Backend::KdTree(_) => AcceleratorKind::KdTree,
             #[cfg(any(feature = "embree", feature = "embree4"))]
             Backend::Embree(a) => match a.static_part().triangle_test() {

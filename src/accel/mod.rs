@@ -51,6 +51,10 @@ pub enum AcceleratorKind {
     List,
     /// The thesis' SAH kd-tree.
     KdTree,
+    /// The same kd-tree built by binned SAH down to its leaves
+    /// ([`kdtree::KdTreeOptions::binned_to_leaves`]): about twice as fast to build, rays a
+    /// few per cent slower.
+    KdTreeBinned,
     /// Intel Embree through FFI: Embree's BVH, with turboray's watertight triangle test in
     /// its callbacks (the same hits as the list backend; no ray escapes a closed mesh).
     Embree,
@@ -61,8 +65,13 @@ pub enum AcceleratorKind {
 }
 
 impl AcceleratorKind {
-    pub const ALL: [AcceleratorKind; 4] =
-        [AcceleratorKind::List, AcceleratorKind::KdTree, AcceleratorKind::Embree, AcceleratorKind::EmbreeNative];
+    pub const ALL: [AcceleratorKind; 5] = [
+        AcceleratorKind::List,
+        AcceleratorKind::KdTree,
+        AcceleratorKind::KdTreeBinned,
+        AcceleratorKind::Embree,
+        AcceleratorKind::EmbreeNative,
+    ];
 
     /// The name used on the command line and in scene files.
     #[must_use]
@@ -70,6 +79,7 @@ impl AcceleratorKind {
         match self {
             AcceleratorKind::List => "list",
             AcceleratorKind::KdTree => "kdtree",
+            AcceleratorKind::KdTreeBinned => "kdtree-binned",
             AcceleratorKind::Embree => "embree",
             AcceleratorKind::EmbreeNative => "embree-native",
         }
@@ -86,7 +96,7 @@ impl AcceleratorKind {
     pub fn is_built(self) -> bool {
         match self {
             AcceleratorKind::List => true,
-            AcceleratorKind::KdTree => true,
+            AcceleratorKind::KdTree | AcceleratorKind::KdTreeBinned => true,
             AcceleratorKind::Embree | AcceleratorKind::EmbreeNative => cfg!(any(feature = "embree", feature = "embree4")),
         }
     }

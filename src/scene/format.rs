@@ -922,7 +922,7 @@ impl Parser<'_> {
             r.accelerator = Some(match Self::attribute(a, "type") {
                 None => AcceleratorKind::KdTree,
                 Some(t) => AcceleratorKind::from_name(t.value.trim()).ok_or_else(|| {
-                    self.err(t.offset, format!("<Accelerator> type=\"{}\": expected kdtree, embree, embree-native or list", t.value))
+                    self.err(t.offset, format!("<Accelerator> type=\"{}\": expected kdtree, kdtree-binned, embree, embree-native or list", t.value))
                 })?,
             });
         }
