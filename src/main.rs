@@ -672,12 +672,12 @@ fn run_bench(scene_path: &Path, accel: &[String], rays: usize, repeats: usize, w
         rows.first().map_or(0, |r| r.shadow.rays),
         rows.first().map_or(0, |r| r.incoherent.rays)
     );
-    println!("{:<8} {:>10} {:>16} {:>16} {:>16}", "accel", "build s", "primary Mrays/s", "shadow Mrays/s", "incoh. Mrays/s");
+    println!("{:<13} {:>10} {:>16} {:>16} {:>16}", "accel", "build s", "primary Mrays/s", "shadow Mrays/s", "incoh. Mrays/s");
     let first = rows[0].clone();
     for row in &rows {
         let ratio = |a: f64, b: f64| if rows.len() > 1 { format!(" ({:.2}×)", a / b.max(1e-12)) } else { String::new() };
         println!(
-            "{:<8} {:>10.4} {:>16} {:>16} {:>16}",
+            "{:<13} {:>10.4} {:>16} {:>16} {:>16}",
             row.kind.name(),
             row.build_seconds,
             format!("{:.3}{}", row.primary.mrays_per_second(), ratio(row.primary.mrays_per_second(), first.primary.mrays_per_second())),
