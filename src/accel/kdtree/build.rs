@@ -517,6 +517,17 @@ struct Shared<'a> {
     all_triangles: bool,
 }
 
+impl Shared<'_> {
+    /// [`mostly_triangles`] of a node's references (without counting when every primitive
+    /// is a triangle).
+    fn mostly_triangles(&self, references: &[Reference]) -> bool {
+        self.all_triangles || {
+            let triangles = references.iter().filter(|r| matches!(self.primitives[r.primitive as usize], BuildPrimitive::Triangle(_))).count();
+            mostly_triangles(triangles, references.len())
+        }
+    }
+}
+
 /// Builds the tree over `primitives` (at most [`MAX_PRIMITIVES`]) inside `root` (which
 /// contains them all) to at most `max_depth` levels.
 pub(super) fn build(primitives: &[BuildPrimitive], root: Aabb, options: &KdTreeOptions, max_depth: usize) -> Built {
@@ -587,11 +598,7 @@ fn large_plane(shared: &Shared<'_>, references: &[Reference], cell: &Aabb, depth
     }
     match o.split {
         SplitMethod::Sah => {
-            let mostly = shared.all_triangles || {
-                let triangles = references.iter().filter(|r| matches!(shared.primitives[r.primitive as usize], BuildPrimitive::Triangle(_))).count();
-                mostly_triangles(triangles, references.len())
-            };
-            let model = CostModel::new(o, mostly);
+            let model = CostModel::new(o, shared.mostly_triangles(references));
             binned_plane(references, cell, &model, o.sah_bins, &mut vec![0; 8 * o.sah_bins + 6], |n| model.leaf(n))
         }
         SplitMethod::SpatialMedian if stalled >= 3 => None,
@@ -789,12 +796,7 @@ impl<'a> Builder<'a> {
     fn large_node(&mut self, references: Vec<Reference>, cell: Aabb, depth: usize, stalled: usize) {
         let Some(plane) = large_plane(self.shared, &references, &cell, depth, stalled) else {
             if self.shared.options.binned_to_leaves && self.shared.options.split == SplitMethod::Sah {
-                let triangles = if self.shared.all_triangles {
-                    references.len()
-                } else {
-                    references.iter().filter(|r| matches!(self.shared.primitives[r.primitive as usize], BuildPrimitive::Triangle(_))).count()
-                };
-                self.model = CostModel::covering(self.shared.options, mostly_triangles(triangles, references.len()), references.len());
+                self.model = CostModel::covering(self.shared.options, self.shared.mostly_triangles(&references), references.len());
                 debug_assert!(self.arena.is_empty());
                 self.arena.extend_from_slice(&references);
                 drop(references);
@@ -1353,17 +1355,40 @@ fn spatial_median_plane(cell: &Aabb, depth: usize) -> Option<Plane> {
 mod tests {
     use super::*;
 
-    /// The one-pass clip of a triangle inside its cell gives both children the boxes of
-    /// two separate clips, bit for bit, including vertices on the plane.
-    #[test]
-    fn splitting_a_triangle_in_one_pass_matches_two_clips() {
-        let mut state = 0x1234_5678_9abc_def1u64;
-        let mut next = move || {
+    /// A xorshift generator from `seed`.
+    fn xorshift(mut state: u64) -> impl FnMut() -> u64 {
+        move || {
             state ^= state << 13;
             state ^= state >> 7;
             state ^= state << 17;
             state
-        };
+        }
+    }
+
+    /// A random box in `cell` with corners on a grid of `grid` steps per axis (shared
+    /// positions, boxes reaching the cell's faces), one in five flat on an axis; or, when
+    /// `near_full`, a box that nearly fills the cell.
+    fn grid_box(next: &mut impl FnMut() -> u64, cell: &Aabb, grid: f32, near_full: bool) -> Aabb {
+        let mut b = Aabb::EMPTY;
+        for corner in 0..2 {
+            let mut t = Vec3::new((next() % 1001) as f32, (next() % 1001) as f32, (next() % 1001) as f32) / 1000.0;
+            if near_full {
+                t = if corner == 0 { t * 0.05 } else { Vec3::ONE - t * 0.05 };
+            }
+            b = b.grow(cell.min + ((t * grid).round() / grid) * cell.extent());
+        }
+        if !near_full && next() % 5 == 0 {
+            let axis = (next() % 3) as usize;
+            b.max[axis] = b.min[axis];
+        }
+        b
+    }
+
+    /// The one-pass clip of a triangle inside its cell gives both children the boxes of
+    /// two separate clips, bit for bit, including vertices on the plane.
+    #[test]
+    fn splitting_a_triangle_in_one_pass_matches_two_clips() {
+        let mut next = xorshift(0x1234_5678_9abc_def1u64);
         let cell = Aabb::new(Vec3::new(-1.0, 2.0, -3.0), Vec3::new(1.5, 2.5, 0.0));
         let (mut fast, mut other) = (0, 0);
         for round in 0..20_000 {
@@ -1403,11 +1428,9 @@ mod tests {
             let got = bin_indices(Vec3A::new(x, x, x), Vec3A::splat(last));
             assert_eq!(got, [expected; 3], "{x}");
         }
-        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = xorshift(0x2545_f491_4f6c_dd1du64);
         for _ in 0..100_000 {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
+            let state = next();
             let x = f32::from_bits(state as u32 & 0x7fff_ffff) % 40.0 - 4.0;
             let bins = (state >> 40) as u32 % 4096 + 1;
             let last = (bins - 1) as f32;
@@ -1421,13 +1444,7 @@ mod tests {
     /// models and bin counts.
     #[test]
     fn the_binned_search_matches_the_boundary_by_boundary_search() {
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
-        let mut next = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            state
-        };
+        let mut next = xorshift(0x9e37_79b9_7f4a_7c15u64);
         let cell = Aabb::new(Vec3::new(-4.0, -2.0, 0.0), Vec3::new(4.0, 6.0, 1.0));
         let base = KdTreeOptions::default();
         let models = [
@@ -1444,21 +1461,7 @@ mod tests {
             let grid = [4, 32, 1000][round % 3] as f32;
             let near_full = round % 5 == 4;
             let references: Vec<Reference> = (0..count)
-                .map(|primitive| {
-                    let mut b = Aabb::EMPTY;
-                    for corner in 0..2 {
-                        let mut t = Vec3::new((next() % 1001) as f32, (next() % 1001) as f32, (next() % 1001) as f32) / 1000.0;
-                        if near_full {
-                            t = if corner == 0 { t * 0.05 } else { Vec3::ONE - t * 0.05 };
-                        }
-                        b = b.grow(cell.min + ((t * grid).round() / grid) * cell.extent());
-                    }
-                    if !near_full && next() % 5 == 0 {
-                        let axis = (next() % 3) as usize;
-                        b.max[axis] = b.min[axis];
-                    }
-                    Reference { bounds: b, primitive: primitive as u32 }
-                })
+                .map(|primitive| Reference { bounds: grid_box(&mut next, &cell, grid, near_full), primitive: primitive as u32 })
                 .collect();
             for model in &models {
                 let mut counts = vec![0; 8 * bins + 6];
@@ -1515,13 +1518,7 @@ mod tests {
     #[test]
     fn the_event_sort_orders_positions_and_kinds() {
         // Positions of both signs with many repeats, every kind, shuffled primitive indices.
-        let mut state = 0x2545_f491_4f6c_dd1du64;
-        let mut next = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            state
-        };
+        let mut next = xorshift(0x2545_f491_4f6c_dd1du64);
         for len in [0, 1, 200, 257, 5000] {
             let mut events: Vec<u64> = (0..len)
                 .map(|i| {
@@ -1547,13 +1544,7 @@ mod tests {
     fn the_bounded_search_finds_the_plane_of_the_full_sweep() {
         // Random nodes of 64 to 3,000 boxes in a cell: positions on a coarse grid (many shared
         // positions, boxes flat on an axis, boxes reaching the cell's faces), every cost model.
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
-        let mut next = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            state
-        };
+        let mut next = xorshift(0x9e37_79b9_7f4a_7c15u64);
         let cell = Aabb::new(Vec3::new(-4.0, -2.0, 0.0), Vec3::new(4.0, 6.0, 1.0));
         let base = KdTreeOptions::default();
         let models = [
@@ -1570,20 +1561,7 @@ mod tests {
             let mut events: [Vec<u64>; 3] = Default::default();
             for primitive in 0..count {
                 // Every fifth node: boxes that nearly fill the cell (no split pays: a leaf).
-                let near_full = round % 5 == 4;
-                let mut b = Aabb::EMPTY;
-                for corner in 0..2 {
-                    let mut t = Vec3::new((next() % 1001) as f32, (next() % 1001) as f32, (next() % 1001) as f32) / 1000.0;
-                    if near_full {
-                        t = if corner == 0 { t * 0.05 } else { Vec3::ONE - t * 0.05 };
-                    }
-                    let p = cell.min + ((t * grid).round() / grid) * cell.extent();
-                    b = b.grow(p);
-                }
-                if !near_full && next() % 5 == 0 {
-                    let axis = (next() % 3) as usize;
-                    b.max[axis] = b.min[axis];
-                }
+                let b = grid_box(&mut next, &cell, grid, round % 5 == 4);
                 push_events(&mut events, &b, primitive as u32);
             }
             events.iter_mut().for_each(|list| list.sort_unstable());
