@@ -83,10 +83,7 @@ mod embree3 {
         println!("cargo:rerun-if-changed={}", header.display());
         if !header.is_file() {
             fail(
-                &format!(
-                    "turboray's `embree` feature needs the Embree 3 headers, but {} does not exist: {INSTALL}.",
-                    header.display()
-                ),
+                &format!("turboray's `embree` feature needs the Embree 3 headers, but {} does not exist: {INSTALL}.", header.display()),
                 None,
             );
         }
@@ -137,12 +134,7 @@ mod embree3 {
                     .cloned()
                     .or_else(|| panic.downcast_ref::<&str>().map(|s| (*s).to_owned()))
                     .unwrap_or_else(|| "unknown reason".to_owned());
-                fail(
-                    &format!(
-                        "bindgen could not load libclang, which it needs to read the Embree 3 headers: {INSTALL}."
-                    ),
-                    Some(&reason),
-                )
+                fail(&format!("bindgen could not load libclang, which it needs to read the Embree 3 headers: {INSTALL}."), Some(&reason))
             }
         };
         let out = PathBuf::from(std::env::var_os("OUT_DIR").unwrap_or_default()).join("embree3_bindings.rs");

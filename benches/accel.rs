@@ -64,7 +64,13 @@ fn backends() -> Vec<Backend> {
             max_rays: usize::MAX,
             build: |g| kd(g, KdTreeOptions { split: SplitMethod::SpatialMedian, ..KdTreeOptions::default() }),
         },
-        Backend { name: "list", bench_build: false, max_trace_primitives: 30_000, max_rays: 1024, build: |g| Box::new(ListAccelerator::new(g)) },
+        Backend {
+            name: "list",
+            bench_build: false,
+            max_trace_primitives: 30_000,
+            max_rays: 1024,
+            build: |g| Box::new(ListAccelerator::new(g)),
+        },
     ]
 }
 

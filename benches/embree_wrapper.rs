@@ -89,11 +89,7 @@ fn raw(scene: ffi::RTCScene, rays: &[Ray]) -> (usize, f32) {
                 id: 0,
                 flags: 0,
             },
-            hit: ffi::RTCHit {
-                geomID: ffi::INVALID_GEOMETRY_ID,
-                instID: [ffi::INVALID_GEOMETRY_ID; 1],
-                ..Default::default()
-            },
+            hit: ffi::RTCHit { geomID: ffi::INVALID_GEOMETRY_ID, instID: [ffi::INVALID_GEOMETRY_ID; 1], ..Default::default() },
         };
         // SAFETY: `scene` is the committed scene of an accelerator that outlives this call;
         // the ray-hit is fully initialised, aligned, with finite values and 0 ≤ tnear ≤ tfar.
@@ -113,9 +109,8 @@ fn raw(scene: ffi::RTCScene, rays: &[Ray]) -> (usize, f32) {
 
 fn bench(c: &mut Criterion) {
     let Setup { accelerator, geometry, rays } = setup();
-    let watertight =
-        EmbreeAccelerator::build_with(&Device::new().expect("device"), &geometry, TriangleTest::Watertight)
-            .expect("Embree builds the bunny as user geometry");
+    let watertight = EmbreeAccelerator::build_with(&Device::new().expect("device"), &geometry, TriangleTest::Watertight)
+        .expect("Embree builds the bunny as user geometry");
     let scene = accelerator.raw_scene();
     let (w, r) = (wrapper(&accelerator, &rays), raw(scene, &rays));
     assert_eq!(w.0, r.0, "both paths must hit the same rays");

@@ -14,8 +14,8 @@ use turboray::accel::Accelerator;
 use turboray::geometry::Geometry;
 use turboray::math::Ray;
 use turboray::scene::Scene;
-use turboray::tools::{bench, camera_rays, shadow_rays};
 use turboray::tools::timing::timed;
+use turboray::tools::{bench, camera_rays, shadow_rays};
 
 /// Passes over a ray set per timing.
 const PASSES: usize = 5;

@@ -1,7 +1,6 @@
 //! Measurements behind the kd-tree's defaults (single-threaded, wall clock):
 //! `cargo run --release --example kd_measure [build|speed|sweep|all|binning|to_leaves|constants|fingerprints [max triangles]]`.
 
-
 use turboray::accel::conformance;
 use turboray::accel::kdtree::{KdTree, KdTreeOptions, SplitMethod, TriangleTest};
 use turboray::accel::list::ListAccelerator;
@@ -62,7 +61,9 @@ fn build_times() {
             let runs = if n >= 1_000_000 { 1 } else { 3 };
             let (seconds, tree) = best_of(runs, || one_thread(|| timed(|| KdTree::build(&g, &options))));
             let s = tree.stats();
-            let ratio = previous.map(|(pn, ps)| format!(" ({:.1}x time for {:.1}x triangles)", seconds / ps, n as f64 / pn as f64)).unwrap_or_default();
+            let ratio = previous
+                .map(|(pn, ps)| format!(" ({:.1}x time for {:.1}x triangles)", seconds / ps, n as f64 / pn as f64))
+                .unwrap_or_default();
             println!(
                 "{name}: {n} triangles, build {seconds:.3} s = {:.2} M tri/s{ratio}; {} nodes, {} leaves ({} empty), depth max {} mean {:.1}, {:.2} prims/leaf, {:.1} MB",
                 n as f64 / seconds / 1e6,
@@ -208,7 +209,9 @@ fn constants(max_triangles: usize) {
                 })
                 .collect()
         })
-        .unwrap_or_else(|| vec![(25.0, 0.9, 1, 0.0), (25.0, 0.9, 1, 40.0), (25.0, 0.9, 1, 60.0), (25.0, 0.9, 1, 80.0), (40.0, 0.9, 1, 60.0)]);
+        .unwrap_or_else(|| {
+            vec![(25.0, 0.9, 1, 0.0), (25.0, 0.9, 1, 40.0), (25.0, 0.9, 1, 60.0), (25.0, 0.9, 1, 80.0), (40.0, 0.9, 1, 60.0)]
+        });
     for (name, g) in &cases {
         let mut rays = conformance::camera_rays_at(&g.bounds(), 512, 512);
         rays.extend(conformance::random_rays(&g.bounds(), 262_144, 1));
@@ -269,13 +272,18 @@ fn to_leaves(max_triangles: usize) {
     println!("== binned to the leaves: CPU seconds of build (one thread) / trace (camera 512² + 262k random rays) ==");
     let cases: Vec<(String, Geometry)> =
         vec![("bunny".into(), bunny())].into_iter().chain(scenes::size_ladder(max_triangles).into_iter().skip(2)).collect();
-    let bins: Vec<usize> = std::env::var("KD_BINS").ok().map(|v| v.split(',').filter_map(|b| b.parse().ok()).collect()).unwrap_or(vec![128]);
+    let bins: Vec<usize> =
+        std::env::var("KD_BINS").ok().map(|v| v.split(',').filter_map(|b| b.parse().ok()).collect()).unwrap_or(vec![128]);
     for (name, g) in &cases {
         let mut rays = conformance::camera_rays_at(&g.bounds(), 512, 512);
         rays.extend(conformance::random_rays(&g.bounds(), 262_144, 1));
         let mut reference: Option<(f64, f64)> = None;
         for &b in [0].iter().chain(&bins) {
-            let options = if b == 0 { KdTreeOptions::default() } else { KdTreeOptions { binned_to_leaves: true, sah_bins: b, ..KdTreeOptions::default() } };
+            let options = if b == 0 {
+                KdTreeOptions::default()
+            } else {
+                KdTreeOptions { binned_to_leaves: true, sah_bins: b, ..KdTreeOptions::default() }
+            };
             let runs = if g.primitive_count() >= 1_000_000 { 1 } else { 3 };
             let (build_s, tree) = best_of(runs, || one_thread(|| timed(|| KdTree::build(g, &options))));
             let (s, _) = best_of(3, || trace(&tree, &rays));

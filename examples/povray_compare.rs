@@ -66,23 +66,10 @@ struct Cost {
 fn cpu_seconds(own: bool) -> f64 {
     let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
     // The fields after the command name, which is in parentheses and may hold spaces.
-    let fields: Vec<&str> = stat
-        .rsplit_once(')')
-        .map_or("", |(_, rest)| rest)
-        .split_whitespace()
-        .collect();
-    let field = |i: usize| {
-        fields
-            .get(i)
-            .and_then(|f| f.parse::<f64>().ok())
-            .unwrap_or(0.0)
-    };
+    let fields: Vec<&str> = stat.rsplit_once(')').map_or("", |(_, rest)| rest).split_whitespace().collect();
+    let field = |i: usize| fields.get(i).and_then(|f| f.parse::<f64>().ok()).unwrap_or(0.0);
     // Fields 14–17 of proc(5) (utime, stime, cutime, cstime) are 11–14 here.
-    let ticks = if own {
-        field(11) + field(12)
-    } else {
-        field(13) + field(14)
-    };
+    let ticks = if own { field(11) + field(12) } else { field(13) + field(14) };
     ticks / 100.0
 }
 
@@ -93,29 +80,17 @@ fn turboray(settings: &Settings, t: Turboray, width: u32, output: &Path) -> Resu
     set_light_samples(&mut scene, t.samples);
     scene.settings.shadow_probes = t.probes;
     scene.settings.seed = t.seed;
-    let backend = Backend::build(
-        AcceleratorKind::KdTree,
-        &scene.geometry,
-        &KdTreeOptions::default(),
-    )?;
-    let Backend::KdTree(kdtree) = &backend else {
-        unreachable!("a kd-tree was asked for")
-    };
+    let backend = Backend::build(AcceleratorKind::KdTree, &scene.geometry, &KdTreeOptions::default())?;
+    let Backend::KdTree(kdtree) = &backend else { unreachable!("a kd-tree was asked for") };
     let (film, _) = render(&scene, kdtree, 2, &|_, _| {}).map_err(|e| e.to_string())?;
     film.write(output).map_err(|e| e.to_string())?;
-    Ok(Cost {
-        wall: start.elapsed().as_secs_f64(),
-        cpu: cpu_seconds(true) - cpu,
-    })
+    Ok(Cost { wall: start.elapsed().as_secs_f64(), cpu: cpu_seconds(true) - cpu })
 }
 
 fn povray(settings: &Settings, p: PovRay, width: u32, output: &Path) -> Result<Cost, String> {
     let mut command = Command::new(&settings.povray);
     command
-        .arg(format!(
-            "+I{}",
-            settings.scenes.join("matched.pov").display()
-        ))
+        .arg(format!("+I{}", settings.scenes.join("matched.pov").display()))
         .arg(format!("+O{}", output.display()))
         .arg(format!("+W{width}"))
         .arg(format!("+H{}", width * 3 / 4))
@@ -125,33 +100,18 @@ fn povray(settings: &Settings, p: PovRay, width: u32, output: &Path) -> Result<C
         command.arg(format!("Declare=Adaptive={a}"));
     }
     let (start, cpu) = (Instant::now(), cpu_seconds(false));
-    let run = command
-        .output()
-        .map_err(|e| format!("cannot run {}: {e}", settings.povray))?;
-    let seconds = Cost {
-        wall: start.elapsed().as_secs_f64(),
-        cpu: cpu_seconds(false) - cpu,
-    };
+    let run = command.output().map_err(|e| format!("cannot run {}: {e}", settings.povray))?;
+    let seconds = Cost { wall: start.elapsed().as_secs_f64(), cpu: cpu_seconds(false) - cpu };
     if !run.status.success() {
-        let tail: String = String::from_utf8_lossy(&run.stderr)
-            .lines()
-            .rev()
-            .take(5)
-            .collect::<Vec<_>>()
-            .join("\n");
-        return Err(format!(
-            "{} failed ({}): {tail}",
-            settings.povray, run.status
-        ));
+        let tail: String = String::from_utf8_lossy(&run.stderr).lines().rev().take(5).collect::<Vec<_>>().join("\n");
+        return Err(format!("{} failed ({}): {tail}", settings.povray, run.status));
     }
     Ok(seconds)
 }
 
 fn rmse(image: &Path, reference: &Path) -> Result<f64, String> {
     let (a, b) = (Film::read_exr(image)?, Film::read_exr(reference)?);
-    a.error_against(&b)
-        .map(|e| e.rmse)
-        .ok_or_else(|| "images of different sizes".to_owned())
+    a.error_against(&b).map(|e| e.rmse).ok_or_else(|| "images of different sizes".to_owned())
 }
 
 fn main() -> Result<(), String> {
@@ -167,10 +127,7 @@ fn main() -> Result<(), String> {
     let mut args = std::env::args().skip(1);
     while let Some(flag) = args.next() {
         let mut value = || args.next().ok_or_else(|| format!("{flag} needs a value"));
-        let number = |v: String| {
-            v.parse::<u32>()
-                .map_err(|_| format!("{flag} {v}: not a number"))
-        };
+        let number = |v: String| v.parse::<u32>().map_err(|_| format!("{flag} {v}: not a number"));
         match flag.as_str() {
             "--width" => settings.width = number(value()?)?.max(4),
             "--error-width" => settings.error_width = number(value()?)?.max(4),
@@ -180,8 +137,7 @@ fn main() -> Result<(), String> {
             _ => return Err(format!("unknown option {flag} (expected --width, --error-width, --repeats, --out, --povray)")),
         }
     }
-    std::fs::create_dir_all(&settings.out)
-        .map_err(|e| format!("cannot create {}: {e}", settings.out.display()))?;
+    std::fs::create_dir_all(&settings.out).map_err(|e| format!("cannot create {}: {e}", settings.out.display()))?;
     let out = |name: &str| settings.out.join(name);
 
     enum Setup {
@@ -189,67 +145,13 @@ fn main() -> Result<(), String> {
         Turbo(Turboray),
     }
     let setups = [
-        (
-            "POV-Ray area_light 8×8 jitter",
-            "pov_full",
-            Setup::Pov(PovRay {
-                side: 8,
-                adaptive: None,
-            }),
-        ),
-        (
-            "POV-Ray area_light 8×8 jitter, adaptive 1",
-            "pov_adaptive",
-            Setup::Pov(PovRay {
-                side: 8,
-                adaptive: Some(1),
-            }),
-        ),
-        (
-            "turboray 64 shadow rays",
-            "turbo_full",
-            Setup::Turbo(Turboray {
-                samples: 64,
-                probes: 0.0,
-                seed: 0,
-            }),
-        ),
-        (
-            "turboray 64, prediction 50 %",
-            "turbo_p50",
-            Setup::Turbo(Turboray {
-                samples: 64,
-                probes: 0.5,
-                seed: 0,
-            }),
-        ),
-        (
-            "turboray 64, prediction 25 %",
-            "turbo_p25",
-            Setup::Turbo(Turboray {
-                samples: 64,
-                probes: 0.25,
-                seed: 0,
-            }),
-        ),
-        (
-            "turboray 24 shadow rays, prediction 50 %",
-            "turbo_24_p50",
-            Setup::Turbo(Turboray {
-                samples: 24,
-                probes: 0.5,
-                seed: 0,
-            }),
-        ),
-        (
-            "turboray 16 shadow rays (about POV-Ray's error)",
-            "turbo_16",
-            Setup::Turbo(Turboray {
-                samples: 16,
-                probes: 0.0,
-                seed: 0,
-            }),
-        ),
+        ("POV-Ray area_light 8×8 jitter", "pov_full", Setup::Pov(PovRay { side: 8, adaptive: None })),
+        ("POV-Ray area_light 8×8 jitter, adaptive 1", "pov_adaptive", Setup::Pov(PovRay { side: 8, adaptive: Some(1) })),
+        ("turboray 64 shadow rays", "turbo_full", Setup::Turbo(Turboray { samples: 64, probes: 0.0, seed: 0 })),
+        ("turboray 64, prediction 50 %", "turbo_p50", Setup::Turbo(Turboray { samples: 64, probes: 0.5, seed: 0 })),
+        ("turboray 64, prediction 25 %", "turbo_p25", Setup::Turbo(Turboray { samples: 64, probes: 0.25, seed: 0 })),
+        ("turboray 24 shadow rays, prediction 50 %", "turbo_24_p50", Setup::Turbo(Turboray { samples: 24, probes: 0.5, seed: 0 })),
+        ("turboray 16 shadow rays (about POV-Ray's error)", "turbo_16", Setup::Turbo(Turboray { samples: 16, probes: 0.0, seed: 0 })),
     ];
     let run = |setup: &Setup, width: u32, output: &Path| match setup {
         Setup::Pov(p) => povray(&settings, *p, width, output),
@@ -261,63 +163,21 @@ fn main() -> Result<(), String> {
     let pov_reference = out(&format!("pov_reference_{e}.exr"));
     let turbo_reference = out(&format!("turbo_reference_{e}.exr"));
     if !pov_reference.exists() {
-        let s = povray(
-            &settings,
-            PovRay {
-                side: 32,
-                adaptive: None,
-            },
-            e,
-            &pov_reference,
-        )?;
-        eprintln!(
-            "POV-Ray reference (32 × 32 area light) at {e}: {:.1} s",
-            s.wall
-        );
+        let s = povray(&settings, PovRay { side: 32, adaptive: None }, e, &pov_reference)?;
+        eprintln!("POV-Ray reference (32 × 32 area light) at {e}: {:.1} s", s.wall);
     }
     if !turbo_reference.exists() {
-        let s = turboray(
-            &settings,
-            Turboray {
-                samples: 1024,
-                probes: 0.0,
-                seed: REFERENCE_SEED,
-            },
-            e,
-            &turbo_reference,
-        )?;
-        eprintln!(
-            "turboray reference (1,024 shadow rays) at {e}: {:.1} s",
-            s.wall
-        );
+        let s = turboray(&settings, Turboray { samples: 1024, probes: 0.0, seed: REFERENCE_SEED }, e, &turbo_reference)?;
+        eprintln!("turboray reference (1,024 shadow rays) at {e}: {:.1} s", s.wall);
     }
 
     // Times at the full size, interleaved, best of the repeats (wall and CPU each).
-    let mut best = vec![
-        Cost {
-            wall: f64::INFINITY,
-            cpu: f64::INFINITY
-        };
-        setups.len()
-    ];
+    let mut best = vec![Cost { wall: f64::INFINITY, cpu: f64::INFINITY }; setups.len()];
     for repeat in 0..settings.repeats {
         for (i, (label, name, setup)) in setups.iter().enumerate() {
-            let cost = run(
-                setup,
-                settings.width,
-                &out(&format!("{name}_{}.exr", settings.width)),
-            )?;
-            eprintln!(
-                "{label} at {} (run {}): {:.2} s wall, {:.2} s CPU",
-                settings.width,
-                repeat + 1,
-                cost.wall,
-                cost.cpu
-            );
-            best[i] = Cost {
-                wall: best[i].wall.min(cost.wall),
-                cpu: best[i].cpu.min(cost.cpu),
-            };
+            let cost = run(setup, settings.width, &out(&format!("{name}_{}.exr", settings.width)))?;
+            eprintln!("{label} at {} (run {}): {:.2} s wall, {:.2} s CPU", settings.width, repeat + 1, cost.wall, cost.cpu);
+            best[i] = Cost { wall: best[i].wall.min(cost.wall), cpu: best[i].cpu.min(cost.cpu) };
         }
     }
     // Errors at the error size.
@@ -325,11 +185,7 @@ fn main() -> Result<(), String> {
     for (_, name, setup) in &setups {
         let image = out(&format!("{name}_{e}.exr"));
         run(setup, e, &image)?;
-        let reference = if matches!(setup, Setup::Pov(_)) {
-            &pov_reference
-        } else {
-            &turbo_reference
-        };
+        let reference = if matches!(setup, Setup::Pov(_)) { &pov_reference } else { &turbo_reference };
         errors.push(rmse(&image, reference)?);
     }
     let between = rmse(&pov_reference, &turbo_reference)?;
@@ -343,10 +199,7 @@ fn main() -> Result<(), String> {
     );
     println!("\n| setting | wall seconds | CPU seconds | RMSE |\n|---|---|---|---|");
     for ((label, _, _), (cost, error)) in setups.iter().zip(best.iter().zip(&errors)) {
-        println!(
-            "| {label} | {:.2} | {:.2} | {error:.5} |",
-            cost.wall, cost.cpu
-        );
+        println!("| {label} | {:.2} | {:.2} | {error:.5} |", cost.wall, cost.cpu);
     }
     let ratio = |a: usize, b: usize| (best[a].wall / best[b].wall, best[a].cpu / best[b].cpu);
     let (wall, cpu) = ratio(0, 2);
@@ -354,12 +207,7 @@ fn main() -> Result<(), String> {
         "\nPOV-Ray 8×8 / turboray 64 rays, time: {wall:.2} (wall), {cpu:.2} (CPU) (target ≥ 2: {})",
         if wall >= 2.0 { "met" } else { "missed" }
     );
-    for (i, label) in [
-        (3, "prediction 50 %"),
-        (4, "prediction 25 %"),
-        (5, "24 rays, prediction 50 %"),
-        (6, "16 rays"),
-    ] {
+    for (i, label) in [(3, "prediction 50 %"), (4, "prediction 25 %"), (5, "24 rays, prediction 50 %"), (6, "16 rays")] {
         let (wall, cpu) = ratio(1, i);
         let met = wall > 1.0 && errors[i] <= errors[1];
         println!(

@@ -14,7 +14,6 @@
 //! diagonals spread through a larger cube, whose boxes overlap but whose triangles rarely
 //! meet).
 
-
 use turboray::accel::backend::Backend;
 use turboray::accel::conformance::random_rays;
 use turboray::accel::kdtree::KdTreeOptions;
@@ -29,8 +28,7 @@ type SceneMaker = fn(usize, u64) -> Geometry;
 fn main() {
     let ray_count: usize = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(20_000);
     let rounds: usize = std::env::args().nth(2).and_then(|a| a.parse().ok()).unwrap_or(5).max(1);
-    let scenes: [(&str, SceneMaker); 2] =
-        [("crossing", thin_crossing_triangles), ("diagonal", thin_diagonal_triangles)];
+    let scenes: [(&str, SceneMaker); 2] = [("crossing", thin_crossing_triangles), ("diagonal", thin_diagonal_triangles)];
     let kinds = [AcceleratorKind::KdTree, AcceleratorKind::KdTreeBinned, AcceleratorKind::Embree, AcceleratorKind::EmbreeNative];
     for (scene, make) in scenes {
         for count in [1_000usize, 10_000, 50_000] {

@@ -69,10 +69,7 @@ impl Film {
     /// The 8-bit sRGB encoding of the image, RGB interleaved, rows top to bottom.
     #[must_use]
     pub fn to_srgb8(&self) -> Vec<u8> {
-        self.pixels
-            .iter()
-            .flat_map(|p| p.to_array().map(|c| (linear_to_srgb(c) * 255.0 + 0.5) as u8))
-            .collect()
+        self.pixels.iter().flat_map(|p| p.to_array().map(|c| (linear_to_srgb(c) * 255.0 + 0.5) as u8)).collect()
     }
 
     /// Writes the image to `path` in the format its extension names. The file appears

@@ -352,7 +352,8 @@ impl<'a, A: Accelerator> Integrator<'a, A> {
                             };
                             let child = spawn_ray(s.point, geometric_normal, s.magnitude, t, ray.time);
                             counts.secondary += 1;
-                            sum += self.trace_with_highlight(&child, material.refraction_highlight, material.exponent, depth, w, &k, counts);
+                            sum +=
+                                self.trace_with_highlight(&child, material.refraction_highlight, material.exponent, depth, w, &k, counts);
                         }
                         color += material.refraction * sum / n as f32;
                     }
@@ -373,11 +374,7 @@ impl<'a, A: Accelerator> Integrator<'a, A> {
                 let mut sum = Vec3::ZERO;
                 for i in 0..n {
                     let k = key.child(STREAM_REFLECTION + depth, i);
-                    let r = if n == 1 {
-                        exact
-                    } else {
-                        bundle_direction(exact, dispersion, i, n, &k, |r| r.dot(geometric_normal) > 0.0)
-                    };
+                    let r = if n == 1 { exact } else { bundle_direction(exact, dispersion, i, n, &k, |r| r.dot(geometric_normal) > 0.0) };
                     let child = spawn_ray(s.point, geometric_normal, s.magnitude, r, ray.time);
                     counts.secondary += 1;
                     sum += self.trace_with_highlight(&child, material.reflection_highlight, material.exponent, depth, w, &k, counts);

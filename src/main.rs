@@ -6,11 +6,11 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use turboray::accel::backend::Backend;
 use turboray::accel::kdtree::KdTreeOptions;
 use turboray::accel::AcceleratorKind;
 use turboray::film::ImageFormat;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use turboray::render::{render_backend, RenderStatistics};
 use turboray::scene::Scene;
@@ -248,17 +248,11 @@ fn main() -> ExitCode {
     let result = match &cli.command {
         None => run_render(&cli.render),
         Some(Command::Compare { scene, accel, rays, seed, json }) => run_compare(scene, accel, *rays, *seed, *json),
-        Some(Command::Bench { scene, accel, rays, repeats, width, json }) => {
-            run_bench(scene, accel, *rays, *repeats, *width, *json)
-        }
+        Some(Command::Bench { scene, accel, rays, repeats, width, json }) => run_bench(scene, accel, *rays, *repeats, *width, *json),
         Some(Command::Tradeoff(args)) => run_tradeoff(args),
         Some(Command::SpeedChapter { width, repeats, reference_factor, threads, scenes, cache, no_cache }) => {
-            let mut options = turboray::tools::speed_chapter::SpeedChapterOptions::new(
-                scenes.clone(),
-                (!no_cache).then(|| cache.clone()),
-            );
-            (options.width, options.repeats, options.reference_factor, options.threads) =
-                (*width, *repeats, *reference_factor, *threads);
+            let mut options = turboray::tools::speed_chapter::SpeedChapterOptions::new(scenes.clone(), (!no_cache).then(|| cache.clone()));
+            (options.width, options.repeats, options.reference_factor, options.threads) = (*width, *repeats, *reference_factor, *threads);
             turboray::tools::speed_chapter::run(&options, &mut |line| eprintln!("{line}"))
                 .map(|chapter| print!("{}", chapter.markdown()))
                 .map_err(Failure)
@@ -277,8 +271,9 @@ fn main() -> ExitCode {
 /// Picks the backend: the command line's, else the scene's, else the kd-tree.
 fn choose_accelerator(requested: Option<&str>, scene: &Scene) -> Result<AcceleratorKind, Failure> {
     let kind = match requested {
-        Some(name) => AcceleratorKind::from_name(name)
-            .ok_or_else(|| Failure(format!("--accel {name}: unknown accelerator (expected list, kdtree, kdtree-binned, embree or embree-native)")))?,
+        Some(name) => AcceleratorKind::from_name(name).ok_or_else(|| {
+            Failure(format!("--accel {name}: unknown accelerator (expected list, kdtree, kdtree-binned, embree or embree-native)"))
+        })?,
         None => scene.settings.accelerator.unwrap_or(AcceleratorKind::KdTree),
     };
     if !kind.is_built() {
@@ -289,10 +284,7 @@ fn choose_accelerator(requested: Option<&str>, scene: &Scene) -> Result<Accelera
             }
             _ => "this version of turboray does not have it yet",
         };
-        return Err(Failure(format!(
-            "accelerator \"{kind}\" is not available: {why}; choose one of: {} (with --accel)",
-            built.join(", ")
-        )));
+        return Err(Failure(format!("accelerator \"{kind}\" is not available: {why}; choose one of: {} (with --accel)", built.join(", "))));
     }
     Ok(kind)
 }
@@ -426,11 +418,8 @@ fn report(
     let rate = rays.total() as f64 / s.seconds.max(1e-9);
     let error_text = error.map_or_else(String::new, |e| format!(", RMSE {:.6} (relative MSE {:.6})", e.rmse, e.relative_mse));
     let samples_per_pixel = s.samples_per_pixel(scene.settings.width, scene.settings.height);
-    let adaptive_text = if scene.settings.adaptive.is_some() {
-        format!(", {samples_per_pixel:.1} samples per pixel (adaptive)")
-    } else {
-        String::new()
-    };
+    let adaptive_text =
+        if scene.settings.adaptive.is_some() { format!(", {samples_per_pixel:.1} samples per pixel (adaptive)") } else { String::new() };
     if !args.quiet && !args.json {
         eprintln!(
             "rendered {}×{} in {:.2} s with {kind} on {} thread(s): {} rays ({} primary, {} shadow, {} secondary), {:.2} Mrays/s{adaptive_text}{error_text} → {}",
@@ -480,7 +469,10 @@ fn set_resolution(scene: &mut Scene, width: Option<u32>, height: Option<u32>) ->
             (None, Some(h)) => (((f64::from(h) * w0 / h0).round() as u32).max(1), h),
             (None, None) => unreachable!(),
         };
-        if w == 0 || h == 0 || w > turboray::scene::format::MAX_IMAGE_SIDE || h > turboray::scene::format::MAX_IMAGE_SIDE
+        if w == 0
+            || h == 0
+            || w > turboray::scene::format::MAX_IMAGE_SIDE
+            || h > turboray::scene::format::MAX_IMAGE_SIDE
             || u64::from(w) * u64::from(h) > turboray::scene::format::MAX_IMAGE_PIXELS
         {
             return Err(Failure(format!(
@@ -551,8 +543,9 @@ fn parse_backends(names: &[String]) -> Result<Vec<AcceleratorKind>, Failure> {
     names
         .iter()
         .map(|name| {
-            let kind = AcceleratorKind::from_name(name.trim())
-                .ok_or_else(|| Failure(format!("--accel {name}: unknown accelerator (expected list, kdtree, kdtree-binned, embree or embree-native)")))?;
+            let kind = AcceleratorKind::from_name(name.trim()).ok_or_else(|| {
+                Failure(format!("--accel {name}: unknown accelerator (expected list, kdtree, kdtree-binned, embree or embree-native)"))
+            })?;
             if kind.is_built() {
                 Ok(kind)
             } else {
@@ -682,7 +675,11 @@ fn run_bench(scene_path: &Path, accel: &[String], rays: usize, repeats: usize, w
             row.build_seconds,
             format!("{:.3}{}", row.primary.mrays_per_second(), ratio(row.primary.mrays_per_second(), first.primary.mrays_per_second())),
             format!("{:.3}{}", row.shadow.mrays_per_second(), ratio(row.shadow.mrays_per_second(), first.shadow.mrays_per_second())),
-            format!("{:.3}{}", row.incoherent.mrays_per_second(), ratio(row.incoherent.mrays_per_second(), first.incoherent.mrays_per_second())),
+            format!(
+                "{:.3}{}",
+                row.incoherent.mrays_per_second(),
+                ratio(row.incoherent.mrays_per_second(), first.incoherent.mrays_per_second())
+            ),
         );
         if let Some(s) = &row.kdtree {
             println!(

@@ -88,13 +88,7 @@ pub fn render_pixel<A: Accelerator>(integrator: &Integrator<'_, A>, x: u32, y: u
 
 /// [`render_pixel`] with `times` time rays per antialiasing ray in nested mode (the motion
 /// mask gives 1 to pixels that see no motion).
-pub fn render_pixel_with_times<A: Accelerator>(
-    integrator: &Integrator<'_, A>,
-    x: u32,
-    y: u32,
-    times: u32,
-    counts: &mut RayCounts,
-) -> Vec3 {
+pub fn render_pixel_with_times<A: Accelerator>(integrator: &Integrator<'_, A>, x: u32, y: u32, times: u32, counts: &mut RayCounts) -> Vec3 {
     let mut estimate = PixelEstimate::default();
     sample_uniform(integrator, x, y, times, counts, &mut estimate);
     estimate.mean()

@@ -164,8 +164,5 @@ fn with_localized_noise_a_noise_target_beats_uniform_sampling_at_the_same_sample
     let (uniform_film, _) = common::render_list(&penumbra_scene(&render(budget)), 2);
     let adaptive_error = adaptive_film.error_against(&reference).unwrap().rmse;
     let uniform_error = uniform_film.error_against(&reference).unwrap().rmse;
-    assert!(
-        adaptive_error < 0.8 * uniform_error,
-        "adaptive RMSE {adaptive_error} at {budget} samples per pixel, uniform {uniform_error}"
-    );
+    assert!(adaptive_error < 0.8 * uniform_error, "adaptive RMSE {adaptive_error} at {budget} samples per pixel, uniform {uniform_error}");
 }

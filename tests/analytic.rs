@@ -8,10 +8,7 @@ use turboray::film::Film;
 use turboray::integrator::refract;
 
 fn assert_close(actual: Vec3, expected: Vec3, tolerance: f32, what: &str) {
-    assert!(
-        (actual - expected).abs().max_element() <= tolerance,
-        "{what}: got {actual:?}, expected {expected:?} (tolerance {tolerance})"
-    );
+    assert!((actual - expected).abs().max_element() <= tolerance, "{what}: got {actual:?}, expected {expected:?} (tolerance {tolerance})");
 }
 
 /// A diffuse sphere lit by a point light at the camera: at the centre pixel the normal

@@ -65,11 +65,8 @@ fn every_backend_renders_every_scene_alike() {
             .collect();
         for (k, image) in kinds.iter().zip(&images).skip(1) {
             let pixels = image.len() / 3;
-            let close = image
-                .chunks(3)
-                .zip(images[0].chunks(3))
-                .filter(|(a, b)| a.iter().zip(*b).all(|(x, y)| x.abs_diff(*y) <= 1))
-                .count();
+            let close =
+                image.chunks(3).zip(images[0].chunks(3)).filter(|(a, b)| a.iter().zip(*b).all(|(x, y)| x.abs_diff(*y) <= 1)).count();
             assert!(close * 1000 >= pixels * 999, "{}: {k} vs {}: only {close} of {pixels} pixels within 1/255", path.display(), kinds[0]);
         }
     }

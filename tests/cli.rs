@@ -53,19 +53,13 @@ fn every_scene_renders_at_a_small_size_with_every_fast_backend() {
 fn a_bad_scene_exits_non_zero_with_its_located_message_and_writes_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let scene = dir.path().join("bad.ray");
-    std::fs::write(
-        &scene,
-        "<TurboRAY>\n  <Materials/>\n  <Scene>\n    <Sphere radus=\"1\" material=\"m\"/>\n  </Scene>\n</TurboRAY>\n",
-    )
-    .unwrap();
+    std::fs::write(&scene, "<TurboRAY>\n  <Materials/>\n  <Scene>\n    <Sphere radus=\"1\" material=\"m\"/>\n  </Scene>\n</TurboRAY>\n")
+        .unwrap();
     let output = dir.path().join("bad.png");
     let run = turboray().arg(&scene).arg("-o").arg(&output).arg("--accel").arg("list").output().unwrap();
     assert!(!run.status.success());
     let stderr = String::from_utf8_lossy(&run.stderr);
-    assert_eq!(
-        stderr.trim(),
-        format!("{}:4:13: <Sphere> has no attribute \"radus\" (expected: radius, material)", scene.display())
-    );
+    assert_eq!(stderr.trim(), format!("{}:4:13: <Sphere> has no attribute \"radus\" (expected: radius, material)", scene.display()));
     assert!(!output.exists());
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1, "no file but the scene");
 }
@@ -75,12 +69,7 @@ fn json_summary_has_the_documented_keys() {
     let dir = tempfile::tempdir().unwrap();
     let output = dir.path().join("b.exr");
     let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/billiard.ray");
-    let run = turboray()
-        .arg(&scene)
-        .args(["--width", "40", "--accel", "list", "--json", "-t", "2", "-o"])
-        .arg(&output)
-        .output()
-        .unwrap();
+    let run = turboray().arg(&scene).args(["--width", "40", "--accel", "list", "--json", "-t", "2", "-o"]).arg(&output).output().unwrap();
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     let stdout = String::from_utf8_lossy(&run.stdout);
     let last = stdout.lines().last().expect("a JSON line");
@@ -105,7 +94,8 @@ fn the_original_two_argument_form_and_the_default_output_name_work() {
     let run = turboray().current_dir(dir.path()).arg(&scene).args(["--width", "16", "--accel", "list", "-q"]).output().unwrap();
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     assert!(dir.path().join("textured.png").exists(), "default output: the scene's stem + .png in the current directory");
-    let run = turboray().current_dir(dir.path()).arg(&scene).arg("two.png").args(["--width", "16", "--accel", "list", "-q"]).output().unwrap();
+    let run =
+        turboray().current_dir(dir.path()).arg(&scene).arg("two.png").args(["--width", "16", "--accel", "list", "-q"]).output().unwrap();
     assert!(run.status.success());
     assert!(dir.path().join("two.png").exists());
 }
@@ -148,13 +138,8 @@ fn ctrl_c_writes_the_finished_tiles_as_a_partial_image_and_exits_130() {
     let dir = tempfile::tempdir().unwrap();
     let output = dir.path().join("slow.png");
     let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/combined_5d.ray");
-    let child = turboray()
-        .arg(&scene)
-        .arg(&output)
-        .args(["--accel", "list", "-t", "1"])
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+    let child =
+        turboray().arg(&scene).arg(&output).args(["--accel", "list", "-t", "1"]).stderr(std::process::Stdio::piped()).spawn().unwrap();
     std::thread::sleep(std::time::Duration::from_millis(1500));
     interrupt(child.id());
     let run = child.wait_with_output().unwrap();
@@ -181,13 +166,8 @@ fn a_second_ctrl_c_stops_at_once_without_writing() {
     let scenes = tempfile::tempdir().unwrap();
     let scene = scenes.path().join("slower.ray");
     std::fs::write(&scene, text.replace(r#"samples="64""#, r#"samples="4096""#)).unwrap();
-    let child = turboray()
-        .arg(&scene)
-        .arg(&output)
-        .args(["--accel", "list", "-t", "1"])
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+    let child =
+        turboray().arg(&scene).arg(&output).args(["--accel", "list", "-t", "1"]).stderr(std::process::Stdio::piped()).spawn().unwrap();
     std::thread::sleep(std::time::Duration::from_millis(1000));
     interrupt(child.id());
     std::thread::sleep(std::time::Duration::from_millis(50));
@@ -218,7 +198,13 @@ fn reference_adds_the_error_to_the_summary() {
     let rmse = other["rmse"].as_f64().unwrap();
     assert!(rmse > 0.0 && rmse < 0.05, "another seed: a little noise, {rmse}");
     assert!(other["relative_mse"].as_f64().unwrap() > 0.0);
-    let wrong = turboray().arg(&scene).arg(dir.path().join("x.png")).args(["--width", "16", "--accel", "list", "--reference"]).arg(&reference).output().unwrap();
+    let wrong = turboray()
+        .arg(&scene)
+        .arg(dir.path().join("x.png"))
+        .args(["--width", "16", "--accel", "list", "--reference"])
+        .arg(&reference)
+        .output()
+        .unwrap();
     assert!(!wrong.status.success());
     assert!(String::from_utf8_lossy(&wrong.stderr).contains("the reference is 32×24, the image 16×12"));
 }

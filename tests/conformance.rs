@@ -5,11 +5,11 @@
 use std::path::Path;
 use std::sync::OnceLock;
 
+use turboray::accel::backend::Backend;
 use turboray::accel::conformance::{self, ComparisonReport, RecordedAnswers, Tolerances};
 use turboray::accel::kdtree::{KdTree, KdTreeOptions, SplitMethod, TriangleTest};
 use turboray::accel::list::ListAccelerator;
 use turboray::accel::testscenes as scenes;
-use turboray::accel::backend::Backend;
 use turboray::accel::{Accelerator, AcceleratorKind};
 use turboray::geometry::Geometry;
 use turboray::math::{Ray, Vec3};
@@ -95,12 +95,7 @@ enum Agreement {
 
 /// Runs the whole suite for the backend `build` makes: real mismatches (beyond `tolerances`)
 /// fail, and so does anything `agreement` does not allow.
-fn run_suite(
-    name: &str,
-    agreement: Agreement,
-    tolerances: Tolerances,
-    build: impl for<'g> Fn(&'g Geometry) -> Box<dyn Accelerator + 'g>,
-) {
+fn run_suite(name: &str, agreement: Agreement, tolerances: Tolerances, build: impl for<'g> Fn(&'g Geometry) -> Box<dyn Accelerator + 'g>) {
     let mut total = ComparisonReport::default();
     let mut failures = Vec::new();
     for case in cases() {
@@ -108,14 +103,7 @@ fn run_suite(
         let backend = build(&case.geometry);
         let built = start.elapsed().as_secs_f64();
         let list = ListAccelerator::new(&case.geometry);
-        let report = conformance::compare_with_recorded(
-            &case.geometry,
-            &case.reference,
-            &list,
-            backend.as_ref(),
-            &case.rays,
-            &tolerances,
-        );
+        let report = conformance::compare_with_recorded(&case.geometry, &case.reference, &list, backend.as_ref(), &case.rays, &tolerances);
         println!("{name} / {}: {report} [build {built:.2} s, total {:.2} s]", case.name, start.elapsed().as_secs_f64());
         let exact_ok = match agreement {
             Agreement::Exact => report.same == report.rays && report.occlusion_same == report.rays,
@@ -153,8 +141,7 @@ fn kdtree_with(options: KdTreeOptions) -> impl for<'g> Fn(&'g Geometry) -> Box<d
 /// starting on a split plane of the block-priced default tree; Embree's own test is off by
 /// as much on the same ray) and its plane is off by up to ~1e-4 (relative to the
 /// coordinates) for rays starting on it.
-const PROJECTION_TOLERANCES: Tolerances =
-    Tolerances { relative_t: 2e-4, barycentric_edge: 1e-4, grazing_cosine: 1e-4, near_origin: 1e-3 };
+const PROJECTION_TOLERANCES: Tolerances = Tolerances { relative_t: 2e-4, barycentric_edge: 1e-4, grazing_cosine: 1e-4, near_origin: 1e-3 };
 
 #[test]
 fn kdtree_sah_watertight_matches_list_exactly() {
@@ -196,17 +183,32 @@ fn kdtree_without_blocks_matches_list_exactly() {
 
 #[test]
 fn kdtree_median_watertight_matches_list_exactly() {
-    run_suite("kdtree-median-watertight", Agreement::Exact, Tolerances::default(), kdtree(SplitMethod::SpatialMedian, TriangleTest::Watertight));
+    run_suite(
+        "kdtree-median-watertight",
+        Agreement::Exact,
+        Tolerances::default(),
+        kdtree(SplitMethod::SpatialMedian, TriangleTest::Watertight),
+    );
 }
 
 #[test]
 fn kdtree_sah_projection_matches_list() {
-    run_suite("kdtree-sah-projection", Agreement::WithinTolerances, PROJECTION_TOLERANCES, kdtree(SplitMethod::Sah, TriangleTest::Projection));
+    run_suite(
+        "kdtree-sah-projection",
+        Agreement::WithinTolerances,
+        PROJECTION_TOLERANCES,
+        kdtree(SplitMethod::Sah, TriangleTest::Projection),
+    );
 }
 
 #[test]
 fn kdtree_median_projection_matches_list() {
-    run_suite("kdtree-median-projection", Agreement::WithinTolerances, PROJECTION_TOLERANCES, kdtree(SplitMethod::SpatialMedian, TriangleTest::Projection));
+    run_suite(
+        "kdtree-median-projection",
+        Agreement::WithinTolerances,
+        PROJECTION_TOLERANCES,
+        kdtree(SplitMethod::SpatialMedian, TriangleTest::Projection),
+    );
 }
 
 #[test]

@@ -63,7 +63,8 @@ fn a_surface_at_the_focus_distance_is_as_sharp_as_with_a_pinhole() {
         &plane.replace("20.3", "40.3"),
         &format!(r#"<Render width="64" height="48">{camera}<DepthOfField distance="20" samples="16" fnumber="1.4"/></Render>"#),
     ));
-    let sharp_far = scene(&document(materials, &plane.replace("20.3", "40.3"), &format!(r#"<Render width="64" height="48">{camera}</Render>"#)));
+    let sharp_far =
+        scene(&document(materials, &plane.replace("20.3", "40.3"), &format!(r#"<Render width="64" height="48">{camera}</Render>"#)));
     let (c, _) = render_list(&blurred, 2);
     let (d, _) = render_list(&sharp_far, 2);
     let differing = c.pixels.iter().zip(&d.pixels).filter(|(p, q)| (**p - **q).abs().max_element() > 1e-3).count();
@@ -226,7 +227,10 @@ fn blurry_reflection_override_and_bundle_directions_stay_above_the_surface() {
 fn shadow_prediction_skips_rays_outside_the_penumbra() {
     let with = |probes: &str| {
         effect_scene("soft_shadows.ray", |t| {
-            t.replace("<Render width=\"640\" height=\"480\">", &format!("<Render width=\"640\" height=\"480\"><SoftShadows probes=\"{probes}\"/>"))
+            t.replace(
+                "<Render width=\"640\" height=\"480\">",
+                &format!("<Render width=\"640\" height=\"480\"><SoftShadows probes=\"{probes}\"/>"),
+            )
         })
     };
     let (plain, plain_stats) = render_list(&effect_scene("soft_shadows.ray", str::to_owned), 2);

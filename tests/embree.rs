@@ -113,11 +113,7 @@ fn random_spheres(rng: &mut Rng, count: usize) -> Vec<Object> {
 /// An axis-aligned box as a closed 12-triangle mesh.
 fn box_mesh(min: Vec3, max: Vec3) -> Mesh {
     let corner = |i: u32| {
-        Vec3::new(
-            if i & 1 == 0 { min.x } else { max.x },
-            if i & 2 == 0 { min.y } else { max.y },
-            if i & 4 == 0 { min.z } else { max.z },
-        )
+        Vec3::new(if i & 1 == 0 { min.x } else { max.x }, if i & 2 == 0 { min.y } else { max.y }, if i & 4 == 0 { min.z } else { max.z })
     };
     let positions = (0..8).map(corner).collect();
     let quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]];
@@ -302,21 +298,13 @@ fn compare_hit(geometry: &Geometry, ray: &Ray, list: Option<Hit>, embree: Option
 }
 
 /// Compares one any-hit query; `Err` describes an unexplained difference.
-fn compare_occluded(
-    geometry: &Geometry,
-    list: &ListAccelerator<'_>,
-    embree: &EmbreeAccelerator,
-    ray: &Ray,
-) -> Result<Tally, String> {
+fn compare_occluded(geometry: &Geometry, list: &ListAccelerator<'_>, embree: &EmbreeAccelerator, ray: &Ray) -> Result<Tally, String> {
     let (l, e) = (list.occluded(ray), embree.occluded(ray));
     let mut tally = Tally { rays: 1, hits: usize::from(l), ..Tally::default() };
     if l != e {
         // Every hit along the ray, by the reference test, and Embree's closest.
-        let hits: Vec<Hit> = geometry
-            .primitives()
-            .filter_map(|id| geometry.intersect_primitive(id, ray))
-            .chain(embree.intersect(ray))
-            .collect();
+        let hits: Vec<Hit> =
+            geometry.primitives().filter_map(|id| geometry.intersect_primitive(id, ray)).chain(embree.intersect(ray)).collect();
         if !hits.iter().any(|h| near_edge(geometry, ray, h) || at_interval_end(ray, h)) {
             return Err(format!("occluded: list {l}, embree {e}"));
         }
@@ -358,12 +346,7 @@ fn assert_agreement(
         }
     }
     eprintln!("{name}: {tally:?}, {} unexplained", failures.len());
-    assert!(
-        failures.is_empty(),
-        "{name}: {} unexplained differences, first: {:#?}",
-        failures.len(),
-        &failures[..failures.len().min(5)]
-    );
+    assert!(failures.is_empty(), "{name}: {} unexplained differences, first: {:#?}", failures.len(), &failures[..failures.len().min(5)]);
     let grazing = tally.grazing as f64 / tally.rays as f64;
     assert!(grazing <= grazing_budget, "{name}: {} grazing differences in {} queries", tally.grazing, tally.rays);
     tally
@@ -429,8 +412,7 @@ fn bunny_agrees_with_list() {
     let mut rng = Rng(4);
     // Primary-like rays from a camera point, and rays from all around.
     let eye = center + Vec3::new(0.0, 0.1, 2.0) * size;
-    let mut rays: Vec<Ray> =
-        (0..6_000).map(|_| Ray::new(eye, center + 0.6 * size * rng.point(-1.0, 1.0) - eye)).collect();
+    let mut rays: Vec<Ray> = (0..6_000).map(|_| Ray::new(eye, center + 0.6 * size * rng.point(-1.0, 1.0) - eye)).collect();
     for _ in 0..6_000 {
         let origin = center + 1.5 * size * rng.unit_vector();
         rays.push(Ray::new(origin, center + 0.5 * size * rng.point(-1.0, 1.0) - origin));
@@ -517,16 +499,10 @@ fn the_watertight_test_matches_the_list_backend_exactly() {
                 _ => false,
             };
             let occluded_same = list.occluded(ray) == embree.occluded(ray);
-            (!same || !occluded_same)
-                .then(|| format!("{ray:?}: list {l:?} embree {e:?}, occluded same: {occluded_same}"))
+            (!same || !occluded_same).then(|| format!("{ray:?}: list {l:?} embree {e:?}, occluded same: {occluded_same}"))
         })
         .collect();
-    assert!(
-        mismatches.is_empty(),
-        "{} mismatches, first: {:#?}",
-        mismatches.len(),
-        &mismatches[..mismatches.len().min(5)]
-    );
+    assert!(mismatches.is_empty(), "{} mismatches, first: {:#?}", mismatches.len(), &mismatches[..mismatches.len().min(5)]);
 }
 
 #[test]
@@ -538,10 +514,8 @@ fn open_interval_ends_are_excluded_and_hits_behind_them_found() {
             vec![[0, 1, 2], [0, 2, 3]],
         )
     };
-    let geometry = Geometry {
-        objects: vec![square(1.0), square(2.0), sphere_object(Vec3::new(0.25, 0.125, 5.0), 1.0)],
-        ..Geometry::default()
-    };
+    let geometry =
+        Geometry { objects: vec![square(1.0), square(2.0), sphere_object(Vec3::new(0.25, 0.125, 5.0), 1.0)], ..Geometry::default() };
     // Embree's own triangles round t differently on different CPUs (0.99999994 instead of 1
     // with AVX2): their interval ends are checked a little away from the hits.
     let native = EmbreeAccelerator::build(&geometry).expect("Embree builds the scene");
@@ -625,12 +599,8 @@ fn leak_test(triangle_test: TriangleTest) -> (usize, usize) {
         let geometry = Geometry { objects: vec![object(Shape::Mesh(mesh.clone()))], ..Geometry::default() };
         let device = Device::new().expect("device");
         let embree = EmbreeAccelerator::build_with(&device, &geometry, triangle_test).expect("build");
-        let mut edges: Vec<(u32, u32)> = mesh
-            .triangles
-            .iter()
-            .flat_map(|&[a, b, c]| [(a, b), (b, c), (c, a)])
-            .map(|(a, b)| (a.min(b), a.max(b)))
-            .collect();
+        let mut edges: Vec<(u32, u32)> =
+            mesh.triangles.iter().flat_map(|&[a, b, c]| [(a, b), (b, c), (c, a)]).map(|(a, b)| (a.min(b), a.max(b))).collect();
         edges.sort_unstable();
         edges.dedup();
         let bounds = geometry.bounds();
@@ -652,8 +622,7 @@ fn leak_test(triangle_test: TriangleTest) -> (usize, usize) {
                     }
                 });
                 let edge_escapes = edge_targets.filter(|&target| escapes(&Ray::new(origin, target - origin))).count();
-                let vertex_escapes =
-                    mesh.positions.iter().filter(|&&target| escapes(&Ray::new(origin, target - origin))).count();
+                let vertex_escapes = mesh.positions.iter().filter(|&&target| escapes(&Ray::new(origin, target - origin))).count();
                 (edge_escapes, vertex_escapes)
             })
             .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
@@ -663,12 +632,7 @@ fn leak_test(triangle_test: TriangleTest) -> (usize, usize) {
             origins.len() * EDGE_RAYS_PER_ORIGIN,
             origins.len() * mesh.positions.len()
         );
-        assert_eq!(
-            edge_escapes,
-            0,
-            "rays escaped through the edges of a closed mesh of {} triangles",
-            mesh.triangles.len()
-        );
+        assert_eq!(edge_escapes, 0, "rays escaped through the edges of a closed mesh of {} triangles", mesh.triangles.len());
         edge_rays += origins.len() * EDGE_RAYS_PER_ORIGIN;
         vertex_rays += origins.len() * mesh.positions.len();
         vertex_escapes += vertex_escaped;
@@ -695,10 +659,7 @@ fn rejected_device_configuration_is_an_error() {
 #[test]
 fn a_triangle_naming_a_missing_vertex_is_an_error_not_a_crash() {
     let geometry = Geometry {
-        objects: vec![
-            sphere_object(Vec3::ZERO, 1.0),
-            mesh_object(vec![Vec3::ZERO, Vec3::X, Vec3::Y], vec![[0, 1, 2], [0, 2, 3]]),
-        ],
+        objects: vec![sphere_object(Vec3::ZERO, 1.0), mesh_object(vec![Vec3::ZERO, Vec3::X, Vec3::Y], vec![[0, 1, 2], [0, 2, 3]])],
         ..Geometry::default()
     };
     assert_eq!(
@@ -732,15 +693,11 @@ fn degenerate_and_non_finite_shapes_are_never_hit() {
     let list = ListAccelerator::new(&geometry);
     let mut rng = Rng(8);
     for _ in 0..20_000 {
-        let ray =
-            Ray::new(Vec3::new(rng.range(-1.0, 4.0), rng.range(-1.0, 1.0), -1.0), Vec3::Z + 0.1 * rng.unit_vector());
+        let ray = Ray::new(Vec3::new(rng.range(-1.0, 4.0), rng.range(-1.0, 1.0), -1.0), Vec3::Z + 0.1 * rng.unit_vector());
         let (l, e) = (list.intersect(&ray), embree.intersect(&ray));
         compare_hit(&geometry, &ray, l, e).unwrap_or_else(|why| panic!("{ray:?}: {why}"));
         if let Some(hit) = e {
-            assert!(
-                hit.primitive == PrimitiveId { object: 0, index: 0 } || hit.primitive.object == 3,
-                "hit a degenerate shape: {hit:?}"
-            );
+            assert!(hit.primitive == PrimitiveId { object: 0, index: 0 } || hit.primitive.object == 3, "hit a degenerate shape: {hit:?}");
         }
     }
     let straight = Ray::new(Vec3::new(0.0, -0.25, -1.0), Vec3::Z);

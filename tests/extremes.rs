@@ -147,7 +147,8 @@ fn degenerate_triangles_are_skipped_counted_and_warned_about_once() {
     let degenerate: String = (0..5)
         .map(|i| format!(r#"<Triangle material="floor"><Vertex x="{i}" y="0" z="0"/><Vertex x="{i}" y="1" z="0"/><Vertex x="{i}" y="2" z="0"/></Triangle>"#))
         .collect();
-    let zero_area = r#"<Triangle material="floor"><Vertex x="1" y="1" z="1"/><Vertex x="1" y="1" z="1"/><Vertex x="1" y="1" z="1"/></Triangle>"#;
+    let zero_area =
+        r#"<Triangle material="floor"><Vertex x="1" y="1" z="1"/><Vertex x="1" y="1" z="1"/><Vertex x="1" y="1" z="1"/></Triangle>"#;
     let text = document(MATERIALS, &format!("{}{degenerate}{zero_area}{POINT}", objects()), r#"<Render width="16" height="12"/>"#);
     let s = scene(&text);
     assert_eq!(s.degenerate_triangles, 6);
@@ -166,18 +167,15 @@ fn one_pixel_and_very_wide_images_render() {
     let scene_path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/billiard.ray");
     for (w, h) in [(1u32, 1u32), (8192, 2), (1, 600)] {
         let out = dir.path().join(format!("{w}x{h}.png"));
-        let run = turboray()
-            .arg(&scene_path)
-            .arg(&out)
-            .args(["--width", &w.to_string(), "--height", &h.to_string(), "--json"])
-            .output()
-            .unwrap();
+        let run =
+            turboray().arg(&scene_path).arg(&out).args(["--width", &w.to_string(), "--height", &h.to_string(), "--json"]).output().unwrap();
         assert!(run.status.success(), "{w}×{h}: {}", String::from_utf8_lossy(&run.stderr));
         let image = image::open(&out).unwrap();
         assert_eq!((image.width(), image.height()), (w, h));
     }
     // Too large is refused before anything is allocated.
-    let run = turboray().arg(&scene_path).args(["--width", "65536", "--height", "65536", "-o"]).arg(dir.path().join("x.png")).output().unwrap();
+    let run =
+        turboray().arg(&scene_path).args(["--width", "65536", "--height", "65536", "-o"]).arg(dir.path().join("x.png")).output().unwrap();
     assert!(!run.status.success());
     assert!(String::from_utf8_lossy(&run.stderr).contains("at most"));
 }

@@ -1,10 +1,10 @@
 //! kd-tree structure: invariants on every test scene, statistics, awkward input.
 
+use turboray::accel::conformance;
 use turboray::accel::kdtree::{KdTree, KdTreeOptions, SplitMethod, TriangleTest};
 use turboray::accel::list::ListAccelerator;
 use turboray::accel::testscenes as scenes;
 use turboray::accel::Accelerator;
-use turboray::accel::conformance;
 use turboray::geometry::{Geometry, Shape, Sphere};
 use turboray::math::{Ray, RigidTransform, Vec3};
 
@@ -69,10 +69,8 @@ fn depth_and_leaf_size_limits_are_obeyed() {
     let tree = KdTree::build(&g, &KdTreeOptions { max_depth: Some(1000), ..KdTreeOptions::default() });
     assert_eq!(tree.depth_limit(), turboray::accel::kdtree::MAX_DEPTH);
     tree.assert_consistent();
-    let big_leaves = KdTree::build(
-        &g,
-        &KdTreeOptions { split: SplitMethod::SpatialMedian, min_leaf_primitives: 50, ..KdTreeOptions::default() },
-    );
+    let big_leaves =
+        KdTree::build(&g, &KdTreeOptions { split: SplitMethod::SpatialMedian, min_leaf_primitives: 50, ..KdTreeOptions::default() });
     big_leaves.assert_consistent();
     assert!(big_leaves.stats().leaves < KdTree::build(&g, &KdTreeOptions::default()).stats().leaves);
 }
@@ -133,11 +131,7 @@ fn binned_trees_are_consistent_and_agree_with_the_list() {
         let list = ListAccelerator::new(&g);
         let rays = conformance::random_rays(&g.bounds(), 4_000, 11);
         for sah_bins in [2, 5, 64, 4096] {
-            let options = KdTreeOptions {
-                binned_above: 8,
-                sah_bins,
-                ..KdTreeOptions::default()
-            };
+            let options = KdTreeOptions { binned_above: 8, sah_bins, ..KdTreeOptions::default() };
             let tree = KdTree::build(&g, &options);
             tree.assert_consistent();
             let s = tree.stats();
@@ -194,20 +188,13 @@ fn the_build_is_independent_of_the_thread_count() {
         KdTreeOptions { binned_to_leaves: true, binned_above: 1024, ..KdTreeOptions::default() },
     ] {
         let build = |threads: usize| {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .expect("pool");
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("pool");
             pool.install(|| KdTree::build(&g, &options))
         };
         let (one, several) = (build(1), build(3));
         assert_eq!(one.split_planes(), several.split_planes(), "{options:?}");
         let (a, b) = (one.stats(), several.stats());
-        assert_eq!(
-            (a.nodes, a.leaves, a.references, a.max_depth),
-            (b.nodes, b.leaves, b.references, b.max_depth),
-            "{options:?}"
-        );
+        assert_eq!((a.nodes, a.leaves, a.references, a.max_depth), (b.nodes, b.leaves, b.references, b.max_depth), "{options:?}");
         let rays = conformance::random_rays(&g.bounds(), 2_000, 2);
         for r in &rays {
             assert_eq!(one.intersect(r), several.intersect(r));
@@ -219,16 +206,7 @@ fn the_build_is_independent_of_the_thread_count() {
 fn bin_counts_out_of_range_are_errors() {
     let g = scenes::random_soup(10, 0.5, 1);
     for sah_bins in [0, 1, 4097] {
-        let o = KdTreeOptions {
-            sah_bins,
-            ..KdTreeOptions::default()
-        };
-        assert!(
-            matches!(
-                KdTree::try_build(&g, &o),
-                Err(turboray::accel::kdtree::KdTreeError::InvalidOption(_))
-            ),
-            "{sah_bins}"
-        );
+        let o = KdTreeOptions { sah_bins, ..KdTreeOptions::default() };
+        assert!(matches!(KdTree::try_build(&g, &o), Err(turboray::accel::kdtree::KdTreeError::InvalidOption(_))), "{sah_bins}");
     }
 }

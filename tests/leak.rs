@@ -78,8 +78,7 @@ fn no_ray_escapes_a_closed_mesh_through_an_edge_or_vertex() {
 fn the_watertight_backends_let_no_ray_escape() {
     use turboray::accel::backend::Backend;
     use turboray::accel::AcceleratorKind;
-    let kinds: Vec<AcceleratorKind> =
-        [AcceleratorKind::KdTree, AcceleratorKind::Embree].into_iter().filter(|k| k.is_built()).collect();
+    let kinds: Vec<AcceleratorKind> = [AcceleratorKind::KdTree, AcceleratorKind::Embree].into_iter().filter(|k| k.is_built()).collect();
     let mut total = 0;
     for (name, geometry, origins) in closed_meshes() {
         let rays = conformance::rays_at_edges_and_vertices(&geometry, &origins, 340_000, 11);

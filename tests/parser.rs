@@ -21,8 +21,8 @@ use turboray::geometry::Shape;
 use turboray::material::Texture;
 use turboray::math::RigidTransform;
 use turboray::scene::format::{
-    parse_file, parse_str, LightDescription, LightShape, MaterialDescription, ObjectDescription, Placement,
-    RenderDescription, SceneDescription, ShapeDescription, TextureDescription, VertexDescription,
+    parse_file, parse_str, LightDescription, LightShape, MaterialDescription, ObjectDescription, Placement, RenderDescription,
+    SceneDescription, ShapeDescription, TextureDescription, VertexDescription,
 };
 use turboray::scene::Scene;
 
@@ -250,10 +250,7 @@ fn refraction_all_attributes() {
 #[test]
 fn checker_texture() {
     let m = material(r#"<Checker scale="10"><Color r="0" g="0.4" b="0"/><Color r="0" g="0.3" b="1"/></Checker>"#);
-    assert_eq!(
-        m.texture,
-        Some(TextureDescription::Checker { scale: 10.0, colors: [Vec3::new(0.0, 0.4, 0.0), Vec3::new(0.0, 0.3, 1.0)] })
-    );
+    assert_eq!(m.texture, Some(TextureDescription::Checker { scale: 10.0, colors: [Vec3::new(0.0, 0.4, 0.0), Vec3::new(0.0, 0.3, 1.0)] }));
     assert_eq!(m.diffuse, None);
     // The spec gives no default scale; the parser uses cells of edge 1.
     let m = material(r#"<Checker><Color/><Color r="1" g="1" b="1"/></Checker>"#);
@@ -349,7 +346,8 @@ fn model_file_material() {
 
 #[test]
 fn point_light_and_color() {
-    let text = document("", "    <PointLight><Color r=\"2\" g=\"1.5\" b=\"0.25\"/><Translate x=\"1\" y=\"10\" z=\"-3\"/></PointLight>\n", "");
+    let text =
+        document("", "    <PointLight><Color r=\"2\" g=\"1.5\" b=\"0.25\"/><Translate x=\"1\" y=\"10\" z=\"-3\"/></PointLight>\n", "");
     let d = parse(&text);
     let l = &d.lights[0];
     assert_eq!(l.shape, LightShape::Point);
@@ -476,13 +474,18 @@ fn motion_and_keys() {
     assert_eq!(m.keys[0], RigidTransform::translation(Vec3::new(0.0, 2.9, 0.0)));
     assert_eq!(m.keys[1], RigidTransform::translation(Vec3::new(20.0, 2.9, 5.0)));
     // Inside a key too, the first transform is applied first.
-    assert_close(m.keys[2].transform_point(Vec3::ZERO), RigidTransform::rotation_about_axis(1, 40.0).transform_point(Vec3::new(31.0, 2.9, 4.0)));
+    assert_close(
+        m.keys[2].transform_point(Vec3::ZERO),
+        RigidTransform::rotation_about_axis(1, 40.0).transform_point(Vec3::new(31.0, 2.9, 4.0)),
+    );
     // One key, and the default start and end (0).
     let o = object(r#"<Sphere radius="1" material="m"><Motion><Key/></Motion></Sphere>"#);
     let Placement::Moving(m) = o.placement else { panic!("not moving") };
     assert_eq!((m.start, m.end, m.keys.as_slice()), (0.0, 0.0, [RigidTransform::IDENTITY].as_slice()));
     // Lights and triangles may move as well.
-    let l = light(r#"<PointLight><Color/><Motion start="0" end="10"><Key><Translate y="1"/></Key><Key><Translate y="2"/></Key></Motion></PointLight>"#);
+    let l = light(
+        r#"<PointLight><Color/><Motion start="0" end="10"><Key><Translate y="1"/></Key><Key><Translate y="2"/></Key></Motion></PointLight>"#,
+    );
     assert!(matches!(&l.placement, Placement::Moving(m) if m.keys.len() == 2));
     let o = object(r#"<Triangle material="m"><Vertex/><Vertex x="1"/><Vertex z="1"/><Motion end="5"><Key/></Motion></Triangle>"#);
     assert!(matches!(&o.placement, Placement::Moving(m) if m.end == 5.0));
@@ -490,7 +493,10 @@ fn motion_and_keys() {
 
 #[test]
 fn render_attributes() {
-    let r = render(r#"width="800" height="600" aa="1" raytrace5d="1" samples="64" threads="3" depth="9" jitter="1" seed="18446744073709551615""#, "");
+    let r = render(
+        r#"width="800" height="600" aa="1" raytrace5d="1" samples="64" threads="3" depth="9" jitter="1" seed="18446744073709551615""#,
+        "",
+    );
     assert_eq!((r.width, r.height), (800, 600));
     assert!(r.antialiasing && r.raytrace5d && r.jitter);
     assert_eq!((r.samples, r.threads, r.depth, r.seed), (64, 3, 9, u64::MAX));
@@ -626,7 +632,9 @@ fn render_children_in_any_order_with_whitespace_and_comments() {
 
 #[test]
 fn numbers_in_every_decimal_spelling() {
-    for (text, value) in [("2", 2.0), ("-2", -2.0), ("+2", 2.0), ("0.5", 0.5), (".5", 0.5), ("5.", 5.0), ("1e2", 100.0), ("1E-2", 0.01), ("-0", 0.0)] {
+    for (text, value) in
+        [("2", 2.0), ("-2", -2.0), ("+2", 2.0), ("0.5", 0.5), (".5", 0.5), ("5.", 5.0), ("1e2", 100.0), ("1E-2", 0.01), ("-0", 0.0)]
+    {
         let t = sphere_placement(&format!("<Translate x=\"{text}\"/>"));
         assert_eq!(t.translation.x, value, "{text}");
     }
@@ -814,11 +822,13 @@ fn bad_corpus_locations_point_at_an_element_or_attribute() {
     // Messages about the XML itself point at the offending character instead.
     let exempt = ["malformed XML", "unexpected text", "the file is not valid UTF-8", "the file holds no XML element"];
     let unsupported = ray_files(&fixtures("unsupported")).into_iter().filter_map(|p| try_load(&p).err().map(|m| (p, m)));
-    for (path, message) in corpus().into_iter().map(|p| {
-        let m = load_error(&p);
-        (p, m)
-    })
-    .chain(unsupported)
+    for (path, message) in corpus()
+        .into_iter()
+        .map(|p| {
+            let m = load_error(&p);
+            (p, m)
+        })
+        .chain(unsupported)
     {
         let (line, column) = expected_location(&message);
         let text = String::from_utf8_lossy(&std::fs::read(&path).expect("read")).into_owned();
@@ -831,10 +841,7 @@ fn bad_corpus_locations_point_at_an_element_or_attribute() {
             continue;
         }
         let attribute = at.split_once('=').filter(|(name, _)| !name.is_empty() && name.chars().all(|c| c.is_ascii_alphanumeric()));
-        assert!(
-            at.starts_with('<') || attribute.is_some(),
-            "{message}\n  points at: {at:?} (neither an element nor an attribute)"
-        );
+        assert!(at.starts_with('<') || attribute.is_some(), "{message}\n  points at: {at:?} (neither an element nor an attribute)");
         // When it points at an attribute, the message names the attribute or quotes its value.
         if let Some((name, rest)) = attribute {
             let value = rest.trim_start_matches(['"', '\'']).split(['"', '\'']).next().unwrap_or_default();
@@ -1020,5 +1027,3 @@ proptest! {
         check_mutant(&mutate(VALID_STATIC, &mutations))?;
     }
 }
-
-

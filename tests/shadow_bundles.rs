@@ -144,7 +144,8 @@ fn shadow_bundles_answer_exactly_as_single_rays() {
         ("spheres".into(), scenes::random_spheres(60, 0.3, 9)),
         ("moving objects".into(), scenes::moving_objects(11)),
     ];
-    for (scale, offset) in [(1.0, Vec3::ZERO), (1e-4, Vec3::ZERO), (1e4, Vec3::ZERO), (1.0, Vec3::splat(1e5)), (0.01, Vec3::new(3e3, -2e3, 0.0))]
+    for (scale, offset) in
+        [(1.0, Vec3::ZERO), (1e-4, Vec3::ZERO), (1e4, Vec3::ZERO), (1.0, Vec3::splat(1e5)), (0.01, Vec3::new(3e3, -2e3, 0.0))]
     {
         cases.push((format!("floor at y = 0, × {scale} + {offset}"), scaled(floor_and_spheres(0.0), scale, offset)));
         cases.push((format!("floor at y = 7, × {scale} + {offset}"), scaled(floor_and_spheres(7.0), scale, offset)));
@@ -168,4 +169,3 @@ fn shadow_bundles_answer_exactly_as_single_rays() {
     // The bundles must exercise both answers, or the comparison proves little.
     assert!(blocked > compared / 20 && blocked < compared * 19 / 20, "{blocked} of {compared} occluded");
 }
-

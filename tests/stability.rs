@@ -87,11 +87,8 @@ fn scene_text(scale: f32, offset: Vec3) -> String {
 
 fn render_counting(scale: f32, offset: Vec3) -> (turboray::film::Film, u64) {
     let scene = common::scene(&scene_text(scale, offset));
-    let counter = SelfHitCounter {
-        inner: ListAccelerator::new(&scene.geometry),
-        minimum_distance: 1e-3 * scale,
-        self_hits: AtomicU64::new(0),
-    };
+    let counter =
+        SelfHitCounter { inner: ListAccelerator::new(&scene.geometry), minimum_distance: 1e-3 * scale, self_hits: AtomicU64::new(0) };
     let (film, _) = render(&scene, &counter, 2, &|_, _| {}).unwrap();
     (film, counter.self_hits.load(Ordering::Relaxed))
 }
@@ -100,11 +97,8 @@ fn render_counting(scale: f32, offset: Vec3) -> (turboray::film::Film, u64) {
 fn scenes_at_any_scale_and_far_from_the_origin_render_alike_without_self_hits() {
     let (unit, unit_self_hits) = render_counting(1.0, Vec3::ZERO);
     assert_eq!(unit_self_hits, 0);
-    for (scale, offset, allowed_fraction) in [
-        (1e-4f32, Vec3::ZERO, 0.01),
-        (1e4, Vec3::ZERO, 0.01),
-        (1.0, Vec3::new(1e5, -1e5, 1e5), 0.05),
-    ] {
+    for (scale, offset, allowed_fraction) in [(1e-4f32, Vec3::ZERO, 0.01), (1e4, Vec3::ZERO, 0.01), (1.0, Vec3::new(1e5, -1e5, 1e5), 0.05)]
+    {
         let (film, self_hits) = render_counting(scale, offset);
         assert_eq!(self_hits, 0, "scale {scale}, offset {offset}: rays re-hit the surface they left");
         let differing = film.pixels.iter().zip(&unit.pixels).filter(|(a, b)| (**a - **b).abs().max_element() > 0.02).count();
@@ -115,4 +109,3 @@ fn scenes_at_any_scale_and_far_from_the_origin_render_alike_without_self_hits() 
         );
     }
 }
-

@@ -135,7 +135,11 @@ fn settings_that_do_not_apply_and_bad_values_are_clear_errors() {
     fails(&["--vary", "samples", "--values", "16", "--reference-samples", "8"], "below the largest value");
     fails(&["--vary", "samples", "--values", "4", "--compare-with", "samples=8"], "the same setting as --vary");
     let point_lights = dir.path().join("hard.ray");
-    std::fs::write(&point_lights, SCENE.replace(r#"<SphereLight radius="6" samples="4">"#, "<PointLight>").replace("</SphereLight>", "</PointLight>")).unwrap();
+    std::fs::write(
+        &point_lights,
+        SCENE.replace(r#"<SphereLight radius="6" samples="4">"#, "<PointLight>").replace("</SphereLight>", "</PointLight>"),
+    )
+    .unwrap();
     let run = turboray().arg("tradeoff").arg(&point_lights).args(["--vary", "shadow-samples", "--values", "4"]).output().unwrap();
     assert!(!run.status.success());
     assert!(String::from_utf8_lossy(&run.stderr).contains("--vary shadow-samples: the scene has no area light"));

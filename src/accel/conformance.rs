@@ -174,12 +174,7 @@ pub fn record(backend: &dyn Accelerator, rays: &[Ray]) -> RecordedAnswers {
 /// Compares `candidate` with `reference` over `rays` with the default [`Tolerances`];
 /// `geometry` is the geometry both were built over (used to classify differences).
 #[must_use]
-pub fn compare_backends(
-    geometry: &Geometry,
-    reference: &dyn Accelerator,
-    candidate: &dyn Accelerator,
-    rays: &[Ray],
-) -> ComparisonReport {
+pub fn compare_backends(geometry: &Geometry, reference: &dyn Accelerator, candidate: &dyn Accelerator, rays: &[Ray]) -> ComparisonReport {
     compare_with_recorded(geometry, &record(reference, rays), reference, candidate, rays, &Tolerances::default())
 }
 
@@ -315,8 +310,7 @@ pub fn classify_closest(
                 let rel = if r.t == c.t {
                     0.0
                 } else {
-                    (f64::from(r.t) - f64::from(c.t)).abs()
-                        / (f64::from(r.t.abs().max(c.t.abs())) + t_scale(ray)).max(f64::MIN_POSITIVE)
+                    (f64::from(r.t) - f64::from(c.t)).abs() / (f64::from(r.t.abs().max(c.t.abs())) + t_scale(ray)).max(f64::MIN_POSITIVE)
                 };
                 if t_close(ray, r.t, c.t, tolerances) {
                     (Outcome::Same, rel)
@@ -466,7 +460,11 @@ pub fn axis_parallel_rays(bounds: &Aabb, count: usize, seed: u64) -> Vec<Ray> {
             for (k, x) in d.iter_mut().enumerate() {
                 *x = if k == axis {
                     let s = rng.range(0.1, 10.0);
-                    if rng.below(2) == 0 { s } else { -s }
+                    if rng.below(2) == 0 {
+                        s
+                    } else {
+                        -s
+                    }
                 } else if rng.below(2) == 0 {
                     0.0
                 } else {

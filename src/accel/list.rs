@@ -26,8 +26,7 @@ impl<'g> ListAccelerator<'g> {
             match &object.shape {
                 Shape::Mesh(mesh) => {
                     for (index, &[a, b, c]) in mesh.triangles.iter().enumerate() {
-                        let (pa, pb, pc) =
-                            (mesh.positions[a as usize], mesh.positions[b as usize], mesh.positions[c as usize]);
+                        let (pa, pb, pc) = (mesh.positions[a as usize], mesh.positions[b as usize], mesh.positions[c as usize]);
                         if let Some((t, u, v)) = triangle::intersect_watertight_prepared(&local, &k, pa, pb, pc) {
                             let primitive = PrimitiveId { object: object_index as u32, index: index as u32 };
                             closest = Some(Hit { t, primitive, u, v });

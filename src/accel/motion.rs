@@ -57,7 +57,13 @@ impl<A: Accelerator> WithMotion<A> {
                         .primitives()
                         .filter(|id| id.object == index as u32)
                         .fold(Aabb::EMPTY, |b, id| b.union(geometry.primitive_bounds(id)));
-                    moving.push(MovingObject { object: index as u32, time_range: geometry.time_range, motion: motion.clone(), bounds, inner: build(&local)? });
+                    moving.push(MovingObject {
+                        object: index as u32,
+                        time_range: geometry.time_range,
+                        motion: motion.clone(),
+                        bounds,
+                        inner: build(&local)?,
+                    });
                 }
             }
         }
@@ -85,11 +91,7 @@ impl<A: Accelerator> WithMotion<A> {
 
     fn local_ray(moving: &MovingObject<A>, ray: &Ray) -> Ray {
         let object_from_world = moving.motion.at(ray.time).inverse();
-        Ray {
-            origin: object_from_world.transform_point(ray.origin),
-            direction: object_from_world.transform_vector(ray.direction),
-            ..*ray
-        }
+        Ray { origin: object_from_world.transform_point(ray.origin), direction: object_from_world.transform_vector(ray.direction), ..*ray }
     }
 }
 
@@ -110,15 +112,13 @@ impl<A: Accelerator> Accelerator for WithMotion<A> {
     }
 
     fn occluded(&self, ray: &Ray) -> bool {
-        self.static_part.occluded(ray)
-            || self.moving.iter().any(|m| Self::may_hit(m, ray) && m.inner.occluded(&Self::local_ray(m, ray)))
+        self.static_part.occluded(ray) || self.moving.iter().any(|m| Self::may_hit(m, ray) && m.inner.occluded(&Self::local_ray(m, ray)))
     }
 
     fn occluded_bundle(&self, rays: &[Ray], light: (Vec3, f32), occluded: &mut [bool]) {
         self.static_part.occluded_bundle(rays, light, occluded);
         for (ray, out) in rays.iter().zip(occluded.iter_mut()) {
-            *out = *out
-                || self.moving.iter().any(|m| Self::may_hit(m, ray) && m.inner.occluded(&Self::local_ray(m, ray)));
+            *out = *out || self.moving.iter().any(|m| Self::may_hit(m, ray) && m.inner.occluded(&Self::local_ray(m, ray)));
         }
     }
 }

@@ -293,8 +293,7 @@ pub fn subdivided_cube(n: u32, lo: Vec3, hi: Vec3) -> Mesh {
                         c[(axis + 2) % 3] = b + db;
                         c
                     };
-                    let q = [grid(0, 0), grid(1, 0), grid(1, 1), grid(0, 1)]
-                        .map(|[i, j, k]| vertex(i, j, k, &mut positions));
+                    let q = [grid(0, 0), grid(1, 0), grid(1, 1), grid(0, 1)].map(|[i, j, k]| vertex(i, j, k, &mut positions));
                     triangles.push([q[0], q[1], q[2]]);
                     triangles.push([q[0], q[2], q[3]]);
                 }
@@ -393,7 +392,11 @@ pub fn moving_objects(seed: u64) -> Geometry {
             })
             .collect();
         let shape = if i % 2 == 0 {
-            Shape::Sphere(Sphere { center: Vec3::new(0.3, 0.0, 0.0), radius: rng.range(0.3, 1.2), world_from_object: RigidTransform::IDENTITY })
+            Shape::Sphere(Sphere {
+                center: Vec3::new(0.3, 0.0, 0.0),
+                radius: rng.range(0.3, 1.2),
+                world_from_object: RigidTransform::IDENTITY,
+            })
         } else {
             Shape::Mesh(icosphere(1, Vec3::new(0.0, 0.5, 0.0), rng.range(0.5, 1.5)))
         };

@@ -207,12 +207,9 @@ impl Geometry {
         match &object.shape {
             Shape::Mesh(m) => {
                 let [a, b, c] = m.corners(id.index);
-                triangle::intersect_watertight(ray, a, b, c)
-                    .map(|(t, u, v)| Hit { t, primitive: id, u, v })
+                triangle::intersect_watertight(ray, a, b, c).map(|(t, u, v)| Hit { t, primitive: id, u, v })
             }
-            Shape::Sphere(s) => {
-                sphere::intersect(ray, s.center, s.radius).map(|t| Hit { t, primitive: id, u: 0.0, v: 0.0 })
-            }
+            Shape::Sphere(s) => sphere::intersect(ray, s.center, s.radius).map(|t| Hit { t, primitive: id, u: 0.0, v: 0.0 }),
         }
     }
 
@@ -249,9 +246,12 @@ impl Geometry {
                 let geometric_normal = (b - a).cross(c - a).normalize_or(Vec3::Y);
                 let shading_normal = match &m.normals {
                     Some(n) => {
-                        let s = (w * n[ia as usize] + hit.u * n[ib as usize] + hit.v * n[ic as usize])
-                            .normalize_or(geometric_normal);
-                        if s.dot(geometric_normal) < 0.0 { -s } else { s }
+                        let s = (w * n[ia as usize] + hit.u * n[ib as usize] + hit.v * n[ic as usize]).normalize_or(geometric_normal);
+                        if s.dot(geometric_normal) < 0.0 {
+                            -s
+                        } else {
+                            s
+                        }
                     }
                     None => geometric_normal,
                 };

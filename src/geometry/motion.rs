@@ -52,11 +52,7 @@ impl Motion {
         let mut times: Vec<f32> = (0..=steps).map(|k| t0 + (t1 - t0) * k as f32 / steps as f32).collect();
         if self.keys.len() > 1 {
             let n = (self.keys.len() - 1) as f32;
-            times.extend(
-                (0..self.keys.len())
-                    .map(|i| self.start + (self.end - self.start) * i as f32 / n)
-                    .filter(|&t| t > t0 && t < t1),
-            );
+            times.extend((0..self.keys.len()).map(|i| self.start + (self.end - self.start) * i as f32 / n).filter(|&t| t > t0 && t < t1));
         }
         times.sort_by(f32::total_cmp);
         let mut bounds = Aabb::EMPTY;

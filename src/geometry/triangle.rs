@@ -58,13 +58,7 @@ pub fn intersect_watertight(ray: &Ray, a: Vec3, b: Vec3, c: Vec3) -> Option<(f32
 /// store-forwarding stall in the kd-tree's leaf loop).
 #[must_use]
 #[inline(always)]
-pub fn intersect_watertight_prepared(
-    ray: &Ray,
-    k: &WatertightRay,
-    a: Vec3,
-    b: Vec3,
-    c: Vec3,
-) -> Option<(f32, f32, f32)> {
+pub fn intersect_watertight_prepared(ray: &Ray, k: &WatertightRay, a: Vec3, b: Vec3, c: Vec3) -> Option<(f32, f32, f32)> {
     // Permuted by indexing arrays of four (`& 3`: no bounds check, no branch per index;
     // glam's `Vec3` index is a `match`).
     let a = padded(a - ray.origin);

@@ -38,10 +38,7 @@ impl RigidTransform {
     /// `self` applied after `first`: `(self ∘ first)(p) = self(first(p))`.
     #[must_use]
     pub fn after(&self, first: &Self) -> Self {
-        Self {
-            rotation: (self.rotation * first.rotation).normalize(),
-            translation: self.rotation * first.translation + self.translation,
-        }
+        Self { rotation: (self.rotation * first.rotation).normalize(), translation: self.rotation * first.translation + self.translation }
     }
 
     #[must_use]
@@ -66,9 +63,6 @@ impl RigidTransform {
     /// Interpolates between two placements: translation linearly, rotation by slerp.
     #[must_use]
     pub fn interpolate(&self, other: &Self, s: f32) -> Self {
-        Self {
-            rotation: self.rotation.slerp(other.rotation, s).normalize(),
-            translation: self.translation.lerp(other.translation, s),
-        }
+        Self { rotation: self.rotation.slerp(other.rotation, s).normalize(), translation: self.translation.lerp(other.translation, s) }
     }
 }

@@ -95,8 +95,7 @@ pub fn sin_cos_turns(x: f32) -> (f32, f32) {
     let r = (quarters - quarter as f32) * std::f32::consts::FRAC_PI_2;
     let r2 = r * r;
     let sin = r * (1.0 + r2 * (-1.0 / 6.0 + r2 * (1.0 / 120.0 + r2 * (-1.0 / 5040.0 + r2 * (1.0 / 362_880.0)))));
-    let cos = 1.0
-        + r2 * (-0.5 + r2 * (1.0 / 24.0 + r2 * (-1.0 / 720.0 + r2 * (1.0 / 40_320.0 + r2 * (-1.0 / 3_628_800.0)))));
+    let cos = 1.0 + r2 * (-0.5 + r2 * (1.0 / 24.0 + r2 * (-1.0 / 720.0 + r2 * (1.0 / 40_320.0 + r2 * (-1.0 / 3_628_800.0)))));
     match quarter & 3 {
         0 => (sin, cos),
         1 => (cos, -sin),
@@ -219,10 +218,7 @@ impl Sobol02 {
     #[inline]
     pub fn point(&self, index: u32) -> Vec2 {
         let (x, y) = sobol_02_bits(nested_uniform_scramble(index, self.shuffle));
-        Vec2::new(
-            unit_fraction(nested_uniform_scramble(x, self.scramble_x)),
-            unit_fraction(nested_uniform_scramble(y, self.scramble_y)),
-        )
+        Vec2::new(unit_fraction(nested_uniform_scramble(x, self.scramble_x)), unit_fraction(nested_uniform_scramble(y, self.scramble_y)))
     }
 
     /// The first coordinate alone: a shuffled, scrambled van der Corput sequence, whose every

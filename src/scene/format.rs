@@ -117,9 +117,15 @@ pub struct ObjectDescription {
 #[derive(Debug, Clone, PartialEq)]
 pub enum LightShape {
     Point,
-    Sphere { radius: f32, samples: u32 },
+    Sphere {
+        radius: f32,
+        samples: u32,
+    },
     /// Corners A B C D in order.
-    Rectangle { samples: u32, corners: [Vec3; 4] },
+    Rectangle {
+        samples: u32,
+        corners: [Vec3; 4],
+    },
 }
 
 /// A light source.
@@ -305,11 +311,8 @@ impl Parser<'_> {
     fn attributes(&self, e: &XmlElement, allowed: &[&str]) -> Result<(), SceneError> {
         for a in &e.attributes {
             if !allowed.contains(&a.name.as_str()) {
-                let expected = if allowed.is_empty() {
-                    "it takes no attributes".to_owned()
-                } else {
-                    format!("expected: {}", allowed.join(", "))
-                };
+                let expected =
+                    if allowed.is_empty() { "it takes no attributes".to_owned() } else { format!("expected: {}", allowed.join(", ")) };
                 return Err(self.err(a.offset, format!("<{}> has no attribute \"{}\" ({expected})", e.name, a.name)));
             }
         }
@@ -319,11 +322,8 @@ impl Parser<'_> {
     fn children<'e>(&self, e: &'e XmlElement, allowed: &[&str]) -> Result<&'e [XmlElement], SceneError> {
         for c in &e.children {
             if !allowed.contains(&c.name.as_str()) {
-                let expected = if allowed.is_empty() {
-                    "it has no child elements".to_owned()
-                } else {
-                    format!("expected: {}", allowed.join(", "))
-                };
+                let expected =
+                    if allowed.is_empty() { "it has no child elements".to_owned() } else { format!("expected: {}", allowed.join(", ")) };
                 return Err(self.err(c.offset, format!("<{}> cannot contain <{}> ({expected})", e.name, c.name)));
             }
         }
@@ -363,10 +363,9 @@ impl Parser<'_> {
         let parsed: Result<f64, _> = v.parse();
         match parsed {
             Ok(x) if x.is_finite() && (x as f32).is_finite() => Ok(x as f32),
-            Ok(x) if x.is_finite() => Err(self.err(
-                a.offset,
-                format!("<{}> {}=\"{}\": the number is too large (at most about ±3.4e38)", e.name, a.name, a.value),
-            )),
+            Ok(x) if x.is_finite() => {
+                Err(self.err(a.offset, format!("<{}> {}=\"{}\": the number is too large (at most about ±3.4e38)", e.name, a.name, a.value)))
+            }
             Ok(_) => Err(self.err(
                 a.offset,
                 format!("<{}> {}=\"{}\": expected a finite number (NaN and infinities are not allowed)", e.name, a.name, a.value),
@@ -484,16 +483,11 @@ impl Parser<'_> {
                 materials.push(material);
             }
         }
-        let scene = self
-            .single(root, "Scene")?
-            .ok_or_else(|| self.err(root.offset, "<TurboRAY> needs a <Scene> element"))?;
+        let scene = self.single(root, "Scene")?.ok_or_else(|| self.err(root.offset, "<TurboRAY> needs a <Scene> element"))?;
         self.attributes(scene, &[])?;
         let mut objects = Vec::new();
         let mut lights = Vec::new();
-        for child in self.children(
-            scene,
-            &["Triangle", "Sphere", "Model", "PointLight", "SphereLight", "RectangleLight"],
-        )? {
+        for child in self.children(scene, &["Triangle", "Sphere", "Model", "PointLight", "SphereLight", "RectangleLight"])? {
             match child.name.as_str() {
                 "Triangle" | "Sphere" | "Model" => objects.push(self.object(child, &directory)?),
                 _ => lights.push(self.light(child)?),
@@ -592,18 +586,7 @@ impl Parser<'_> {
         } else {
             None
         };
-        Ok(MaterialDescription {
-            name,
-            offset: e.offset,
-            ambient,
-            diffuse,
-            specular,
-            exponent,
-            reflection,
-            refraction,
-            index,
-            texture,
-        })
+        Ok(MaterialDescription { name, offset: e.offset, ambient, diffuse, specular, exponent, reflection, refraction, index, texture })
     }
 
     fn transform(&self, e: &XmlElement) -> Result<RigidTransform, SceneError> {
@@ -628,10 +611,9 @@ impl Parser<'_> {
         let transforms: Vec<&XmlElement> = e.children.iter().filter(|c| TRANSFORMS.contains(&c.name.as_str())).collect();
         if let Some(m) = motion {
             if let Some(t) = transforms.first() {
-                return Err(self.err(
-                    t.offset,
-                    format!("<{}> has a <Motion>: its transforms belong inside the motion's <Key> elements", e.name),
-                ));
+                return Err(
+                    self.err(t.offset, format!("<{}> has a <Motion>: its transforms belong inside the motion's <Key> elements", e.name))
+                );
             }
             self.attributes(m, &["start", "end"])?;
             let start = self.float(m, "start", 0.0)?;
@@ -774,10 +756,8 @@ impl Parser<'_> {
                 let children = self.children(e, &["Vertex", "Color"])?;
                 let vertices: Vec<&XmlElement> = children.iter().filter(|c| c.name == "Vertex").collect();
                 if vertices.len() != 4 {
-                    return Err(self.err(
-                        e.offset,
-                        format!("<RectangleLight> needs exactly 4 <Vertex> elements (A B C D), found {}", vertices.len()),
-                    ));
+                    return Err(self
+                        .err(e.offset, format!("<RectangleLight> needs exactly 4 <Vertex> elements (A B C D), found {}", vertices.len())));
                 }
                 let mut corners = [Vec3::ZERO; 4];
                 for (corner, v) in corners.iter_mut().zip(&vertices) {
@@ -800,10 +780,7 @@ impl Parser<'_> {
                         ),
                     ));
                 }
-                (
-                    LightShape::Rectangle { samples: self.count(e, "samples", 16)?, corners },
-                    Placement::Static(RigidTransform::IDENTITY),
-                )
+                (LightShape::Rectangle { samples: self.count(e, "samples", 16)?, corners }, Placement::Static(RigidTransform::IDENTITY))
             }
         };
         let color = match self.single(e, "Color")? {
@@ -815,8 +792,7 @@ impl Parser<'_> {
 
     fn render(&self, e: &XmlElement) -> Result<RenderDescription, SceneError> {
         self.attributes(e, &["width", "height", "aa", "raytrace5d", "samples", "threads", "depth", "jitter", "seed"])?;
-        let allowed =
-            ["DepthOfField", "Camera", "Background", "SoftShadows", "BlurryReflection", "MotionBlur", "Accelerator"];
+        let allowed = ["DepthOfField", "Camera", "Background", "SoftShadows", "BlurryReflection", "MotionBlur", "Accelerator"];
         self.children(e, &allowed)?;
         for n in allowed {
             self.single(e, n)?;
@@ -922,7 +898,10 @@ impl Parser<'_> {
             r.accelerator = Some(match Self::attribute(a, "type") {
                 None => AcceleratorKind::KdTree,
                 Some(t) => AcceleratorKind::from_name(t.value.trim()).ok_or_else(|| {
-                    self.err(t.offset, format!("<Accelerator> type=\"{}\": expected kdtree, kdtree-binned, embree, embree-native or list", t.value))
+                    self.err(
+                        t.offset,
+                        format!("<Accelerator> type=\"{}\": expected kdtree, kdtree-binned, embree, embree-native or list", t.value),
+                    )
                 })?,
             });
         }
@@ -952,10 +931,13 @@ impl Parser<'_> {
             let fov = self.float(l, "fov", 50.0)?;
             if !(fov > 0.0 && fov < 180.0) {
                 let at = Self::attribute(l, "fov").map_or(l.offset, |a| a.offset);
-                return Err(self.err(at, format!(
-                    "<Lens> fov=\"{}\": expected a field of view greater than 0 and less than 180 degrees",
-                    Self::shown(l, "fov", fov)
-                )));
+                return Err(self.err(
+                    at,
+                    format!(
+                        "<Lens> fov=\"{}\": expected a field of view greater than 0 and less than 180 degrees",
+                        Self::shown(l, "fov", fov)
+                    ),
+                ));
             }
             c.fov = fov;
             c.focal = 18.0 / (fov.to_radians() / 2.0).tan();

@@ -17,9 +17,9 @@ use crate::camera::Camera;
 use crate::error::SceneError;
 use crate::geometry::{Geometry, Mesh, Motion, Object, Shape, Sphere};
 use crate::light::{Light, LightShape as BuiltLightShape};
-use crate::sampling::warp::Shutter;
 use crate::material::{srgb_to_linear, Bitmap, Material, Texture};
 use crate::math::RigidTransform;
+use crate::sampling::warp::Shutter;
 
 /// How to render: the `<Render>` settings after the command line's overrides.
 #[derive(Clone, Debug)]
@@ -167,16 +167,13 @@ impl Scene {
         let mut geometry = Geometry { objects: Vec::new(), time_range };
         let mut degenerate_triangles = 0;
         for o in &description.objects {
-            let material = description.materials.iter().position(|m| m.name == o.material).expect("checked by the parser")
-                as u32;
+            let material = description.materials.iter().position(|m| m.name == o.material).expect("checked by the parser") as u32;
             // A moving object keeps its shape in object space; a static one is placed once.
             let (world_from_object, motion) = placement(&o.placement);
             let shape = match &o.shape {
-                ShapeDescription::Sphere { radius } => Shape::Sphere(Sphere {
-                    center: world_from_object.transform_point(Vec3::ZERO),
-                    radius: *radius,
-                    world_from_object,
-                }),
+                ShapeDescription::Sphere { radius } => {
+                    Shape::Sphere(Sphere { center: world_from_object.transform_point(Vec3::ZERO), radius: *radius, world_from_object })
+                }
                 ShapeDescription::Triangle(v) => {
                     let mut mesh = Mesh {
                         positions: v.iter().map(|x| world_from_object.transform_point(x.position)).collect(),
@@ -217,16 +214,10 @@ impl Scene {
                         Some((samples, size)) => (BuiltLightShape::Square { size }, samples.max(1), position),
                         None => (BuiltLightShape::Point, 1, position),
                     },
-                    LightShape::Sphere { radius, samples } => {
-                        (BuiltLightShape::Sphere { radius: *radius }, (*samples).max(1), position)
-                    }
+                    LightShape::Sphere { radius, samples } => (BuiltLightShape::Sphere { radius: *radius }, (*samples).max(1), position),
                     LightShape::Rectangle { samples, corners } => {
                         let [a, b, c, d] = *corners;
-                        (
-                            BuiltLightShape::Rectangle { corner: a, edge_x: b - a, edge_y: d - a },
-                            (*samples).max(1),
-                            0.25 * (a + b + c + d),
-                        )
+                        (BuiltLightShape::Rectangle { corner: a, edge_x: b - a, edge_y: d - a }, (*samples).max(1), 0.25 * (a + b + c + d))
                     }
                 };
                 Light { shape, color: l.color, position, samples, motion }
@@ -343,8 +334,7 @@ fn load_bitmap(path: &Path) -> Result<Bitmap, String> {
         .into_rgb8();
     let (width, height) = (image.width() as usize, image.height() as usize);
     let table: Vec<f32> = (0..=255u8).map(|v| srgb_to_linear(f32::from(v) / 255.0)).collect();
-    let pixels =
-        image.pixels().map(|p| Vec3::new(table[p[0] as usize], table[p[1] as usize], table[p[2] as usize])).collect();
+    let pixels = image.pixels().map(|p| Vec3::new(table[p[0] as usize], table[p[1] as usize], table[p[2] as usize])).collect();
     Ok(Bitmap { width, height, pixels })
 }
 
@@ -358,9 +348,8 @@ pub const MAX_PRIMARY_SAMPLES_PER_PIXEL: u64 = 1 << 20;
 fn check_supported(d: &SceneDescription) -> Result<(), SceneError> {
     let s = &d.source;
     let r = &d.render;
-    let too_many = |offset: usize, what: &str, n: u64, max: u64| {
-        s.error(offset, format!("{what} asks for {n} rays: at most {max} are allowed"))
-    };
+    let too_many =
+        |offset: usize, what: &str, n: u64, max: u64| s.error(offset, format!("{what} asks for {n} rays: at most {max} are allowed"));
     for m in &d.materials {
         for (name, b) in [("Reflection", &m.reflection), ("Refraction", &m.refraction)] {
             if b.samples > MAX_BUNDLE_SAMPLES {

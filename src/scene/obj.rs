@@ -17,8 +17,8 @@ use crate::geometry::Mesh;
 /// triangle, or has a NaN or infinite number.
 pub fn load_obj(path: &Path) -> Result<(Mesh, usize), String> {
     let options = tobj::LoadOptions { triangulate: true, single_index: true, ignore_points: true, ignore_lines: true };
-    let (models, _materials) = tobj::load_obj(path, &options)
-        .map_err(|e| format!("cannot load OBJ file \"{}\": {}", path.display(), describe(&e)))?;
+    let (models, _materials) =
+        tobj::load_obj(path, &options).map_err(|e| format!("cannot load OBJ file \"{}\": {}", path.display(), describe(&e)))?;
     mesh_from_models(&models).map_err(|e| format!("OBJ file \"{}\": {e}", path.display()))
 }
 
@@ -80,11 +80,7 @@ fn mesh_from_models(models: &[tobj::Model]) -> Result<(Mesh, usize), String> {
         }
     }
     if mesh.triangles.is_empty() {
-        return Err(if degenerate > 0 {
-            "every triangle has zero area".into()
-        } else {
-            "it holds no triangle".into()
-        });
+        return Err(if degenerate > 0 { "every triangle has zero area".into() } else { "it holds no triangle".into() });
     }
     if all_normals && normals.len() == mesh.positions.len() {
         mesh.normals = Some(normals);

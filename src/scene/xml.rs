@@ -70,9 +70,7 @@ pub fn parse(text: &str, source: &SourceMap) -> Result<XmlElement, SceneError> {
                 match stack.last_mut() {
                     Some(parent) => parent.children.push(element),
                     None if root.is_none() => root = Some(element),
-                    None => {
-                        return Err(source.error(start, "a second root element: the file must hold one <TurboRAY> element"))
-                    }
+                    None => return Err(source.error(start, "a second root element: the file must hold one <TurboRAY> element")),
                 }
             }
             Event::End(_) => {
@@ -89,10 +87,8 @@ pub fn parse(text: &str, source: &SourceMap) -> Result<XmlElement, SceneError> {
                     let line = content.lines().next().unwrap_or_default().trim_end();
                     let shown: String = line.chars().take(40).collect();
                     let more = if shown.len() < line.len() { "…" } else { "" };
-                    return Err(source.error(
-                        start + i,
-                        format!("unexpected text \"{shown}{more}\": the RAY format has only elements and attributes"),
-                    ));
+                    return Err(source
+                        .error(start + i, format!("unexpected text \"{shown}{more}\": the RAY format has only elements and attributes")));
                 }
             }
             Event::CData(_) => return Err(source.error(start, "unexpected CDATA section")),
@@ -152,10 +148,8 @@ fn element(tag: &BytesStart<'_>, start: usize, text: &str, source: &SourceMap) -
         let offset = tag_offset + key_ptr.saturating_sub(base);
         let attr_name = String::from_utf8_lossy(attribute.key.as_ref()).into_owned();
         // Where the raw value starts in the text (the attribute's name when unknown).
-        let value_offset = (attribute.value.as_ptr() as usize)
-            .checked_sub(base)
-            .filter(|&d| d <= tag.as_ref().len())
-            .map_or(offset, |d| tag_offset + d);
+        let value_offset =
+            (attribute.value.as_ptr() as usize).checked_sub(base).filter(|&d| d <= tag.as_ref().len()).map_or(offset, |d| tag_offset + d);
         let value = attribute
             .unescape_value()
             .map_err(|e| {
@@ -168,10 +162,9 @@ fn element(tag: &BytesStart<'_>, start: usize, text: &str, source: &SourceMap) -
                              (XML has only &amp; &lt; &gt; &quot; &apos; and &#N;)"
                         ),
                     ),
-                    quick_xml::Error::Escape(EscapeError::UnterminatedEntity(range)) => (
-                        value_offset + range.start,
-                        format!("a \"&\" in the value of \"{attr_name}\" starts no entity (write & as &amp;)"),
-                    ),
+                    quick_xml::Error::Escape(EscapeError::UnterminatedEntity(range)) => {
+                        (value_offset + range.start, format!("a \"&\" in the value of \"{attr_name}\" starts no entity (write & as &amp;)"))
+                    }
                     quick_xml::Error::Escape(EscapeError::InvalidCharRef(reason)) => {
                         (offset, format!("an invalid character reference in the value of \"{attr_name}\": {reason}"))
                     }

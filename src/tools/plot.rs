@@ -88,11 +88,7 @@ struct Canvas {
 
 impl Canvas {
     fn new(width: u32, height: u32) -> Self {
-        Self {
-            width,
-            height,
-            rgb: vec![255; 3 * width as usize * height as usize],
-        }
+        Self { width, height, rgb: vec![255; 3 * width as usize * height as usize] }
     }
 
     fn set(&mut self, x: i64, y: i64, color: [u8; 3]) {
@@ -117,13 +113,7 @@ impl Canvas {
         let (mut x, mut y, mut error) = (x0, y0, dx + dy);
         let half = thickness / 2;
         loop {
-            self.rectangle(
-                x - half,
-                y - half,
-                x - half + thickness - 1,
-                y - half + thickness - 1,
-                color,
-            );
+            self.rectangle(x - half, y - half, x - half + thickness - 1, y - half + thickness - 1, color);
             if x == x1 && y == y1 {
                 break;
             }
@@ -208,10 +198,7 @@ impl LogAxis {
             (lo, hi) = (0.0, 1.0);
         }
         let margin = (0.08 * (hi - lo)).max(0.1);
-        Self {
-            lo: lo - margin,
-            hi: hi + margin,
-        }
+        Self { lo: lo - margin, hi: hi + margin }
     }
 
     /// Where `v` falls, 0 at `lo` to 1 at `hi`.
@@ -222,11 +209,7 @@ impl LogAxis {
     /// Tick values: the decades inside the axis, or, with fewer than 3, the 1-2-5 steps, or
     /// with fewer than 3 of those every integer multiple of the decades.
     fn ticks(&self) -> Vec<f64> {
-        for mantissas in [
-            &[1.0][..],
-            &[1.0, 2.0, 5.0],
-            &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0],
-        ] {
+        for mantissas in [&[1.0][..], &[1.0, 2.0, 5.0], &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]] {
             let mut ticks = Vec::new();
             for decade in (self.lo.floor() as i32)..=(self.hi.ceil() as i32) {
                 for m in mantissas {
@@ -240,11 +223,7 @@ impl LogAxis {
                 return ticks;
             }
         }
-        vec![
-            10f64.powf(self.lo),
-            10f64.powf(0.5 * (self.lo + self.hi)),
-            10f64.powf(self.hi),
-        ]
+        vec![10f64.powf(self.lo), 10f64.powf(0.5 * (self.lo + self.hi)), 10f64.powf(self.hi)]
     }
 }
 
@@ -259,11 +238,7 @@ pub fn tick_label(v: f64) -> String {
     }
     let decimals = (-v.log10().floor()).max(0.0) as usize + 1;
     let text = format!("{v:.decimals$}");
-    let text = if text.contains('.') {
-        text.trim_end_matches('0').trim_end_matches('.').to_owned()
-    } else {
-        text
-    };
+    let text = if text.contains('.') { text.trim_end_matches('0').trim_end_matches('.').to_owned() } else { text };
     text
 }
 
@@ -280,20 +255,13 @@ pub fn log_log_plot(title: &str, x_label: &str, y_label: &str, series: &[PlotSer
     let mut canvas = Canvas::new(PLOT_WIDTH, PLOT_HEIGHT);
     let (left, right, top, bottom) = (100i64, width - 30, 50i64, height - 70);
     let placeable = |p: &&PlotPoint| p.x.is_finite() && p.y.is_finite() && p.x > 0.0 && p.y > 0.0;
-    let all = || {
-        series
-            .iter()
-            .flat_map(|s| s.points.iter().filter(placeable))
-    };
+    let all = || series.iter().flat_map(|s| s.points.iter().filter(placeable));
     let x_axis = LogAxis::covering(all().map(|p| p.x));
     let y_axis = LogAxis::covering(all().map(|p| p.y));
     let to_pixel = |p: &PlotPoint| -> (i64, i64) {
         let fx = x_axis.fraction(p.x);
         let fy = y_axis.fraction(p.y);
-        (
-            left + (fx * (right - left) as f64).round() as i64,
-            bottom - (fy * (bottom - top) as f64).round() as i64,
-        )
+        (left + (fx * (right - left) as f64).round() as i64, bottom - (fy * (bottom - top) as f64).round() as i64)
     };
     for &t in &x_axis.ticks() {
         let x = left + (x_axis.fraction(t) * (right - left) as f64).round() as i64;
@@ -314,20 +282,8 @@ pub fn log_log_plot(title: &str, x_label: &str, y_label: &str, series: &[PlotSer
     canvas.line((left, top), (right, top), 1, INK);
     canvas.line((right, top), (right, bottom), 1, INK);
     canvas.text((width - text_width(title, 2)) / 2, 16, title, 2, INK);
-    canvas.text(
-        (left + right - text_width(x_label, 2)) / 2,
-        height - 26,
-        x_label,
-        2,
-        INK,
-    );
-    canvas.text_upward(
-        12,
-        (top + bottom + text_width(y_label, 2)) / 2,
-        y_label,
-        2,
-        INK,
-    );
+    canvas.text((left + right - text_width(x_label, 2)) / 2, height - 26, x_label, 2, INK);
+    canvas.text_upward(12, (top + bottom + text_width(y_label, 2)) / 2, y_label, 2, INK);
     for (i, s) in series.iter().enumerate() {
         let color = COLORS[i % COLORS.len()];
         let points: Vec<&PlotPoint> = s.points.iter().filter(placeable).collect();
@@ -367,12 +323,7 @@ mod tests {
             let axis = LogAxis { lo, hi };
             let ticks = axis.ticks();
             assert!(ticks.len() >= 3, "{lo}..{hi}: {ticks:?}");
-            assert!(
-                ticks
-                    .iter()
-                    .all(|t| t.log10() >= lo - 1e-9 && t.log10() <= hi + 1e-9),
-                "{ticks:?}"
-            );
+            assert!(ticks.iter().all(|t| t.log10() >= lo - 1e-9 && t.log10() <= hi + 1e-9), "{ticks:?}");
         }
     }
 
@@ -380,32 +331,14 @@ mod tests {
     fn a_plot_has_the_documented_size_and_draws_its_series_colour_at_each_point() {
         let series = vec![PlotSeries {
             name: "samples".into(),
-            points: vec![
-                PlotPoint {
-                    x: 0.5,
-                    y: 0.01,
-                    label: "16".into(),
-                },
-                PlotPoint {
-                    x: 2.0,
-                    y: 0.004,
-                    label: "64".into(),
-                },
-            ],
+            points: vec![PlotPoint { x: 0.5, y: 0.01, label: "16".into() }, PlotPoint { x: 2.0, y: 0.004, label: "64".into() }],
         }];
         let rgb = log_log_plot("TITLE", "SECONDS", "RMSE", &series);
         assert_eq!(rgb.len(), 3 * (PLOT_WIDTH * PLOT_HEIGHT) as usize);
         let count = rgb.chunks(3).filter(|p| *p == COLORS[0]).count();
         assert!(count > 200, "the series is drawn ({count} pixels)");
         // Non-placeable points are skipped, not a panic.
-        let bad = vec![PlotSeries {
-            name: "x".into(),
-            points: vec![PlotPoint {
-                x: 0.0,
-                y: -1.0,
-                label: "0".into(),
-            }],
-        }];
+        let bad = vec![PlotSeries { name: "x".into(), points: vec![PlotPoint { x: 0.0, y: -1.0, label: "0".into() }] }];
         assert_eq!(log_log_plot("T", "X", "Y", &bad).len(), rgb.len());
     }
 }

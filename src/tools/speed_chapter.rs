@@ -57,14 +57,7 @@ impl SpeedChapterOptions {
     /// The defaults of the command: 160 × 120, all cores, best of 3, references at 16×.
     #[must_use]
     pub fn new(scenes: PathBuf, cache: Option<PathBuf>) -> Self {
-        Self {
-            scenes,
-            width: 160,
-            threads: 0,
-            repeats: 3,
-            reference_factor: 16,
-            cache,
-        }
+        Self { scenes, width: 160, threads: 0, repeats: 3, reference_factor: 16, cache }
     }
 }
 
@@ -116,10 +109,7 @@ impl Row {
     /// The time ratio, ≥ 1 when the row goes the expected way (see [`RatioKind`]).
     #[must_use]
     pub fn ratio(&self) -> f64 {
-        let (b, v) = (
-            self.baseline.seconds.max(1e-9),
-            self.variant.seconds.max(1e-9),
-        );
+        let (b, v) = (self.baseline.seconds.max(1e-9), self.variant.seconds.max(1e-9));
         match self.kind {
             RatioKind::Slower => v / b,
             RatioKind::Faster => b / v,
@@ -146,11 +136,7 @@ impl Row {
     pub fn target_met(&self) -> Option<bool> {
         let t = self.target?;
         let faster = self.kind == RatioKind::Faster && self.ratio() >= t.speedup;
-        Some(
-            faster
-                && t.max_rmse_increase
-                    .is_none_or(|m| self.rmse_increase() <= m),
-        )
+        Some(faster && t.max_rmse_increase.is_none_or(|m| self.rmse_increase() <= m))
     }
 }
 
@@ -170,10 +156,7 @@ struct Backing {
     split: SplitMethod,
 }
 
-const KDTREE: Backing = Backing {
-    kind: AcceleratorKind::KdTree,
-    split: SplitMethod::Sah,
-};
+const KDTREE: Backing = Backing { kind: AcceleratorKind::KdTree, split: SplitMethod::Sah };
 
 /// One setting of a scene: the file, what is changed after loading it, how it is rendered.
 struct Setup<'a> {
@@ -187,20 +170,8 @@ struct Setup<'a> {
 }
 
 impl<'a> Setup<'a> {
-    fn new(
-        label: impl Into<String>,
-        file: &'a str,
-        threads: usize,
-        adjust: impl Fn(&mut Scene) + 'a,
-    ) -> Self {
-        Self {
-            label: label.into(),
-            file,
-            adjust: Box::new(adjust),
-            backing: KDTREE,
-            threads,
-            shrink: 1,
-        }
+    fn new(label: impl Into<String>, file: &'a str, threads: usize, adjust: impl Fn(&mut Scene) + 'a) -> Self {
+        Self { label: label.into(), file, adjust: Box::new(adjust), backing: KDTREE, threads, shrink: 1 }
     }
 
     fn backed(mut self, backing: Backing) -> Self {
@@ -224,11 +195,7 @@ pub fn make_lights_points(scene: &mut Scene) {
 
 /// Sets every area light's shadow rays.
 pub fn set_light_samples(scene: &mut Scene, samples: u32) {
-    for light in scene
-        .lights
-        .iter_mut()
-        .filter(|l| l.shape != LightShape::Point)
-    {
+    for light in scene.lights.iter_mut().filter(|l| l.shape != LightShape::Point) {
         light.samples = samples;
     }
 }
@@ -239,11 +206,7 @@ fn set_5d(scene: &mut Scene, samples: u32) {
 }
 
 fn set_refraction(scene: &mut Scene, samples: u32, dispersion: f32) {
-    for m in scene
-        .materials
-        .iter_mut()
-        .filter(|m| m.refraction != glam::Vec3::ZERO)
-    {
+    for m in scene.materials.iter_mut().filter(|m| m.refraction != glam::Vec3::ZERO) {
         m.refraction_samples = samples;
         m.refraction_dispersion = dispersion;
     }
@@ -263,13 +226,10 @@ struct Runner<'o, 'l> {
 impl Runner<'_, '_> {
     fn load(&self, setup: &Setup<'_>) -> Result<(Scene, String), String> {
         let path = self.options.scenes.join(setup.file);
-        let text = std::fs::read_to_string(&path)
-            .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        let text = std::fs::read_to_string(&path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
         let mut scene = Scene::from_text(&text, &path).map_err(|e| e.to_string())?;
         let width = (self.options.width / setup.shrink).max(2);
-        let height = ((u64::from(width) * u64::from(scene.settings.height)
-            / u64::from(scene.settings.width)) as u32)
-            .max(1);
+        let height = ((u64::from(width) * u64::from(scene.settings.height) / u64::from(scene.settings.width)) as u32).max(1);
         scene.set_resolution(width, height);
         (setup.adjust)(&mut scene);
         Ok((scene, text))
@@ -277,10 +237,7 @@ impl Runner<'_, '_> {
 
     /// Builds the setup's backend and renders once.
     fn render(&self, scene: &Scene, setup: &Setup<'_>) -> Result<(Film, RenderStatistics), String> {
-        let options = KdTreeOptions {
-            split: setup.backing.split,
-            ..KdTreeOptions::default()
-        };
+        let options = KdTreeOptions { split: setup.backing.split, ..KdTreeOptions::default() };
         let backend = Backend::build(setup.backing.kind, &scene.geometry, &options)?;
         let quiet = |_: usize, _: usize| {};
         let result = render_backend(scene, &backend, setup.threads, &quiet, &AtomicBool::new(false));
@@ -294,34 +251,14 @@ impl Runner<'_, '_> {
         scene.settings.seed = REFERENCE_SEED;
         let cached = self.options.cache.as_ref().map(|dir| {
             let mut hasher = DefaultHasher::new();
-            (
-                env!("CARGO_PKG_VERSION"),
-                REFERENCE_SEED,
-                &text,
-                &setup.label,
-                scene.settings.width,
-                scene.settings.height,
-            )
-                .hash(&mut hasher);
-            let stem = Path::new(setup.file)
-                .file_stem()
-                .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
-            dir.join(format!(
-                "{stem}-{}x{}-{:016x}.exr",
-                scene.settings.width,
-                scene.settings.height,
-                hasher.finish()
-            ))
+            (env!("CARGO_PKG_VERSION"), REFERENCE_SEED, &text, &setup.label, scene.settings.width, scene.settings.height).hash(&mut hasher);
+            let stem = Path::new(setup.file).file_stem().map_or_else(String::new, |s| s.to_string_lossy().into_owned());
+            dir.join(format!("{stem}-{}x{}-{:016x}.exr", scene.settings.width, scene.settings.height, hasher.finish()))
         });
         if let Some(path) = &cached {
             if let Ok(film) = Film::read_exr(path) {
                 if (film.width, film.height) == (scene.settings.width, scene.settings.height) {
-                    (self.log)(&format!(
-                        "reference {} ({}): cached {}",
-                        setup.file,
-                        setup.label,
-                        path.display()
-                    ));
+                    (self.log)(&format!("reference {} ({}): cached {}", setup.file, setup.label, path.display()));
                     return Ok(film);
                 }
             }
@@ -335,8 +272,7 @@ impl Runner<'_, '_> {
             statistics.rays.total() as f64 / 1e6
         ));
         if let Some(path) = &cached {
-            std::fs::create_dir_all(path.parent().unwrap_or(Path::new(".")))
-                .map_err(|e| format!("cannot create the cache: {e}"))?;
+            std::fs::create_dir_all(path.parent().unwrap_or(Path::new("."))).map_err(|e| format!("cannot create the cache: {e}"))?;
             film.write(path).map_err(|e| e.to_string())?;
         }
         Ok(film)
@@ -345,38 +281,22 @@ impl Runner<'_, '_> {
     /// Renders every setup `repeats` times, interleaved (so a change in the machine's load
     /// touches all alike), keeping each one's fastest time; the RMSE is against `reference`,
     /// or against the first setup's image when it is `None`.
-    fn measure(
-        &mut self,
-        setups: &[Setup<'_>],
-        reference: Option<&Film>,
-    ) -> Result<Vec<Measurement>, String> {
-        let scenes = setups
-            .iter()
-            .map(|s| self.load(s).map(|(scene, _)| scene))
-            .collect::<Result<Vec<_>, _>>()?;
+    fn measure(&mut self, setups: &[Setup<'_>], reference: Option<&Film>) -> Result<Vec<Measurement>, String> {
+        let scenes = setups.iter().map(|s| self.load(s).map(|(scene, _)| scene)).collect::<Result<Vec<_>, _>>()?;
         let mut best: Vec<Option<(Film, RenderStatistics)>> = setups.iter().map(|_| None).collect();
         for _ in 0..self.options.repeats.max(1) {
             for ((setup, scene), best) in setups.iter().zip(&scenes).zip(&mut best) {
                 let (film, statistics) = self.render(scene, setup)?;
-                if best
-                    .as_ref()
-                    .is_none_or(|(_, b)| statistics.seconds < b.seconds)
-                {
+                if best.as_ref().is_none_or(|(_, b)| statistics.seconds < b.seconds) {
                     *best = Some((film, statistics));
                 }
             }
         }
-        let best: Vec<(Film, RenderStatistics)> = best
-            .into_iter()
-            .map(|b| b.expect("at least one repeat"))
-            .collect();
+        let best: Vec<(Film, RenderStatistics)> = best.into_iter().map(|b| b.expect("at least one repeat")).collect();
         let reference = reference.unwrap_or(&best[0].0);
         let mut out = Vec::new();
         for (setup, (film, statistics)) in setups.iter().zip(&best) {
-            let rmse = film
-                .error_against(reference)
-                .ok_or("a reference of another size")?
-                .rmse;
+            let rmse = film.error_against(reference).ok_or("a reference of another size")?.rmse;
             (self.log)(&format!(
                 "{} {}: {:.3} s, {:.2} M rays, RMSE {rmse:.5}",
                 setup.file,
@@ -399,26 +319,14 @@ impl Runner<'_, '_> {
     /// The smallest 5D sample count whose RMSE against `reference` is at most `target`:
     /// doubling from 8, then bisection to within 1/8. Capped at `max` (returned when even
     /// that misses the target).
-    fn equal_rmse_5d(
-        &mut self,
-        file: &str,
-        target: f64,
-        max: u32,
-        reference: &Film,
-    ) -> Result<u32, String> {
+    fn equal_rmse_5d(&mut self, file: &str, target: f64, max: u32, reference: &Film) -> Result<u32, String> {
         let threads = self.options.threads;
         let rmse_at = |runner: &mut Self, n: u32| -> Result<f64, String> {
-            let setup =
-                Setup::new(format!("5D {n}"), file, threads, move |s| set_5d(s, n)).shrunk(2);
+            let setup = Setup::new(format!("5D {n}"), file, threads, move |s| set_5d(s, n)).shrunk(2);
             let (scene, _) = runner.load(&setup)?;
             let (film, _) = runner.render(&scene, &setup)?;
-            let rmse = film
-                .error_against(reference)
-                .ok_or("a reference of another size")?
-                .rmse;
-            (runner.log)(&format!(
-                "{file} 5D {n}: RMSE {rmse:.5} (nested {target:.5})"
-            ));
+            let rmse = film.error_against(reference).ok_or("a reference of another size")?.rmse;
+            (runner.log)(&format!("{file} 5D {n}: RMSE {rmse:.5} (nested {target:.5})"));
             Ok(rmse)
         };
         let (mut low, mut high) = (0u32, 8u32);
@@ -442,14 +350,7 @@ impl Runner<'_, '_> {
 }
 
 /// Rows of one group: (name, baseline index, variant index, kind, thesis, target).
-type RowPlan<'a> = (
-    &'a str,
-    usize,
-    usize,
-    RatioKind,
-    &'static str,
-    Option<Target>,
-);
+type RowPlan<'a> = (&'a str, usize, usize, RatioKind, &'static str, Option<Target>);
 
 fn rows_of(plans: &[RowPlan<'_>], measured: &[Measurement], reference: &str) -> Vec<Row> {
     plans
@@ -472,15 +373,9 @@ fn rows_of(plans: &[RowPlan<'_>], measured: &[Measurement], reference: &str) -> 
 /// A message when the width is outside [`MIN_WIDTH`]..=[`MAX_WIDTH`], a scene cannot be
 /// loaded, a backend cannot be built or a reference cannot be cached.
 #[allow(clippy::too_many_lines)]
-pub fn run(
-    options: &SpeedChapterOptions,
-    log: &mut dyn FnMut(&str),
-) -> Result<SpeedChapter, String> {
+pub fn run(options: &SpeedChapterOptions, log: &mut dyn FnMut(&str)) -> Result<SpeedChapter, String> {
     if !(MIN_WIDTH..=MAX_WIDTH).contains(&options.width) {
-        return Err(format!(
-            "speed chapter: width {} is outside {MIN_WIDTH} to {MAX_WIDTH} pixels",
-            options.width
-        ));
+        return Err(format!("speed chapter: width {} is outside {MIN_WIDTH} to {MAX_WIDTH} pixels", options.width));
     }
     let mut runner = Runner { options, log };
     let threads = options.threads;
@@ -490,12 +385,7 @@ pub fn run(
 
     // Shadows: hard, soft 48, prediction.
     let shadows = "speed/shadows.ray";
-    let soft_reference = Setup::new(
-        format!("2 lights × {} rays", 48 * k),
-        shadows,
-        threads,
-        move |s| set_light_samples(s, 48 * k),
-    );
+    let soft_reference = Setup::new(format!("2 lights × {} rays", 48 * k), shadows, threads, move |s| set_light_samples(s, 48 * k));
     let reference = runner.reference(&soft_reference)?;
     let probes = |p: u32| move |s: &mut Scene| s.settings.shadow_probes = p as f32 / 48.0;
     let mut setups = vec![
@@ -515,52 +405,14 @@ pub fn run(
         setups.push(Setup::new("probes 24/48, Embree", shadows, threads, probes(24)).backed(native));
     }
     let measured = runner.measure(&setups, Some(&reference))?;
-    let prediction = Some(Target {
-        speedup: 1.4,
-        max_rmse_increase: Some(0.10),
-    });
+    let prediction = Some(Target { speedup: 1.4, max_rmse_increase: Some(0.10) });
     rows.extend(rows_of(
         &[
-            (
-                "hard → soft shadows (2 lights, 48 rays)",
-                0,
-                1,
-                RatioKind::Slower,
-                "≈ 48× slower",
-                None,
-            ),
-            (
-                "prediction 6/48 (12.5 % probes)",
-                1,
-                2,
-                RatioKind::Faster,
-                "3.4× faster",
-                None,
-            ),
-            (
-                "prediction 12/48 (25 % probes)",
-                1,
-                3,
-                RatioKind::Faster,
-                "“66 % faster”",
-                None,
-            ),
-            (
-                "prediction 24/48 (50 % probes)",
-                1,
-                4,
-                RatioKind::Faster,
-                "1.6× faster; “45 % faster”",
-                prediction,
-            ),
-            (
-                "prediction 36/48 (75 % probes)",
-                1,
-                5,
-                RatioKind::Faster,
-                "“25 % faster”",
-                None,
-            ),
+            ("hard → soft shadows (2 lights, 48 rays)", 0, 1, RatioKind::Slower, "≈ 48× slower", None),
+            ("prediction 6/48 (12.5 % probes)", 1, 2, RatioKind::Faster, "3.4× faster", None),
+            ("prediction 12/48 (25 % probes)", 1, 3, RatioKind::Faster, "“66 % faster”", None),
+            ("prediction 24/48 (50 % probes)", 1, 4, RatioKind::Faster, "1.6× faster; “45 % faster”", prediction),
+            ("prediction 36/48 (75 % probes)", 1, 5, RatioKind::Faster, "“25 % faster”", None),
         ],
         &measured,
         &soft_reference.label,
@@ -585,64 +437,33 @@ pub fn run(
 
     // Blurry reflection.
     let glossy = "speed/glossy.ray";
-    let glossy_reference = Setup::new(
-        format!("{} glossy rays", 9 * k),
-        glossy,
-        threads,
-        move |s| {
-            s.settings.blurry_reflection = Some((9 * k, 0.5));
-        },
-    );
+    let glossy_reference = Setup::new(format!("{} glossy rays", 9 * k), glossy, threads, move |s| {
+        s.settings.blurry_reflection = Some((9 * k, 0.5));
+    });
     let reference = runner.reference(&glossy_reference)?;
     let measured = runner.measure(
         &[
             Setup::new("mirror", glossy, threads, |_| {}),
-            Setup::new("9 glossy rays", glossy, threads, |s| {
-                s.settings.blurry_reflection = Some((9, 0.5))
-            }),
+            Setup::new("9 glossy rays", glossy, threads, |s| s.settings.blurry_reflection = Some((9, 0.5))),
         ],
         Some(&reference),
     )?;
     rows.extend(rows_of(
-        &[(
-            "mirror → 9 glossy rays (dispersion 0.5)",
-            0,
-            1,
-            RatioKind::Slower,
-            "≈ 6× slower",
-            None,
-        )],
+        &[("mirror → 9 glossy rays (dispersion 0.5)", 0, 1, RatioKind::Slower, "≈ 6× slower", None)],
         &measured,
         &glossy_reference.label,
     ));
 
     // Translucency.
     let glass = "speed/glass.ray";
-    let glass_reference = Setup::new(
-        format!("{} refracted rays", 32 * k),
-        glass,
-        threads,
-        move |s| set_refraction(s, 32 * k, 0.3),
-    );
+    let glass_reference = Setup::new(format!("{} refracted rays", 32 * k), glass, threads, move |s| set_refraction(s, 32 * k, 0.3));
     let reference = runner.reference(&glass_reference)?;
     let measured = runner.measure(
-        &[
-            Setup::new("clear", glass, threads, |_| {}),
-            Setup::new("32 translucent rays", glass, threads, |s| {
-                set_refraction(s, 32, 0.3)
-            }),
-        ],
+        &[Setup::new("clear", glass, threads, |_| {}), Setup::new("32 translucent rays", glass, threads, |s| set_refraction(s, 32, 0.3))],
         Some(&reference),
     )?;
     rows.extend(rows_of(
-        &[(
-            "clear → 32 translucent rays (dispersion 0.3)",
-            0,
-            1,
-            RatioKind::Slower,
-            "≈ 32× slower",
-            None,
-        )],
+        &[("clear → 32 translucent rays (dispersion 0.3)", 0, 1, RatioKind::Slower, "≈ 32× slower", None)],
         &measured,
         &glass_reference.label,
     ));
@@ -650,39 +471,20 @@ pub fn run(
     // Antialiasing + depth of field: nested (16 × 32 = 512 primary rays) against 5D at the
     // same RMSE.
     let dof = "speed/dof.ray";
-    let dof_reference = Setup::new(format!("5D {} rays", 512 * k4), dof, threads, move |s| {
-        set_5d(s, 512 * k4)
-    })
-    .shrunk(2);
+    let dof_reference = Setup::new(format!("5D {} rays", 512 * k4), dof, threads, move |s| set_5d(s, 512 * k4)).shrunk(2);
     let reference = runner.reference(&dof_reference)?;
-    let nested = runner.measure(
-        &[Setup::new("nested 4×4 × 32", dof, threads, |_| {}).shrunk(2)],
-        Some(&reference),
-    )?;
+    let nested = runner.measure(&[Setup::new("nested 4×4 × 32", dof, threads, |_| {}).shrunk(2)], Some(&reference))?;
     let samples = runner.equal_rmse_5d(dof, nested[0].rmse, 2048, &reference)?;
     let measured = runner.measure(
         &[
             Setup::new("nested 4×4 × 32", dof, threads, |_| {}).shrunk(2),
-            Setup::new(format!("5D {samples}"), dof, threads, move |s| {
-                set_5d(s, samples)
-            })
-            .shrunk(2),
+            Setup::new(format!("5D {samples}"), dof, threads, move |s| set_5d(s, samples)).shrunk(2),
         ],
         Some(&reference),
     )?;
     let name = format!("AA 4×4 + DOF 32 nested (512 rays) → 5D {samples} rays at equal RMSE (+ soft 9; half width)");
     rows.extend(rows_of(
-        &[(
-            &name,
-            0,
-            1,
-            RatioKind::Faster,
-            "3.75× faster (5D 128 rays)",
-            Some(Target {
-                speedup: 3.0,
-                max_rmse_increase: None,
-            }),
-        )],
+        &[(&name, 0, 1, RatioKind::Faster, "3.75× faster (5D 128 rays)", Some(Target { speedup: 3.0, max_rmse_increase: None }))],
         &measured,
         &dof_reference.label,
     ));
@@ -690,16 +492,11 @@ pub fn run(
     // Motion blur: the mask, with point lights and with soft shadows (6 rays).
     let motion = "speed/motion.ray";
     let mask_off = |s: &mut Scene| s.settings.motion_mask = false;
-    let hard_reference = Setup::new(
-        format!("{} time rays, point lights", 64 * k),
-        motion,
-        threads,
-        move |s| {
-            make_lights_points(s);
-            mask_off(s);
-            set_time_samples(s, 64 * k);
-        },
-    );
+    let hard_reference = Setup::new(format!("{} time rays, point lights", 64 * k), motion, threads, move |s| {
+        make_lights_points(s);
+        mask_off(s);
+        set_time_samples(s, 64 * k);
+    });
     let reference = runner.reference(&hard_reference)?;
     let measured = runner.measure(
         &[
@@ -718,40 +515,22 @@ pub fn run(
             1,
             RatioKind::Faster,
             "",
-            Some(Target {
-                speedup: 2.0,
-                max_rmse_increase: Some(0.10),
-            }),
+            Some(Target { speedup: 2.0, max_rmse_increase: Some(0.10) }),
         )],
         &measured,
         &hard_reference.label,
     ));
-    let soft_reference = Setup::new(
-        format!("{} time rays", 64 * k4),
-        motion,
-        threads,
-        move |s| {
-            mask_off(s);
-            set_time_samples(s, 64 * k4);
-        },
-    );
+    let soft_reference = Setup::new(format!("{} time rays", 64 * k4), motion, threads, move |s| {
+        mask_off(s);
+        set_time_samples(s, 64 * k4);
+    });
     let reference = runner.reference(&soft_reference)?;
     let measured = runner.measure(
-        &[
-            Setup::new("64 time rays", motion, threads, mask_off),
-            Setup::new("64 time rays, mask", motion, threads, |_| {}),
-        ],
+        &[Setup::new("64 time rays", motion, threads, mask_off), Setup::new("64 time rays, mask", motion, threads, |_| {})],
         Some(&reference),
     )?;
     rows.extend(rows_of(
-        &[(
-            "motion blur 64 + soft 6 → with mask",
-            0,
-            1,
-            RatioKind::Faster,
-            "with mask 26 min; 5D 50 min",
-            None,
-        )],
+        &[("motion blur 64 + soft 6 → with mask", 0, 1, RatioKind::Faster, "with mask 26 min; 5D 50 min", None)],
         &measured,
         &soft_reference.label,
     ));
@@ -761,59 +540,26 @@ pub fn run(
     // kd-tree at that size).
     let bunny = "bunny.ray";
     let no_aa = |s: &mut Scene| s.settings.antialiasing = false;
-    let list = Backing {
-        kind: AcceleratorKind::List,
-        split: SplitMethod::Sah,
-    };
+    let list = Backing { kind: AcceleratorKind::List, split: SplitMethod::Sah };
     let measured = runner.measure(
-        &[
-            Setup::new("list", bunny, threads, no_aa)
-                .backed(list)
-                .shrunk(4),
-            Setup::new("kd-tree SAH", bunny, threads, no_aa).shrunk(4),
-        ],
+        &[Setup::new("list", bunny, threads, no_aa).backed(list).shrunk(4), Setup::new("kd-tree SAH", bunny, threads, no_aa).shrunk(4)],
         None,
     )?;
     rows.extend(rows_of(
-        &[(
-            "list → kd-tree SAH (bunny, 27,864 triangles; quarter width)",
-            0,
-            1,
-            RatioKind::Faster,
-            "“hours into minutes”",
-            None,
-        )],
+        &[("list → kd-tree SAH (bunny, 27,864 triangles; quarter width)", 0, 1, RatioKind::Faster, "“hours into minutes”", None)],
         &measured,
         "the list backend's image",
     ));
     let mut accelerators = vec![
         Setup::new("kd-tree SAH", bunny, threads, no_aa),
-        Setup::new("kd-tree spatial median", bunny, threads, no_aa).backed(Backing {
-            kind: AcceleratorKind::KdTree,
-            split: SplitMethod::SpatialMedian,
-        }),
+        Setup::new("kd-tree spatial median", bunny, threads, no_aa)
+            .backed(Backing { kind: AcceleratorKind::KdTree, split: SplitMethod::SpatialMedian }),
     ];
-    let mut plans: Vec<RowPlan<'_>> = vec![(
-        "kd-tree SAH → spatial median (bunny)",
-        0,
-        1,
-        RatioKind::Slower,
-        "SAH best",
-        None,
-    )];
+    let mut plans: Vec<RowPlan<'_>> = vec![("kd-tree SAH → spatial median (bunny)", 0, 1, RatioKind::Slower, "SAH best", None)];
     if AcceleratorKind::Embree.is_built() {
-        accelerators.push(Setup::new("Embree", bunny, threads, no_aa).backed(Backing {
-            kind: AcceleratorKind::Embree,
-            split: SplitMethod::Sah,
-        }));
-        plans.push((
-            "kd-tree SAH → Embree (bunny)",
-            0,
-            2,
-            RatioKind::Faster,
-            "",
-            None,
-        ));
+        accelerators
+            .push(Setup::new("Embree", bunny, threads, no_aa).backed(Backing { kind: AcceleratorKind::Embree, split: SplitMethod::Sah }));
+        plans.push(("kd-tree SAH → Embree (bunny)", 0, 2, RatioKind::Faster, "", None));
     }
     // At full width the list would take minutes: the kd-tree's image is the reference here
     // (the row above checks it against the list's).
@@ -821,20 +567,10 @@ pub fn run(
     rows.extend(rows_of(&plans, &measured, "the kd-tree's image"));
 
     // Threads.
-    let soft_reference = Setup::new(
-        format!("2 lights × {} rays", 48 * k),
-        shadows,
-        threads,
-        move |s| set_light_samples(s, 48 * k),
-    );
+    let soft_reference = Setup::new(format!("2 lights × {} rays", 48 * k), shadows, threads, move |s| set_light_samples(s, 48 * k));
     let reference = runner.reference(&soft_reference)?;
-    let measured = runner.measure(
-        &[
-            Setup::new("1 thread", shadows, 1, |_| {}),
-            Setup::new("2 threads", shadows, 2, |_| {}),
-        ],
-        Some(&reference),
-    )?;
+    let measured =
+        runner.measure(&[Setup::new("1 thread", shadows, 1, |_| {}), Setup::new("2 threads", shadows, 2, |_| {})], Some(&reference))?;
     rows.extend(rows_of(
         &[(
             "1 → 2 threads (soft shadows 48)",
@@ -842,25 +578,14 @@ pub fn run(
             1,
             RatioKind::Faster,
             "“as many threads as cores”",
-            Some(Target {
-                speedup: 1.9,
-                max_rmse_increase: None,
-            }),
+            Some(Target { speedup: 1.9, max_rmse_increase: None }),
         )],
         &measured,
         &soft_reference.label,
     ));
 
-    let threads = if threads == 0 {
-        std::thread::available_parallelism().map_or(1, std::num::NonZero::get)
-    } else {
-        threads
-    };
-    Ok(SpeedChapter {
-        options: options.clone(),
-        rows,
-        threads,
-    })
+    let threads = if threads == 0 { std::thread::available_parallelism().map_or(1, std::num::NonZero::get) } else { threads };
+    Ok(SpeedChapter { options: options.clone(), rows, threads })
 }
 
 impl SpeedChapter {
@@ -886,21 +611,12 @@ impl SpeedChapter {
                 RatioKind::Faster => format!("{:.2}× faster", row.ratio()),
             };
             let mrays = |m: &Measurement| m.rays.total() as f64 / 1e6;
-            let increase = if row.rmse_increase().is_finite() {
-                format!(" ({:+.0} %)", 100.0 * row.rmse_increase())
-            } else {
-                String::new()
-            };
+            let increase =
+                if row.rmse_increase().is_finite() { format!(" ({:+.0} %)", 100.0 * row.rmse_increase()) } else { String::new() };
             let target = match (row.target, row.target_met()) {
                 (Some(t), Some(met)) => {
-                    let rmse = t
-                        .max_rmse_increase
-                        .map_or_else(String::new, |m| format!(", ≤ {:.0} % more RMSE", 100.0 * m));
-                    format!(
-                        "≥ {}× faster{rmse}: {}",
-                        t.speedup,
-                        if met { "met" } else { "**missed**" }
-                    )
+                    let rmse = t.max_rmse_increase.map_or_else(String::new, |m| format!(", ≤ {:.0} % more RMSE", 100.0 * m));
+                    format!("≥ {}× faster{rmse}: {}", t.speedup, if met { "met" } else { "**missed**" })
                 }
                 _ => String::new(),
             };

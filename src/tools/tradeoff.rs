@@ -83,27 +83,16 @@ impl Setting {
     /// # Errors
     /// A message listing the names when `name` is none of them.
     pub fn from_name(name: &str) -> Result<Self, String> {
-        Self::ALL
-            .into_iter()
-            .find(|s| s.name() == name.trim())
-            .ok_or_else(|| {
-                let names: Vec<&str> = Self::ALL.iter().map(|s| s.name()).collect();
-                format!(
-                    "--vary {name}: unknown setting (expected one of: {})",
-                    names.join(", ")
-                )
-            })
+        Self::ALL.into_iter().find(|s| s.name() == name.trim()).ok_or_else(|| {
+            let names: Vec<&str> = Self::ALL.iter().map(|s| s.name()).collect();
+            format!("--vary {name}: unknown setting (expected one of: {})", names.join(", "))
+        })
     }
 
     /// Parses one value: a count ≥ 1 (`depth`: ≥ 0) within the renderer's limits, a
     /// fraction in [0, 1] (`shadow-probes`) or a number > 0 (`noise-target`).
     fn parse_value(self, text: &str) -> Result<f64, String> {
-        let bad = |expected: &str| {
-            format!(
-                "--vary {}: value \"{text}\": expected {expected}",
-                self.name()
-            )
-        };
+        let bad = |expected: &str| format!("--vary {}: value \"{text}\": expected {expected}", self.name());
         match self {
             Setting::ShadowProbes => match text.trim().parse::<f64>() {
                 Ok(v) if (0.0..=1.0).contains(&v) => Ok(v),
@@ -119,15 +108,11 @@ impl Setting {
             },
             Setting::Samples => match text.trim().parse::<u64>() {
                 Ok(v) if (1..=MAX_PRIMARY_SAMPLES_PER_PIXEL).contains(&v) => Ok(v as f64),
-                _ => Err(bad(&format!(
-                    "a sample count from 1 to {MAX_PRIMARY_SAMPLES_PER_PIXEL}"
-                ))),
+                _ => Err(bad(&format!("a sample count from 1 to {MAX_PRIMARY_SAMPLES_PER_PIXEL}"))),
             },
             _ => match text.trim().parse::<u32>() {
                 Ok(v) if (1..=MAX_BUNDLE_SAMPLES).contains(&v) => Ok(f64::from(v)),
-                _ => Err(bad(&format!(
-                    "a sample count from 1 to {MAX_BUNDLE_SAMPLES}"
-                ))),
+                _ => Err(bad(&format!("a sample count from 1 to {MAX_BUNDLE_SAMPLES}"))),
             },
         }
     }
@@ -154,9 +139,7 @@ impl Setting {
             Setting::TimeSamples if settings.motion_blur.is_none() => {
                 Some("the scene has no motion blur (<MotionBlur> and something that moves)")
             }
-            Setting::TimeSamples if settings.raytrace5d => {
-                Some("in 5D mode every primary ray has its own time: vary `samples` instead")
-            }
+            Setting::TimeSamples if settings.raytrace5d => Some("in 5D mode every primary ray has its own time: vary `samples` instead"),
             Setting::LensSamples | Setting::TimeSamples => None,
             Setting::Depth => (!scene.materials.iter().any(|m| m.reflection != glam::Vec3::ZERO || m.refraction != glam::Vec3::ZERO))
                 .then_some("no material reflects or refracts, so the depth changes nothing"),
@@ -180,11 +163,7 @@ impl Setting {
                 if let Some((_, dispersion)) = scene.settings.blurry_reflection {
                     scene.settings.blurry_reflection = Some((count, dispersion));
                 }
-                let glossy: Vec<bool> = scene
-                    .materials
-                    .iter()
-                    .map(|m| is_glossy(scene, m))
-                    .collect();
+                let glossy: Vec<bool> = scene.materials.iter().map(|m| is_glossy(scene, m)).collect();
                 for (m, _) in scene.materials.iter_mut().zip(glossy).filter(|(_, g)| *g) {
                     m.reflection_samples = count;
                 }
@@ -201,9 +180,7 @@ impl Setting {
                 }
             }
             Setting::Depth => scene.settings.depth = count,
-            Setting::NoiseTarget => {
-                scene.settings.adaptive = Some(AdaptiveSampling::new(value as f32, max_samples)?)
-            }
+            Setting::NoiseTarget => scene.settings.adaptive = Some(AdaptiveSampling::new(value as f32, max_samples)?),
         }
         if scene.uniform_samples_per_pixel() > MAX_PRIMARY_SAMPLES_PER_PIXEL {
             return Err(format!(
@@ -233,16 +210,7 @@ impl Setting {
                 };
                 (max_samples / per_antialiasing_ray).max(1)
             }
-            Setting::ShadowProbes => {
-                16 * scene
-                    .lights
-                    .iter()
-                    .filter(|l| l.has_area())
-                    .map(|l| l.samples)
-                    .max()
-                    .unwrap_or(1)
-                    .max(1)
-            }
+            Setting::ShadowProbes => 16 * scene.lights.iter().filter(|l| l.has_area()).map(|l| l.samples).max().unwrap_or(1).max(1),
             Setting::Depth => 2 * largest + 4,
             // Glossy and translucent bundles multiply at every bounce: a smaller factor.
             Setting::ReflectionSamples | Setting::TranslucencySamples => 4 * largest.max(1),
@@ -289,12 +257,7 @@ fn set_pixel_samples(scene: &mut Scene, count: u32) {
 }
 
 fn is_glossy(scene: &Scene, m: &crate::material::Material) -> bool {
-    m.reflection != glam::Vec3::ZERO
-        && (m.reflection_dispersion > 0.0
-            || scene
-                .settings
-                .blurry_reflection
-                .is_some_and(|(_, d)| d > 0.0))
+    m.reflection != glam::Vec3::ZERO && (m.reflection_dispersion > 0.0 || scene.settings.blurry_reflection.is_some_and(|(_, d)| d > 0.0))
 }
 
 fn is_translucent(m: &crate::material::Material) -> bool {
@@ -321,10 +284,7 @@ impl Series {
             .map(|v| setting.parse_value(v).map(|x| (x, v.trim().to_owned())))
             .collect::<Result<Vec<_>, _>>()?;
         if values.is_empty() {
-            return Err(format!(
-                "--vary {}: --values names no value",
-                setting.name()
-            ));
+            return Err(format!("--vary {}: --values names no value", setting.name()));
         }
         Ok(Self { setting, values })
     }
@@ -334,9 +294,8 @@ impl Series {
     /// # Errors
     /// As [`Self::parse`], or no `=`.
     pub fn parse_assignment(text: &str) -> Result<Self, String> {
-        let (setting, values) = text.split_once('=').ok_or_else(|| {
-            format!("--compare-with {text}: expected SETTING=a,b,c (for example samples=16,32,64)")
-        })?;
+        let (setting, values) =
+            text.split_once('=').ok_or_else(|| format!("--compare-with {text}: expected SETTING=a,b,c (for example samples=16,32,64)"))?;
         let values: Vec<String> = values.split(',').map(str::to_owned).collect();
         Self::parse(setting, &values)
     }
@@ -399,36 +358,24 @@ pub struct TradeoffResult {
 /// FNV-1a, 64 bits: a hash that is the same on every platform and build (the cache key).
 #[must_use]
 fn fnv1a(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
-        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
-    })
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3))
 }
 
 /// The reference scene: `base` with every series' setting raised ([`Setting::raise`]), in the
 /// order of increasing `K` so that a quantity two settings share (the pixel bundle of
 /// `samples` and `noise-target`) gets the larger. Returns the scene and its description.
-fn reference_scene(
-    base: &Scene,
-    series: &[Series],
-    options: &TradeoffOptions,
-) -> Result<(Scene, String), String> {
+fn reference_scene(base: &Scene, series: &[Series], options: &TradeoffOptions) -> Result<(Scene, String), String> {
     let values = |s: &Series| s.values.iter().map(|v| v.0).collect::<Vec<_>>();
     let mut raises: Vec<(u32, Setting)> = series
         .iter()
         .map(|s| {
-            let k = options.reference_samples.unwrap_or_else(|| {
-                s.setting
-                    .default_reference(base, &values(s), options.max_samples)
-            });
+            let k = options.reference_samples.unwrap_or_else(|| s.setting.default_reference(base, &values(s), options.max_samples));
             (k, s.setting)
         })
         .collect();
     raises.sort_by_key(|&(k, _)| k);
     for s in series {
-        let (k, _) = raises
-            .iter()
-            .find(|r| r.1 == s.setting)
-            .expect("every series has a raise");
+        let (k, _) = raises.iter().find(|r| r.1 == s.setting).expect("every series has a raise");
         let largest = values(s).into_iter().fold(0.0, f64::max);
         let counts = !matches!(s.setting, Setting::ShadowProbes | Setting::NoiseTarget);
         if counts && f64::from(*k) < largest {
@@ -440,15 +387,9 @@ fn reference_scene(
     }
     let mut scene = base.clone();
     for &(k, setting) in &raises {
-        setting
-            .raise(&mut scene, k)
-            .map_err(|e| format!("the reference: {e}"))?;
+        setting.raise(&mut scene, k).map_err(|e| format!("the reference: {e}"))?;
     }
-    let description = raises
-        .iter()
-        .map(|&(k, s)| s.raised_description(k))
-        .collect::<Vec<_>>()
-        .join(", ");
+    let description = raises.iter().map(|&(k, s)| s.raised_description(k)).collect::<Vec<_>>().join(", ");
     Ok((scene, description))
 }
 
@@ -464,12 +405,7 @@ fn reference_scene(
 /// # Errors
 /// A message for a setting that does not apply, a value the renderer refuses, a backend that
 /// cannot be built, or a reference that cannot be read or written.
-pub fn run(
-    scene: &Scene,
-    series: &[Series],
-    options: &TradeoffOptions,
-    log: &dyn Fn(&str),
-) -> Result<TradeoffResult, String> {
+pub fn run(scene: &Scene, series: &[Series], options: &TradeoffOptions, log: &dyn Fn(&str)) -> Result<TradeoffResult, String> {
     for s in series {
         s.setting.check_applies(scene)?;
     }
@@ -477,41 +413,24 @@ pub fn run(
     for s in series {
         for (value, text) in &s.values {
             let mut variant = scene.clone();
-            s.setting
-                .apply(&mut variant, *value, options.max_samples)
-                .map_err(|e| format!("--vary {} {text}: {e}", s.setting.name()))?;
+            s.setting.apply(&mut variant, *value, options.max_samples).map_err(|e| format!("--vary {} {text}: {e}", s.setting.name()))?;
             scenes.push((s.setting, *value, text.clone(), variant));
         }
     }
     let (reference_scene, description) = reference_scene(scene, series, options)?;
-    let backend = Backend::build(
-        options.accelerator,
-        &scene.geometry,
-        &KdTreeOptions::default(),
-    )?;
+    let backend = Backend::build(options.accelerator, &scene.geometry, &KdTreeOptions::default())?;
     let never = AtomicBool::new(false);
-    let render = |s: &Scene| {
-        render_backend(s, &backend, options.threads, &|_, _| {}, &never).map_err(|e| e.to_string())
-    };
+    let render = |s: &Scene| render_backend(s, &backend, options.threads, &|_, _| {}, &never).map_err(|e| e.to_string());
     let (width, height) = (scene.settings.width, scene.settings.height);
     let key = {
         let mut bytes = b"turboray tradeoff reference 1\0".to_vec();
         bytes.extend_from_slice(env!("CARGO_PKG_VERSION").as_bytes());
         bytes.push(0);
         bytes.extend_from_slice(&options.scene_identity);
-        bytes.extend_from_slice(
-            format!(
-                "\0{width}x{height} seed {} {description}",
-                scene.settings.seed
-            )
-            .as_bytes(),
-        );
+        bytes.extend_from_slice(format!("\0{width}x{height} seed {} {description}", scene.settings.seed).as_bytes());
         fnv1a(&bytes)
     };
-    let reference_path = options.cache_directory.join(format!(
-        "{}.tradeoff-reference-{key:016x}.exr",
-        options.stem
-    ));
+    let reference_path = options.cache_directory.join(format!("{}.tradeoff-reference-{key:016x}.exr", options.stem));
     let cached = if reference_path.exists() {
         let film = Film::read_exr(&reference_path)?;
         ((film.width, film.height) == (width, height)).then_some(film)
@@ -520,21 +439,14 @@ pub fn run(
     };
     let (reference, reused, seconds) = match cached {
         Some(film) => {
-            log(&format!(
-                "reference ({description}): reusing {}",
-                reference_path.display()
-            ));
+            log(&format!("reference ({description}): reusing {}", reference_path.display()));
             (film, true, None)
         }
         None => {
             log(&format!("reference ({description}): rendering…"));
             let (film, statistics) = render(&reference_scene)?;
             film.write(&reference_path).map_err(|e| e.to_string())?;
-            log(&format!(
-                "reference: {:.2} s → {}",
-                statistics.seconds,
-                reference_path.display()
-            ));
+            log(&format!("reference: {:.2} s → {}", statistics.seconds, reference_path.display()));
             (film, false, Some(statistics.seconds))
         }
     };
@@ -570,12 +482,7 @@ pub fn run(
         seed: scene.settings.seed,
         accelerator: options.accelerator,
         threads: options.threads,
-        reference: ReferenceInfo {
-            path: reference_path,
-            description,
-            reused,
-            seconds,
-        },
+        reference: ReferenceInfo { path: reference_path, description, reused, seconds },
         rows,
     })
 }
@@ -585,8 +492,7 @@ impl TradeoffResult {
     /// `setting,value,seconds,rays,rmse,relative_mse,samples_per_pixel`.
     #[must_use]
     pub fn csv(&self) -> String {
-        let mut out =
-            String::from("setting,value,seconds,rays,rmse,relative_mse,samples_per_pixel\n");
+        let mut out = String::from("setting,value,seconds,rays,rmse,relative_mse,samples_per_pixel\n");
         for r in &self.rows {
             let _ = writeln!(
                 out,
@@ -614,7 +520,11 @@ impl TradeoffResult {
             self.accelerator,
             if self.threads == 0 { "all".to_owned() } else { self.threads.to_string() },
             self.reference.description,
-            if self.reference.reused { "reused from the cache".to_owned() } else { format!("rendered in {:.2} s", self.reference.seconds.unwrap_or(0.0)) }
+            if self.reference.reused {
+                "reused from the cache".to_owned()
+            } else {
+                format!("rendered in {:.2} s", self.reference.seconds.unwrap_or(0.0))
+            }
         );
         out.push_str("| setting | value | seconds | rays | samples/pixel | RMSE | relative MSE |\n|---|---|---|---|---|---|---|\n");
         for r in &self.rows {
@@ -640,25 +550,13 @@ impl TradeoffResult {
     pub fn plot(&self, scene_name: &str) -> Vec<u8> {
         let mut series: Vec<PlotSeries> = Vec::new();
         for r in &self.rows {
-            let point = PlotPoint {
-                x: r.seconds,
-                y: r.rmse,
-                label: r.value_text.clone(),
-            };
+            let point = PlotPoint { x: r.seconds, y: r.rmse, label: r.value_text.clone() };
             match series.iter_mut().find(|s| s.name == r.setting.name()) {
                 Some(s) => s.points.push(point),
-                None => series.push(PlotSeries {
-                    name: r.setting.name().to_owned(),
-                    points: vec![point],
-                }),
+                None => series.push(PlotSeries { name: r.setting.name().to_owned(), points: vec![point] }),
             }
         }
-        log_log_plot(
-            &format!("{scene_name}: RMSE against time"),
-            "seconds",
-            "RMSE",
-            &series,
-        )
+        log_log_plot(&format!("{scene_name}: RMSE against time"), "seconds", "RMSE", &series)
     }
 
     /// Writes `STEM.tradeoff.csv`, `.md` and `.png` into `directory` (each atomically) and
@@ -670,12 +568,8 @@ impl TradeoffResult {
         let paths = ["csv", "md", "png"].map(|e| directory.join(format!("{stem}.tradeoff.{e}")));
         write_atomically(&paths[0], self.csv().as_bytes()).map_err(|e| e.to_string())?;
         write_atomically(&paths[1], self.markdown(stem).as_bytes()).map_err(|e| e.to_string())?;
-        let png = encode_png_rgb8(
-            &self.plot(stem),
-            crate::tools::plot::PLOT_WIDTH,
-            crate::tools::plot::PLOT_HEIGHT,
-        )
-        .map_err(|e| format!("cannot encode the plot: {e}"))?;
+        let png = encode_png_rgb8(&self.plot(stem), crate::tools::plot::PLOT_WIDTH, crate::tools::plot::PLOT_HEIGHT)
+            .map_err(|e| format!("cannot encode the plot: {e}"))?;
         write_atomically(&paths[2], &png).map_err(|e| e.to_string())?;
         Ok(paths)
     }
@@ -691,38 +585,20 @@ mod tests {
             assert_eq!(Setting::from_name(s.name()), Ok(s));
         }
         let e = Setting::from_name("aa").unwrap_err();
-        assert!(
-            e.contains("unknown setting")
-                && e.contains("noise-target")
-                && e.contains("shadow-samples"),
-            "{e}"
-        );
+        assert!(e.contains("unknown setting") && e.contains("noise-target") && e.contains("shadow-samples"), "{e}");
     }
 
     #[test]
     fn values_are_checked_per_setting() {
         assert!(Series::parse("shadow-probes", &["0.5".into(), "1".into()]).is_ok());
-        assert!(Series::parse("shadow-probes", &["1.5".into()])
-            .unwrap_err()
-            .contains("a fraction in [0, 1]"));
-        assert!(Series::parse("samples", &["0".into()])
-            .unwrap_err()
-            .contains("a sample count"));
-        assert!(Series::parse("noise-target", &["-1".into()])
-            .unwrap_err()
-            .contains("> 0"));
+        assert!(Series::parse("shadow-probes", &["1.5".into()]).unwrap_err().contains("a fraction in [0, 1]"));
+        assert!(Series::parse("samples", &["0".into()]).unwrap_err().contains("a sample count"));
+        assert!(Series::parse("noise-target", &["-1".into()]).unwrap_err().contains("> 0"));
         assert!(Series::parse("depth", &["0".into()]).is_ok());
-        assert!(Series::parse("samples", &[])
-            .unwrap_err()
-            .contains("no value"));
+        assert!(Series::parse("samples", &[]).unwrap_err().contains("no value"));
         let s = Series::parse_assignment("samples=16,32").unwrap();
-        assert_eq!(
-            s.values,
-            vec![(16.0, "16".to_owned()), (32.0, "32".to_owned())]
-        );
-        assert!(Series::parse_assignment("samples")
-            .unwrap_err()
-            .contains("SETTING=a,b,c"));
+        assert_eq!(s.values, vec![(16.0, "16".to_owned()), (32.0, "32".to_owned())]);
+        assert!(Series::parse_assignment("samples").unwrap_err().contains("SETTING=a,b,c"));
     }
 
     #[test]

@@ -131,9 +131,7 @@ pub type RawErrorFunction = unsafe extern "C" fn(user: *mut c_void, code: u32, m
 #[must_use]
 pub fn error_function(f: RawErrorFunction) -> RTCErrorFunction {
     // SAFETY: same calling convention, same argument sizes and passing classes (see above).
-    Some(unsafe {
-        std::mem::transmute::<RawErrorFunction, unsafe extern "C" fn(*mut c_void, RTCError, *const c_char)>(f)
-    })
+    Some(unsafe { std::mem::transmute::<RawErrorFunction, unsafe extern "C" fn(*mut c_void, RTCError, *const c_char)>(f) })
 }
 
 /// The numeric value of an error code returned by `rtcGetDeviceError`.

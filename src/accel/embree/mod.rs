@@ -131,9 +131,7 @@ pub enum EmbreeError {
         what: &'static str,
     },
     /// A mesh triangle refers to a vertex the mesh does not have.
-    #[error(
-        "object {object}: triangle {triangle} refers to vertex {vertex}, but the mesh has {vertex_count} vertices"
-    )]
+    #[error("object {object}: triangle {triangle} refers to vertex {vertex}, but the mesh has {vertex_count} vertices")]
     VertexIndexOutOfRange {
         /// Object index of the mesh.
         object: u32,
@@ -264,8 +262,7 @@ impl Device {
     /// # Errors
     /// [`EmbreeError::Device`] with Embree's code and message.
     pub fn check(&self) -> Result<(), EmbreeError> {
-        let reported =
-            std::mem::take(&mut *self.inner.errors.lock().unwrap_or_else(std::sync::PoisonError::into_inner));
+        let reported = std::mem::take(&mut *self.inner.errors.lock().unwrap_or_else(std::sync::PoisonError::into_inner));
         // Also clear (and use, if the callback said nothing) this thread's pending code.
         // SAFETY: a live device.
         let pending = ffi::error_code(unsafe { ffi::rtcGetDeviceError(self.inner.raw) });
@@ -451,8 +448,7 @@ impl SceneBuilder {
         let geometry = GeometryHandle(raw);
         // Embree allocates these buffers itself, padded so that the last vertex can be read
         // with a 16-byte load (rtcSetNewGeometryBuffer(3)), and frees them with the geometry.
-        let vertices =
-            new_buffer(&device, &geometry, ffi::RTCBufferType::VERTEX, ffi::RTCFormat::FLOAT3, 12, vertex_count)?;
+        let vertices = new_buffer(&device, &geometry, ffi::RTCBufferType::VERTEX, ffi::RTCFormat::FLOAT3, 12, vertex_count)?;
         let flat_positions = mesh.positions.iter().flat_map(|p| p.to_array());
         // SAFETY: `vertices` is a fresh, 4-byte aligned buffer of vertex_count · 3 floats.
         let vertex_slice = unsafe { std::slice::from_raw_parts_mut(vertices.cast::<f32>(), vertex_count * 3) };
@@ -460,8 +456,7 @@ impl SceneBuilder {
             *dst = src;
         }
         let triangle_count = mesh.triangles.len();
-        let indices =
-            new_buffer(&device, &geometry, ffi::RTCBufferType::INDEX, ffi::RTCFormat::UINT3, 12, triangle_count)?;
+        let indices = new_buffer(&device, &geometry, ffi::RTCBufferType::INDEX, ffi::RTCFormat::UINT3, 12, triangle_count)?;
         // SAFETY: `indices` is a fresh, 4-byte aligned buffer of triangle_count · 3 u32s.
         let index_slice = unsafe { std::slice::from_raw_parts_mut(indices.cast::<u32>(), triangle_count * 3) };
         for (dst, src) in index_slice.iter_mut().zip(mesh.triangles.iter().flatten()) {
@@ -475,13 +470,7 @@ impl SceneBuilder {
         let data = Box::new(WatertightMesh { positions: mesh.positions.clone(), triangles: mesh.triangles.clone() });
         let count = data.triangles.len() as u32; // checked to fit by `add_mesh`
         let user = std::ptr::from_ref::<WatertightMesh>(&data).cast_mut().cast::<c_void>();
-        let geometry = self.new_user_geometry(
-            count,
-            user,
-            Some(triangle_bounds),
-            Some(triangle_intersect),
-            Some(triangle_occluded),
-        )?;
+        let geometry = self.new_user_geometry(count, user, Some(triangle_bounds), Some(triangle_intersect), Some(triangle_occluded))?;
         // The box moves into the list; its heap data, which `user` points to, does not.
         self.watertight_meshes.push(data);
         self.attach(geometry, GeometryKind::Mesh { object })
@@ -540,13 +529,7 @@ impl SceneBuilder {
             })?;
             // The boxed slice is kept by the accelerator, unchanged, as long as the scene.
             let user = spheres.as_ptr().cast_mut().cast::<c_void>();
-            let geometry = self.new_user_geometry(
-                count,
-                user,
-                Some(sphere_bounds),
-                Some(sphere_intersect),
-                Some(sphere_occluded),
-            )?;
+            let geometry = self.new_user_geometry(count, user, Some(sphere_bounds), Some(sphere_intersect), Some(sphere_occluded))?;
             self.attach(geometry, GeometryKind::Spheres)?;
         }
         // SAFETY: a live scene with committed geometries, committed from one thread.
@@ -710,8 +693,7 @@ unsafe extern "C" fn triangle_bounds(args: *const ffi::RTCBoundsFunctionArgument
         let mesh = &*args.geometryUserPtr.cast::<WatertightMesh>();
         let [a, b, c] = mesh.corners(args.primID);
         let (lower, upper) = (a.min(b).min(c), a.max(b).max(c));
-        let pad = (upper - lower).max_element() * 4.0 * f32::EPSILON
-            + lower.abs().max(upper.abs()).max_element() * 4.0 * f32::EPSILON;
+        let pad = (upper - lower).max_element() * 4.0 * f32::EPSILON + lower.abs().max(upper.abs()).max_element() * 4.0 * f32::EPSILON;
         let bounds = &mut *args.bounds_o;
         bounds.lower_x = lower.x - pad;
         bounds.lower_y = lower.y - pad;
@@ -877,11 +859,8 @@ impl EmbreeAccelerator {
     /// The interval Embree may be asked about, `None` if the ray cannot hit anything.
     #[inline]
     fn segment(ray: &Ray) -> Option<(f32, f32)> {
-        let valid = ray.origin.is_finite()
-            && ray.direction.is_finite()
-            && ray.direction != Vec3::ZERO
-            && ray.t_min < ray.t_max
-            && ray.t_max > 0.0;
+        let valid =
+            ray.origin.is_finite() && ray.direction.is_finite() && ray.direction != Vec3::ZERO && ray.t_min < ray.t_max && ray.t_max > 0.0;
         valid.then(|| (ray.t_min.max(0.0), ray.t_max))
     }
 
@@ -908,9 +887,7 @@ impl EmbreeAccelerator {
     #[inline]
     fn hit_from(&self, t: f32, hit: &ffi::RTCHit) -> Option<Hit> {
         match self.geometries.get(hit.geomID as usize).copied().flatten()? {
-            GeometryKind::Mesh { object } => {
-                Some(Hit { t, primitive: PrimitiveId { object, index: hit.primID }, u: hit.u, v: hit.v })
-            }
+            GeometryKind::Mesh { object } => Some(Hit { t, primitive: PrimitiveId { object, index: hit.primID }, u: hit.u, v: hit.v }),
             GeometryKind::Spheres => {
                 let sphere = self.spheres.get(hit.primID as usize)?;
                 Some(Hit { t, primitive: PrimitiveId { object: sphere.object, index: 0 }, u: 0.0, v: 0.0 })

@@ -402,9 +402,9 @@ impl CostModel {
     /// [`CostModel::new`] with the prices of leaves up to `largest` primitives in the table
     /// (when blocks are priced), so that a subtree's sweeps need no other rule.
     fn covering(o: &KdTreeOptions, triangles: bool, largest: usize) -> Self {
-        let block = o.block_intersection_cost.filter(|_| {
-            triangles && o.triangle_test == TriangleTest::Watertight && o.block_leaves_from <= PRICED_BLOCKS_FROM
-        });
+        let block = o
+            .block_intersection_cost
+            .filter(|_| triangles && o.triangle_test == TriangleTest::Watertight && o.block_leaves_from <= PRICED_BLOCKS_FROM);
         let mut model = Self {
             traversal: o.traversal_cost,
             intersection: o.intersection_cost,
@@ -522,7 +522,8 @@ impl Shared<'_> {
     /// is a triangle).
     fn mostly_triangles(&self, references: &[Reference]) -> bool {
         self.all_triangles || {
-            let triangles = references.iter().filter(|r| matches!(self.primitives[r.primitive as usize], BuildPrimitive::Triangle(_))).count();
+            let triangles =
+                references.iter().filter(|r| matches!(self.primitives[r.primitive as usize], BuildPrimitive::Triangle(_))).count();
             mostly_triangles(triangles, references.len())
         }
     }
@@ -614,7 +615,14 @@ fn large_plane(shared: &Shared<'_>, references: &[Reference], cell: &Aabb, depth
 /// [`CostModel::leaf`] of `n` (a faster rule when the caller has one). A split costs
 /// [`CostModel::split`], the same operations four boundaries at a time; equal costs go to
 /// the lower axis, then the lower boundary.
-fn binned_plane(references: &[Reference], cell: &Aabb, model: &CostModel, bins: usize, counts: &mut [u32], price: impl Fn(u32) -> f32) -> Option<Plane> {
+fn binned_plane(
+    references: &[Reference],
+    cell: &Aabb,
+    model: &CostModel,
+    bins: usize,
+    counts: &mut [u32],
+    price: impl Fn(u32) -> f32,
+) -> Option<Plane> {
     let count = references.len();
     let (counts, prefix) = counts.split_at_mut(6 * bins);
     let (begins, ends) = counts.split_at_mut(3 * bins);
@@ -914,7 +922,14 @@ impl<'a> Builder<'a> {
     /// known), or `None` for a leaf. The node's events
     /// are `events[axis][starts[axis]..]`. `stalled` counts the levels above whose split
     /// kept every primitive on both sides.
-    fn choose_plane(&mut self, starts: [usize; 3], count: usize, cell: &Aabb, depth: usize, stalled: usize) -> Option<(Plane, Option<[usize; 2]>)> {
+    fn choose_plane(
+        &mut self,
+        starts: [usize; 3],
+        count: usize,
+        cell: &Aabb,
+        depth: usize,
+        stalled: usize,
+    ) -> Option<(Plane, Option<[usize; 2]>)> {
         let o = self.shared.options;
         if depth >= self.shared.max_depth
             || count <= o.min_leaf_primitives
@@ -1110,7 +1125,13 @@ impl<'a> Builder<'a> {
 /// The cheapest exact SAH plane over a node's sorted event `lists` (one per axis) with the
 /// children's primitive counts, or `None` when no split is cheaper than a leaf of `count`
 /// primitives. `chunks` is scratch.
-fn sah_plane(lists: [&[u64]; 3], count: usize, cell: &Aabb, model: &CostModel, chunks: &mut Vec<SweepChunk>) -> Option<(Plane, [usize; 2])> {
+fn sah_plane(
+    lists: [&[u64]; 3],
+    count: usize,
+    cell: &Aabb,
+    model: &CostModel,
+    chunks: &mut Vec<SweepChunk>,
+) -> Option<(Plane, [usize; 2])> {
     // Block prices of a node whose every count is in the table (each exact subtree's table
     // covers its size) are read from it directly, the same arithmetic as
     // `CostModel::split_before_bonus` without its branches; every other node takes that rule.
@@ -1655,5 +1676,3 @@ mod tests {
         assert!(clip_triangle_bounds(&tri, &away).is_none());
     }
 }
-
-

@@ -326,19 +326,14 @@ impl KdTree {
             .chain(moving.iter().map(|&(_, _, b)| BuildPrimitive::Box(b)))
             .collect();
         let bounds = primitives.iter().fold(Aabb::EMPTY, |b, p| b.union(p.bounds()));
-        let max_depth = options
-            .max_depth
-            .unwrap_or_else(|| (8.0 + 1.3 * (count.max(1) as f64).log2()).round() as usize)
-            .min(MAX_DEPTH);
+        let max_depth = options.max_depth.unwrap_or_else(|| (8.0 + 1.3 * (count.max(1) as f64).log2()).round() as usize).min(MAX_DEPTH);
         let mut built = if count == 0 {
             build::Built { nodes: Vec::new(), references: Vec::new() }
         } else {
             build::build(&primitives, bounds, options, max_depth)
         };
         let (block_leaves, blocks, block_slots) = match options.triangle_test {
-            TriangleTest::Watertight => {
-                make_blocks(&built.nodes, &mut built.references, &corners, options.block_leaves_from)
-            }
+            TriangleTest::Watertight => make_blocks(&built.nodes, &mut built.references, &corners, options.block_leaves_from),
             TriangleTest::Projection => (Vec::new(), Vec::new(), Vec::new()),
         };
         let projection = match options.triangle_test {
@@ -562,10 +557,7 @@ impl KdTree {
                 } else {
                     !self.primitive_box(slot).intersection(inside).is_empty()
                 };
-                assert!(
-                    !overlaps || set.contains(&c),
-                    "leaf {index} (cell {cell:?}) misses primitive slot {c} that overlaps it"
-                );
+                assert!(!overlaps || set.contains(&c), "leaf {index} (cell {cell:?}) misses primitive slot {c} that overlaps it");
             }
             return index + 1;
         }
@@ -717,9 +709,9 @@ impl Accelerator for KdTree {
                 })
                 .is_some()
             }
-            TriangleTest::Projection => self
-                .search::<true>(ray, None, |slot, r| triangle::intersect_projection(r, &self.projection[slot]))
-                .is_some(),
+            TriangleTest::Projection => {
+                self.search::<true>(ray, None, |slot, r| triangle::intersect_projection(r, &self.projection[slot])).is_some()
+            }
         }
     }
 

@@ -196,14 +196,7 @@ impl KdTree {
     /// (a block leaf's tests dwarf the call).
     #[cold]
     #[inline(never)]
-    fn block_leaf<const ANY: bool>(
-        &self,
-        offset: usize,
-        ray: &Ray,
-        k: &WatertightRay,
-        t_max: f32,
-        mut best: Option<Hit>,
-    ) -> BlockLeaf {
+    fn block_leaf<const ANY: bool>(&self, offset: usize, ray: &Ray, k: &WatertightRay, t_max: f32, mut best: Option<Hit>) -> BlockLeaf {
         let Ok(i) = self.block_leaves.binary_search_by_key(&(offset as u32), |l| l.offset) else {
             return BlockLeaf::None;
         };
