@@ -7,9 +7,9 @@
 
 use std::path::Path;
 
-use turboray::accel::conformance::random_rays;
+use turboray::testkit::conformance::random_rays;
 use turboray::accel::kdtree::{KdTree, KdTreeOptions};
-use turboray::accel::testscenes::{thin_crossing_triangles, thin_diagonal_triangles};
+use turboray::testkit::scenes::{thin_crossing_triangles, thin_diagonal_triangles};
 use turboray::accel::Accelerator;
 use turboray::geometry::Geometry;
 use turboray::math::Ray;

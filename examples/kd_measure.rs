@@ -1,10 +1,10 @@
 //! Measurements behind the kd-tree's defaults (single-threaded, wall clock):
 //! `cargo run --release --example kd_measure [build|speed|sweep|all|binning|to_leaves|constants|fingerprints [max triangles]]`.
 
-use turboray::accel::conformance;
+use turboray::testkit::conformance;
 use turboray::accel::kdtree::{KdTree, KdTreeOptions, SplitMethod, TriangleTest};
 use turboray::accel::list::ListAccelerator;
-use turboray::accel::testscenes as scenes;
+use turboray::testkit::scenes as scenes;
 use turboray::accel::Accelerator;
 use turboray::geometry::Geometry;
 use turboray::math::Ray;

@@ -15,9 +15,9 @@
 //! meet).
 
 use turboray::accel::backend::Backend;
-use turboray::accel::conformance::random_rays;
+use turboray::testkit::conformance::random_rays;
 use turboray::accel::kdtree::KdTreeOptions;
-use turboray::accel::testscenes::{thin_crossing_triangles, thin_diagonal_triangles};
+use turboray::testkit::scenes::{thin_crossing_triangles, thin_diagonal_triangles};
 use turboray::accel::{Accelerator, AcceleratorKind};
 use turboray::geometry::Geometry;
 use turboray::tools::timing::timed;

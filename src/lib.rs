@@ -21,4 +21,5 @@ pub mod math;
 pub mod render;
 pub mod sampling;
 pub mod scene;
+pub mod testkit;
 pub mod tools;

@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 
 use turboray::accel::backend::Backend;
-use turboray::accel::conformance::{compare_backends, random_rays};
+use turboray::testkit::conformance::{compare_backends, random_rays};
 use turboray::accel::kdtree::KdTreeOptions;
 use turboray::accel::AcceleratorKind;
 use turboray::render::render;

@@ -1,15 +1,15 @@
 //! Every accelerator against the list backend, over the conformance scenes and rays of
-//! `turboray::accel::conformance`. Adding a backend is one more `#[test]` calling
+//! `turboray::testkit::conformance`. Adding a backend is one more `#[test]` calling
 //! `run_suite`.
 
 use std::path::Path;
 use std::sync::OnceLock;
 
 use turboray::accel::backend::Backend;
-use turboray::accel::conformance::{self, ComparisonReport, RecordedAnswers, Tolerances};
+use turboray::testkit::conformance::{self, ComparisonReport, RecordedAnswers, Tolerances};
 use turboray::accel::kdtree::{KdTree, KdTreeOptions, SplitMethod, TriangleTest};
 use turboray::accel::list::ListAccelerator;
-use turboray::accel::testscenes as scenes;
+use turboray::testkit::scenes as scenes;
 use turboray::accel::{Accelerator, AcceleratorKind};
 use turboray::geometry::Geometry;
 use turboray::math::{Ray, Vec3};

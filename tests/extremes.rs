@@ -132,7 +132,7 @@ fn grazing_rays_along_a_surface_give_finite_pixels_and_agree_between_backends() 
     let rays = turboray::tools::camera_rays(&s, 1);
     for kind in turboray::accel::AcceleratorKind::ALL.into_iter().filter(|k| k.is_built() && *k != turboray::accel::AcceleratorKind::List) {
         let candidate = turboray::accel::backend::Backend::build(kind, &s.geometry, &options).unwrap();
-        let report = turboray::accel::conformance::compare_backends(&s.geometry, &reference, &candidate, &rays);
+        let report = turboray::testkit::conformance::compare_backends(&s.geometry, &reference, &candidate, &rays);
         assert!(report.is_clean(), "{kind}: {report}");
     }
 }

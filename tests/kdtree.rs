@@ -1,9 +1,9 @@
 //! kd-tree structure: invariants on every test scene, statistics, awkward input.
 
-use turboray::accel::conformance;
+use turboray::testkit::conformance;
 use turboray::accel::kdtree::{KdTree, KdTreeOptions, SplitMethod, TriangleTest};
 use turboray::accel::list::ListAccelerator;
-use turboray::accel::testscenes as scenes;
+use turboray::testkit::scenes as scenes;
 use turboray::accel::Accelerator;
 use turboray::geometry::{Geometry, Shape, Sphere};
 use turboray::math::{Ray, RigidTransform, Vec3};

@@ -1,10 +1,10 @@
 //! Watertightness: rays from inside closed meshes, aimed exactly at shared vertices and at
 //! points of shared edges, must never escape with the watertight triangle test.
 
-use turboray::accel::conformance;
+use turboray::testkit::conformance;
 use turboray::accel::kdtree::{KdTree, KdTreeOptions, SplitMethod, TriangleTest};
 use turboray::accel::list::ListAccelerator;
-use turboray::accel::testscenes::{self as scenes, TestRng};
+use turboray::testkit::scenes::{self as scenes, TestRng};
 use turboray::accel::Accelerator;
 use turboray::geometry::{Geometry, Mesh};
 use turboray::math::{Ray, Vec3};

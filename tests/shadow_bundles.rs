@@ -8,9 +8,9 @@
 use std::path::Path;
 
 use turboray::accel::backend::Backend;
-use turboray::accel::conformance::random_rays;
+use turboray::testkit::conformance::random_rays;
 use turboray::accel::kdtree::{KdTreeOptions, TriangleTest};
-use turboray::accel::testscenes::{self as scenes, TestRng};
+use turboray::testkit::scenes::{self as scenes, TestRng};
 use turboray::accel::{Accelerator, AcceleratorKind};
 use turboray::geometry::{Geometry, Shape, Sphere};
 use turboray::math::{Ray, RigidTransform, ShadowRayOrigins, Vec3};

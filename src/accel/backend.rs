@@ -3,7 +3,7 @@
 
 use crate::accel::kdtree::{KdTree, KdTreeOptions};
 use crate::accel::list::ListAccelerator;
-use crate::accel::motion::WithMotion;
+use crate::accel::with_motion::WithMotion;
 use crate::accel::{Accelerator, AcceleratorKind};
 use crate::geometry::{Geometry, Hit};
 use crate::math::{Ray, Vec3};

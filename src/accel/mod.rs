@@ -5,14 +5,12 @@
 //! can be compared ray by ray (see `turboray compare`).
 
 pub mod backend;
-pub mod conformance;
 #[cfg(any(feature = "embree", feature = "embree4"))]
 #[allow(unsafe_code)]
 pub mod embree;
 pub mod kdtree;
 pub mod list;
-pub mod motion;
-pub mod testscenes;
+pub mod with_motion;
 
 pub use crate::geometry::{Hit, PrimitiveId};
 use crate::math::{Ray, Vec3};

@@ -4,7 +4,7 @@ use std::time::Instant;
 
 use crate::accel::backend::Backend;
 use crate::accel::kdtree::{KdTreeOptions, KdTreeStats};
-use crate::accel::testscenes::TestRng;
+use crate::testkit::scenes::TestRng;
 use crate::accel::{Accelerator, AcceleratorKind};
 use crate::math::Ray;
 use crate::scene::Scene;

@@ -23,7 +23,7 @@
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 
-use crate::accel::testscenes::TestRng;
+use crate::testkit::scenes::TestRng;
 use crate::accel::Accelerator;
 use crate::geometry::{Geometry, Hit, PrimitiveId, Shape};
 use crate::math::{Aabb, Ray};
