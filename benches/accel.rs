@@ -10,13 +10,13 @@ use std::path::Path;
 use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use turboray::testkit::conformance;
 use turboray::accel::kdtree::{KdTree, KdTreeOptions, SplitMethod, TriangleTest};
 use turboray::accel::list::ListAccelerator;
-use turboray::testkit::scenes as scenes;
 use turboray::accel::Accelerator;
 use turboray::geometry::Geometry;
 use turboray::math::Ray;
+use turboray::testkit::conformance;
+use turboray::testkit::scenes;
 
 /// One backend under test.
 struct Backend {

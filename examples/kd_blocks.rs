@@ -7,13 +7,13 @@
 
 use std::path::Path;
 
-use turboray::testkit::conformance::random_rays;
 use turboray::accel::kdtree::{KdTree, KdTreeOptions};
-use turboray::testkit::scenes::{thin_crossing_triangles, thin_diagonal_triangles};
 use turboray::accel::Accelerator;
 use turboray::geometry::Geometry;
 use turboray::math::Ray;
 use turboray::scene::Scene;
+use turboray::testkit::conformance::random_rays;
+use turboray::testkit::scenes::{thin_crossing_triangles, thin_diagonal_triangles};
 use turboray::tools::timing::timed;
 use turboray::tools::{bench, camera_rays, shadow_rays};
 

@@ -4,7 +4,7 @@
 //! `KD_BINNED_TO_LEAVES=1` [`KdTreeOptions::binned_to_leaves`].
 
 use turboray::accel::kdtree::{KdTree, KdTreeOptions};
-use turboray::testkit::scenes as scenes;
+use turboray::testkit::scenes;
 
 fn main() {
     let mut args = std::env::args().skip(1);

@@ -1,13 +1,13 @@
 //! Measurements behind the kd-tree's defaults (single-threaded, wall clock):
 //! `cargo run --release --example kd_measure [build|speed|sweep|all|binning|to_leaves|constants|fingerprints [max triangles]]`.
 
-use turboray::testkit::conformance;
 use turboray::accel::kdtree::{KdTree, KdTreeOptions, SplitMethod, TriangleTest};
 use turboray::accel::list::ListAccelerator;
-use turboray::testkit::scenes as scenes;
 use turboray::accel::Accelerator;
 use turboray::geometry::Geometry;
 use turboray::math::Ray;
+use turboray::testkit::conformance;
+use turboray::testkit::scenes;
 use turboray::tools::timing::timed;
 
 /// CPU seconds per pass over `rays` (passes repeated until 0.5 s of CPU time) and hits.

@@ -2,7 +2,7 @@
 //! `cargo run --release --example kd_stats [traversal_cost] [empty_bonus] [min_leaf]`.
 
 use turboray::accel::kdtree::{KdTree, KdTreeOptions};
-use turboray::testkit::scenes as scenes;
+use turboray::testkit::scenes;
 
 fn main() {
     let a: Vec<f32> = std::env::args().skip(1).filter_map(|x| x.parse().ok()).collect();

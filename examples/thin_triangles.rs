@@ -15,11 +15,11 @@
 //! meet).
 
 use turboray::accel::backend::Backend;
-use turboray::testkit::conformance::random_rays;
 use turboray::accel::kdtree::KdTreeOptions;
-use turboray::testkit::scenes::{thin_crossing_triangles, thin_diagonal_triangles};
 use turboray::accel::{Accelerator, AcceleratorKind};
 use turboray::geometry::Geometry;
+use turboray::testkit::conformance::random_rays;
+use turboray::testkit::scenes::{thin_crossing_triangles, thin_diagonal_triangles};
 use turboray::tools::timing::timed;
 
 /// Makes a scene of `count` triangles from a seed.

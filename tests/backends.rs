@@ -3,11 +3,11 @@
 use std::path::{Path, PathBuf};
 
 use turboray::accel::backend::Backend;
-use turboray::testkit::conformance::{compare_backends, random_rays};
 use turboray::accel::kdtree::KdTreeOptions;
 use turboray::accel::AcceleratorKind;
 use turboray::render::render;
 use turboray::scene::Scene;
+use turboray::testkit::conformance::{compare_backends, random_rays};
 
 fn scene(name: &str) -> Scene {
     Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes").join(name)).unwrap()

@@ -6,13 +6,13 @@ use std::path::Path;
 use std::sync::OnceLock;
 
 use turboray::accel::backend::Backend;
-use turboray::testkit::conformance::{self, ComparisonReport, RecordedAnswers, Tolerances};
 use turboray::accel::kdtree::{KdTree, KdTreeOptions, SplitMethod, TriangleTest};
 use turboray::accel::list::ListAccelerator;
-use turboray::testkit::scenes as scenes;
 use turboray::accel::{Accelerator, AcceleratorKind};
 use turboray::geometry::Geometry;
 use turboray::math::{Ray, Vec3};
+use turboray::testkit::conformance::{self, ComparisonReport, RecordedAnswers, Tolerances};
+use turboray::testkit::scenes;
 
 /// A scene with its rays and the list backend's answers, computed once for all backends.
 struct Case {

@@ -1,12 +1,12 @@
 //! kd-tree structure: invariants on every test scene, statistics, awkward input.
 
-use turboray::testkit::conformance;
 use turboray::accel::kdtree::{KdTree, KdTreeOptions, SplitMethod, TriangleTest};
 use turboray::accel::list::ListAccelerator;
-use turboray::testkit::scenes as scenes;
 use turboray::accel::Accelerator;
 use turboray::geometry::{Geometry, Shape, Sphere};
 use turboray::math::{Ray, RigidTransform, Vec3};
+use turboray::testkit::conformance;
+use turboray::testkit::scenes;
 
 fn all_scenes() -> Vec<(&'static str, Geometry)> {
     vec![

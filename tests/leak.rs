@@ -1,13 +1,13 @@
 //! Watertightness: rays from inside closed meshes, aimed exactly at shared vertices and at
 //! points of shared edges, must never escape with the watertight triangle test.
 
-use turboray::testkit::conformance;
 use turboray::accel::kdtree::{KdTree, KdTreeOptions, SplitMethod, TriangleTest};
 use turboray::accel::list::ListAccelerator;
-use turboray::testkit::scenes::{self as scenes, TestRng};
 use turboray::accel::Accelerator;
 use turboray::geometry::{Geometry, Mesh};
 use turboray::math::{Ray, Vec3};
+use turboray::testkit::conformance;
+use turboray::testkit::scenes::{self as scenes, TestRng};
 
 /// Closed meshes and points strictly inside each.
 fn closed_meshes() -> Vec<(&'static str, Geometry, Vec<Vec3>)> {

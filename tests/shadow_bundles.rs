@@ -8,12 +8,12 @@
 use std::path::Path;
 
 use turboray::accel::backend::Backend;
-use turboray::testkit::conformance::random_rays;
 use turboray::accel::kdtree::{KdTreeOptions, TriangleTest};
-use turboray::testkit::scenes::{self as scenes, TestRng};
 use turboray::accel::{Accelerator, AcceleratorKind};
 use turboray::geometry::{Geometry, Shape, Sphere};
 use turboray::math::{Ray, RigidTransform, ShadowRayOrigins, Vec3};
+use turboray::testkit::conformance::random_rays;
+use turboray::testkit::scenes::{self as scenes, TestRng};
 
 /// A floor of two big triangles at height `y` with spheres on it, as in the POV-Ray scene.
 fn floor_and_spheres(y: f32) -> Geometry {

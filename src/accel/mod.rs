@@ -83,6 +83,18 @@ impl AcceleratorKind {
         }
     }
 
+    /// Every backend's name, in [`AcceleratorKind::ALL`]'s order, as a sentence's list:
+    /// `"list, kdtree, kdtree-binned, embree or embree-native"` (for messages and help).
+    #[must_use]
+    pub fn names_sentence() -> String {
+        let names: Vec<&str> = Self::ALL.iter().map(|k| k.name()).collect();
+        match names.split_last() {
+            Some((last, [])) => (*last).to_owned(),
+            Some((last, rest)) => format!("{} or {last}", rest.join(", ")),
+            None => String::new(),
+        }
+    }
+
     /// Parses a command-line / scene-file name.
     #[must_use]
     pub fn from_name(name: &str) -> Option<Self> {
@@ -103,5 +115,18 @@ impl AcceleratorKind {
 impl std::fmt::Display for AcceleratorKind {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(self.name())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::AcceleratorKind;
+
+    #[test]
+    fn names_round_trip_and_the_sentence_lists_every_backend() {
+        for kind in AcceleratorKind::ALL {
+            assert_eq!(AcceleratorKind::from_name(kind.name()), Some(kind));
+        }
+        assert_eq!(AcceleratorKind::names_sentence(), "list, kdtree, kdtree-binned, embree or embree-native");
     }
 }

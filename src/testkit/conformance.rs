@@ -23,10 +23,10 @@
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 
-use crate::testkit::scenes::TestRng;
 use crate::accel::Accelerator;
 use crate::geometry::{Geometry, Hit, PrimitiveId, Shape};
 use crate::math::{Aabb, Ray};
+use crate::testkit::scenes::TestRng;
 
 /// How close counts as "the same" and as "on an edge".
 #[derive(Clone, Copy, Debug, PartialEq)]

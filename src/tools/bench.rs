@@ -4,10 +4,10 @@ use std::time::Instant;
 
 use crate::accel::backend::Backend;
 use crate::accel::kdtree::{KdTreeOptions, KdTreeStats};
-use crate::testkit::scenes::TestRng;
 use crate::accel::{Accelerator, AcceleratorKind};
 use crate::math::Ray;
 use crate::scene::Scene;
+use crate::testkit::scenes::TestRng;
 
 /// Rays per second of one backend on one ray set.
 #[derive(Clone, Copy, Debug, Default)]

@@ -1,10 +1,10 @@
 //! `turboray compare`: the same rays through several backends, every difference classified.
 
 use crate::accel::backend::Backend;
-use crate::testkit::conformance::{compare_with_recorded, random_rays, record, ComparisonReport, Tolerances};
 use crate::accel::kdtree::KdTreeOptions;
 use crate::accel::AcceleratorKind;
 use crate::scene::Scene;
+use crate::testkit::conformance::{compare_with_recorded, random_rays, record, ComparisonReport, Tolerances};
 
 /// One candidate's comparison with the reference backend.
 #[derive(Clone, Debug)]
