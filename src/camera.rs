@@ -1,9 +1,28 @@
-//! The pinhole camera of the RAY format: horizontal field of view on 36 mm film.
+//! The camera of the RAY format: pinhole or thin lens, horizontal field of view on 36 mm film.
 
 use glam::Vec3;
 
 use crate::math::Ray;
 use crate::scene::format::CameraDescription;
+
+/// Half the width of the film, millimetres: the format's lens is a lens on 36 mm film, so a
+/// horizontal field of view `fov` and a focal length `focal` (mm) are related by
+/// `focal = FILM_HALF_WIDTH_MM / tan(fov / 2)` ([`focal_from_fov`], [`fov_from_focal`]).
+pub const FILM_HALF_WIDTH_MM: f32 = 18.0;
+
+/// The focal length (mm) that frames a horizontal field of view of `fov` degrees on the film;
+/// `fov` in (0, 180) gives a focal length in (0, ∞).
+#[must_use]
+pub fn focal_from_fov(fov: f32) -> f32 {
+    FILM_HALF_WIDTH_MM / (fov.to_radians() / 2.0).tan()
+}
+
+/// The horizontal field of view (degrees) of a lens of focal length `focal` mm on the film;
+/// `focal` > 0 gives a field of view in (0, 180).
+#[must_use]
+pub fn fov_from_focal(focal: f32) -> f32 {
+    2.0 * (FILM_HALF_WIDTH_MM / focal).atan().to_degrees()
+}
 
 /// Maps film positions (in pixels, (0, 0) the top-left corner of the image) to primary rays.
 #[derive(Clone, Copy, Debug)]

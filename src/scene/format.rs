@@ -8,6 +8,7 @@ use glam::{Vec2, Vec3};
 
 use super::xml::{self, XmlAttribute, XmlElement};
 use crate::accel::AcceleratorKind;
+use crate::camera::{focal_from_fov, fov_from_focal};
 use crate::error::{SceneError, SourceMap};
 use crate::math::RigidTransform;
 
@@ -24,12 +25,17 @@ pub struct SceneDescription {
     pub source: SourceMap,
     /// Directory that relative `file=` paths start from.
     pub directory: PathBuf,
-    /// Metres per scene unit (default 0.01: one unit is 1 cm).
+    /// Metres per scene unit ([`SceneDescription::DEFAULT_UNIT`] when the file does not say).
     pub unit: f32,
     pub materials: Vec<MaterialDescription>,
     pub objects: Vec<ObjectDescription>,
     pub lights: Vec<LightDescription>,
     pub render: RenderDescription,
+}
+
+impl SceneDescription {
+    /// Metres per scene unit when `<TurboRAY>` has no `unit`: one unit is 1 cm.
+    pub const DEFAULT_UNIT: f32 = 0.01;
 }
 
 /// A reflected or transmitted part of a material.
@@ -44,6 +50,14 @@ pub struct BundleDescription {
     pub highlight: f32,
     /// Byte offset of the element (of the material when absent).
     pub offset: usize,
+}
+
+/// No bundle: black, one exact ray, no spread, no highlight (what an absent `<Reflection>` or
+/// `<Refraction>` describes, and the default of each attribute of a present one).
+impl Default for BundleDescription {
+    fn default() -> Self {
+        Self { color: Vec3::ZERO, samples: 1, dispersion: 0.0, highlight: 0.0, offset: 0 }
+    }
 }
 
 /// A material: Phong terms, mirror and transmitted parts, and an optional texture.
@@ -62,6 +76,25 @@ pub struct MaterialDescription {
     pub texture: Option<TextureDescription>,
 }
 
+/// A `<Material>` without children: black, exponent 32, no bundles, index 1, no texture (the
+/// default of every element and attribute of a material; the name and offset are the file's).
+impl Default for MaterialDescription {
+    fn default() -> Self {
+        Self {
+            name: String::new(),
+            offset: 0,
+            ambient: Vec3::ZERO,
+            diffuse: None,
+            specular: Vec3::ZERO,
+            exponent: 32.0,
+            reflection: BundleDescription::default(),
+            refraction: BundleDescription::default(),
+            index: 1.0,
+            texture: None,
+        }
+    }
+}
+
 /// A material's texture.
 #[derive(Debug, Clone, PartialEq)]
 pub enum TextureDescription {
@@ -69,6 +102,11 @@ pub enum TextureDescription {
     Checker { scale: f32, colors: [Vec3; 2] },
     /// An image sampled at the surface's texture coordinates.
     Bitmap { file: PathBuf, offset: usize },
+}
+
+impl TextureDescription {
+    /// The cell edge of a `<Checker>` without `scale`.
+    pub const DEFAULT_CHECKER_SCALE: f32 = 1.0;
 }
 
 /// A vertex of a `Triangle` or `RectangleLight`.
@@ -128,6 +166,11 @@ pub enum LightShape {
     },
 }
 
+impl LightShape {
+    /// Shadow rays of a `<SphereLight>` or `<RectangleLight>` without `samples`.
+    pub const DEFAULT_SAMPLES: u32 = 16;
+}
+
 /// A light source.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LightDescription {
@@ -145,22 +188,18 @@ pub struct CameraDescription {
     pub up: Vec3,
     /// Horizontal field of view, degrees.
     pub fov: f32,
-    /// Focal length in millimetres (36 mm film).
+    /// Focal length in millimetres (36 mm film: [`crate::camera::FILM_HALF_WIDTH_MM`]).
     pub focal: f32,
     pub offset: usize,
 }
 
+/// The camera of a file without `<Camera>`: at (0, 0, 10) looking at the origin, up +y, a
+/// field of view of 50° and the focal length that frames it; each element and attribute of a
+/// `<Camera>` defaults to this camera's value.
 impl Default for CameraDescription {
     fn default() -> Self {
         let fov = 50.0f32;
-        Self {
-            position: Vec3::new(0.0, 0.0, 10.0),
-            look_at: Vec3::ZERO,
-            up: Vec3::Y,
-            fov,
-            focal: 18.0 / (fov.to_radians() / 2.0).tan(),
-            offset: 0,
-        }
+        Self { position: Vec3::new(0.0, 0.0, 10.0), look_at: Vec3::ZERO, up: Vec3::Y, fov, focal: focal_from_fov(fov), offset: 0 }
     }
 }
 
@@ -173,6 +212,13 @@ pub struct DepthOfFieldDescription {
     pub offset: usize,
 }
 
+impl DepthOfFieldDescription {
+    /// Lens rays per primary ray (nested mode) of a `<DepthOfField>` without `samples`.
+    pub const DEFAULT_SAMPLES: u32 = 16;
+    /// The f-number of a `<DepthOfField>` without `fnumber`.
+    pub const DEFAULT_FNUMBER: f32 = 11.0;
+}
+
 /// `<SoftShadows>`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SoftShadowsDescription {
@@ -182,12 +228,26 @@ pub struct SoftShadowsDescription {
     pub offset: usize,
 }
 
+/// `<SoftShadows/>`: 16 shadow rays, squares of edge 1, no prediction.
+impl Default for SoftShadowsDescription {
+    fn default() -> Self {
+        Self { samples: 16, size: 1.0, probes: 0.0, offset: 0 }
+    }
+}
+
 /// `<BlurryReflection>`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BlurryReflectionDescription {
     pub samples: u32,
     pub dispersion: f32,
     pub offset: usize,
+}
+
+/// `<BlurryReflection/>`: 9 rays over a square of edge 0.1.
+impl Default for BlurryReflectionDescription {
+    fn default() -> Self {
+        Self { samples: 9, dispersion: 0.1, offset: 0 }
+    }
 }
 
 /// `<MotionBlur>`.
@@ -199,6 +259,13 @@ pub struct MotionBlurDescription {
     pub ramp: f32,
     pub mask: bool,
     pub offset: usize,
+}
+
+/// `<MotionBlur/>`: 16 time rays, a shutter open for no time from 0, ramps of 0.1, no mask.
+impl Default for MotionBlurDescription {
+    fn default() -> Self {
+        Self { samples: 16, open: 0.0, time: 0.0, ramp: 0.1, mask: false, offset: 0 }
+    }
 }
 
 /// `<Render>` and its children.
@@ -225,6 +292,14 @@ pub struct RenderDescription {
     pub offset: usize,
 }
 
+impl RenderDescription {
+    /// The backend of an `<Accelerator>` without `type`.
+    pub const DEFAULT_ACCELERATOR: AcceleratorKind = AcceleratorKind::KdTree;
+}
+
+/// The settings of a file without `<Render>`: 640 × 480, one ray through each pixel's centre,
+/// depth 5, seed 0, the default camera, black background, no effects, no `<Accelerator>`;
+/// each attribute of a `<Render>` defaults to these values.
 impl Default for RenderDescription {
     fn default() -> Self {
         Self {
@@ -350,6 +425,33 @@ impl Parser<'_> {
         Self::attribute(e, name).map_or_else(|| value.to_string(), |a| a.value.clone())
     }
 
+    /// Where a message about attribute `name` of `e` points: at the attribute's name, or at
+    /// the element's `<` when the attribute is absent.
+    fn location(e: &XmlElement, name: &str) -> usize {
+        Self::attribute(e, name).map_or(e.offset, |a| a.offset)
+    }
+
+    /// `value` (attribute `name` of `e`, or its default when absent) if `acceptable`; otherwise
+    /// the error `<E> name="VALUE AS WRITTEN": expected` at [`Self::location`]. Every value
+    /// outside its range is explained this way.
+    fn accept(&self, e: &XmlElement, name: &str, value: f32, acceptable: bool, expected: &str) -> Result<f32, SceneError> {
+        if acceptable {
+            return Ok(value);
+        }
+        Err(self.err(Self::location(e, name), format!("<{}> {name}=\"{}\": {expected}", e.name, Self::shown(e, name, value))))
+    }
+
+    /// The error `<E> name="VALUE": problem` about the attribute `a` of `e` as written, at its
+    /// name.
+    fn invalid(&self, e: &XmlElement, a: &XmlAttribute, problem: &str) -> SceneError {
+        self.err(a.offset, format!("<{}> {}=\"{}\": {problem}", e.name, a.name, a.value))
+    }
+
+    /// The error for a required attribute `name` that `e` lacks, at the element.
+    fn missing(&self, e: &XmlElement, name: &str) -> SceneError {
+        self.err(e.offset, format!("<{}> needs the attribute \"{name}\"", e.name))
+    }
+
     fn float(&self, e: &XmlElement, name: &str, default: f32) -> Result<f32, SceneError> {
         match Self::attribute(e, name) {
             None => Ok(default),
@@ -357,37 +459,41 @@ impl Parser<'_> {
         }
     }
 
-    /// A finite number (never NaN: the range checks below compare with plain `<=`).
+    /// Attribute `name` of `e` (`default` when absent) if `acceptable`, else the error of
+    /// [`Self::accept`].
+    fn float_where(
+        &self,
+        e: &XmlElement,
+        name: &str,
+        default: f32,
+        acceptable: impl Fn(f32) -> bool,
+        expected: &str,
+    ) -> Result<f32, SceneError> {
+        let value = self.float(e, name, default)?;
+        self.accept(e, name, value, acceptable(value), expected)
+    }
+
+    /// A finite number (never NaN: the range checks compare with plain `<`, `<=`).
     fn parse_float(&self, e: &XmlElement, a: &XmlAttribute) -> Result<f32, SceneError> {
         let v = a.value.trim();
         let parsed: Result<f64, _> = v.parse();
         match parsed {
             Ok(x) if x.is_finite() && (x as f32).is_finite() => Ok(x as f32),
-            Ok(x) if x.is_finite() => {
-                Err(self.err(a.offset, format!("<{}> {}=\"{}\": the number is too large (at most about ±3.4e38)", e.name, a.name, a.value)))
-            }
-            Ok(_) => Err(self.err(
-                a.offset,
-                format!("<{}> {}=\"{}\": expected a finite number (NaN and infinities are not allowed)", e.name, a.name, a.value),
-            )),
-            Err(_) => Err(self.err(a.offset, format!("<{}> {}=\"{}\": expected a number", e.name, a.name, a.value))),
+            Ok(x) if x.is_finite() => Err(self.invalid(e, a, "the number is too large (at most about ±3.4e38)")),
+            Ok(_) => Err(self.invalid(e, a, "expected a finite number (NaN and infinities are not allowed)")),
+            Err(_) => Err(self.invalid(e, a, "expected a number")),
         }
     }
 
     fn required_float(&self, e: &XmlElement, name: &str) -> Result<f32, SceneError> {
         match Self::attribute(e, name) {
-            None => Err(self.err(e.offset, format!("<{}> needs the attribute \"{name}\"", e.name))),
+            None => Err(self.missing(e, name)),
             Some(a) => self.parse_float(e, a),
         }
     }
 
     fn non_negative(&self, e: &XmlElement, name: &str, default: f32) -> Result<f32, SceneError> {
-        let v = self.float(e, name, default)?;
-        if v < 0.0 {
-            let a = Self::attribute(e, name).map_or(e.offset, |a| a.offset);
-            return Err(self.err(a, format!("<{}> {name}=\"{}\": expected a number ≥ 0", e.name, Self::shown(e, name, v))));
-        }
-        Ok(v)
+        self.float_where(e, name, default, |v| v >= 0.0, "expected a number ≥ 0")
     }
 
     fn integer(&self, e: &XmlElement, name: &str, default: u64, max: u64) -> Result<u64, SceneError> {
@@ -395,13 +501,13 @@ impl Parser<'_> {
         let v = a.value.trim();
         match v.parse::<u64>() {
             Ok(x) if x <= max => Ok(x),
-            Ok(_) => Err(self.err(a.offset, format!("<{}> {name}=\"{}\": expected an integer at most {max}", e.name, a.value))),
+            Ok(_) => Err(self.invalid(e, a, &format!("expected an integer at most {max}"))),
             Err(error) if *error.kind() == std::num::IntErrorKind::PosOverflow => {
-                Err(self.err(a.offset, format!("<{}> {name}=\"{}\": expected an integer at most {max}", e.name, a.value)))
+                Err(self.invalid(e, a, &format!("expected an integer at most {max}")))
             }
             Err(_) => {
                 let what = if v.starts_with('-') { "expected a non-negative integer" } else { "expected an integer" };
-                Err(self.err(a.offset, format!("<{}> {name}=\"{}\": {what}", e.name, a.value)))
+                Err(self.invalid(e, a, what))
             }
         }
     }
@@ -409,10 +515,9 @@ impl Parser<'_> {
     /// `width` or `height` of `<Render>`: 1 to [`MAX_IMAGE_SIDE`] pixels.
     fn image_side(&self, e: &XmlElement, name: &str, default: u32) -> Result<u32, SceneError> {
         let Some(a) = Self::attribute(e, name) else { return Ok(default) };
-        let written = &a.value;
-        let too_large = || self.err(a.offset, format!("<Render> {name}=\"{written}\": at most {MAX_IMAGE_SIDE} pixels per side"));
-        match written.trim().parse::<u64>() {
-            Ok(0) => Err(self.err(a.offset, format!("<Render> {name}=\"{written}\": the image needs at least one pixel"))),
+        let too_large = || self.invalid(e, a, &format!("at most {MAX_IMAGE_SIDE} pixels per side"));
+        match a.value.trim().parse::<u64>() {
+            Ok(0) => Err(self.invalid(e, a, "the image needs at least one pixel")),
             Ok(x) if x > u64::from(MAX_IMAGE_SIDE) => Err(too_large()),
             Ok(x) => Ok(x as u32),
             Err(error) if *error.kind() == std::num::IntErrorKind::PosOverflow => Err(too_large()),
@@ -425,13 +530,13 @@ impl Parser<'_> {
         Ok(self.integer(e, name, u64::from(default), u64::from(u32::MAX))? as u32)
     }
 
-    fn flag(&self, e: &XmlElement, name: &str) -> Result<bool, SceneError> {
+    fn flag(&self, e: &XmlElement, name: &str, default: bool) -> Result<bool, SceneError> {
         match Self::attribute(e, name) {
-            None => Ok(false),
+            None => Ok(default),
             Some(a) => match a.value.trim() {
                 "0" => Ok(false),
                 "1" => Ok(true),
-                _ => Err(self.err(a.offset, format!("<{}> {name}=\"{}\": expected 0 or 1", e.name, a.value))),
+                _ => Err(self.invalid(e, a, "expected 0 or 1")),
             },
         }
     }
@@ -440,13 +545,19 @@ impl Parser<'_> {
         match Self::attribute(e, name) {
             Some(a) if !a.value.trim().is_empty() => Ok(a),
             Some(a) => Err(self.err(a.offset, format!("<{}> {name}=\"\": expected a non-empty value", e.name))),
-            None => Err(self.err(e.offset, format!("<{}> needs the attribute \"{name}\"", e.name))),
+            None => Err(self.missing(e, name)),
         }
     }
 
     fn color(&self, e: &XmlElement) -> Result<Vec3, SceneError> {
         self.attributes(e, COLOR)?;
         self.children(e, &[])?;
+        self.rgb(e)
+    }
+
+    /// The `r g b` attributes of `e`, each 0 when absent (the caller checks the other
+    /// attributes).
+    fn rgb(&self, e: &XmlElement) -> Result<Vec3, SceneError> {
         Ok(Vec3::new(self.float(e, "r", 0.0)?, self.float(e, "g", 0.0)?, self.float(e, "b", 0.0)?))
     }
 
@@ -461,12 +572,8 @@ impl Parser<'_> {
             return Err(self.err(root.offset, format!("the root element is <{}>; expected <TurboRAY>", root.name)));
         }
         self.attributes(root, &["unit"])?;
-        let unit = self.float(root, "unit", 0.01)?;
-        if unit <= 0.0 {
-            let at = Self::attribute(root, "unit").map_or(root.offset, |a| a.offset);
-            let written = Self::shown(root, "unit", unit);
-            return Err(self.err(at, format!("<TurboRAY> unit=\"{written}\": expected metres per scene unit, a number > 0")));
-        }
+        let unit =
+            self.float_where(root, "unit", SceneDescription::DEFAULT_UNIT, |u| u > 0.0, "expected metres per scene unit, a number > 0")?;
         self.children(root, &["Materials", "Scene", "Render"])?;
         let mut materials = Vec::new();
         if let Some(m) = self.single(root, "Materials")? {
@@ -518,30 +625,29 @@ impl Parser<'_> {
         for n in allowed {
             self.single(e, n)?;
         }
-        let ambient = self.single(e, "Ambient")?.map(|c| self.color(c)).transpose()?.unwrap_or(Vec3::ZERO);
+        let defaults = MaterialDescription::default();
+        let ambient = self.single(e, "Ambient")?.map(|c| self.color(c)).transpose()?.unwrap_or(defaults.ambient);
         let diffuse = self.single(e, "Diffuse")?.map(|c| self.color(c)).transpose()?;
         let (specular, exponent) = match self.single(e, "Specular")? {
             Some(s) => {
                 self.attributes(s, &["r", "g", "b", "exponent"])?;
                 self.children(s, &[])?;
-                let color = Vec3::new(self.float(s, "r", 0.0)?, self.float(s, "g", 0.0)?, self.float(s, "b", 0.0)?);
-                (color, self.non_negative(s, "exponent", 32.0)?)
+                (self.rgb(s)?, self.non_negative(s, "exponent", defaults.exponent)?)
             }
-            None => (Vec3::ZERO, 32.0),
+            None => (defaults.specular, defaults.exponent),
         };
         let bundle = |el: Option<&XmlElement>, extra: &[&str]| -> Result<BundleDescription, SceneError> {
-            let Some(b) = el else {
-                return Ok(BundleDescription { color: Vec3::ZERO, samples: 1, dispersion: 0.0, highlight: 0.0, offset: e.offset });
-            };
+            let absent = BundleDescription { offset: e.offset, ..BundleDescription::default() };
+            let Some(b) = el else { return Ok(absent) };
             let mut allowed = vec!["r", "g", "b", "samples", "dispersion", "highlight"];
             allowed.extend_from_slice(extra);
             self.attributes(b, &allowed)?;
             self.children(b, &[])?;
             Ok(BundleDescription {
-                color: Vec3::new(self.float(b, "r", 0.0)?, self.float(b, "g", 0.0)?, self.float(b, "b", 0.0)?),
-                samples: self.count(b, "samples", 1)?,
-                dispersion: self.non_negative(b, "dispersion", 0.0)?,
-                highlight: self.non_negative(b, "highlight", 0.0)?,
+                color: self.rgb(b)?,
+                samples: self.count(b, "samples", absent.samples)?,
+                dispersion: self.non_negative(b, "dispersion", absent.dispersion)?,
+                highlight: self.non_negative(b, "highlight", absent.highlight)?,
                 offset: b.offset,
             })
         };
@@ -549,16 +655,8 @@ impl Parser<'_> {
         let refraction_element = self.single(e, "Refraction")?;
         let refraction = bundle(refraction_element, &["index"])?;
         let index = match refraction_element {
-            Some(r) => {
-                let index = self.float(r, "index", 1.0)?;
-                if index <= 0.0 {
-                    let at = Self::attribute(r, "index").map_or(r.offset, |a| a.offset);
-                    let written = Self::shown(r, "index", index);
-                    return Err(self.err(at, format!("<Refraction> index=\"{written}\": expected an index of refraction > 0")));
-                }
-                index
-            }
-            None => 1.0,
+            Some(r) => self.float_where(r, "index", defaults.index, |i| i > 0.0, "expected an index of refraction > 0")?,
+            None => defaults.index,
         };
         let checker = self.single(e, "Checker")?;
         let bitmap = self.single(e, "Bitmap")?;
@@ -568,12 +666,7 @@ impl Parser<'_> {
         let texture = if let Some(c) = checker {
             self.attributes(c, &["scale"])?;
             let colors = self.children(c, &["Color"])?;
-            let scale = self.float(c, "scale", 1.0)?;
-            if scale <= 0.0 {
-                let at = Self::attribute(c, "scale").map_or(c.offset, |a| a.offset);
-                let written = Self::shown(c, "scale", scale);
-                return Err(self.err(at, format!("<Checker> scale=\"{written}\": expected a cell edge > 0")));
-            }
+            let scale = self.float_where(c, "scale", TextureDescription::DEFAULT_CHECKER_SCALE, |x| x > 0.0, "expected a cell edge > 0")?;
             if colors.len() != 2 {
                 return Err(self.err(c.offset, format!("<Checker> needs exactly 2 <Color> elements, found {}", colors.len())));
             }
@@ -619,9 +712,8 @@ impl Parser<'_> {
             let start = self.float(m, "start", 0.0)?;
             let end = self.float(m, "end", 0.0)?;
             if end < start {
-                let at = Self::attribute(m, "end").map_or(m.offset, |a| a.offset);
                 let (end, start) = (Self::shown(m, "end", end), Self::shown(m, "start", start));
-                return Err(self.err(at, format!("<Motion> end=\"{end}\" is before start=\"{start}\"")));
+                return Err(self.err(Self::location(m, "end"), format!("<Motion> end=\"{end}\" is before start=\"{start}\"")));
             }
             let mut keys = Vec::new();
             for key in self.children(m, &["Key"])? {
@@ -703,11 +795,7 @@ impl Parser<'_> {
                 allowed.push("Motion");
                 self.children(e, &allowed)?;
                 let radius = self.required_float(e, "radius")?;
-                if radius < 0.0 {
-                    let at = Self::attribute(e, "radius").map_or(e.offset, |a| a.offset);
-                    let written = Self::shown(e, "radius", radius);
-                    return Err(self.err(at, format!("<Sphere> radius=\"{written}\": expected a radius ≥ 0")));
-                }
+                let radius = self.accept(e, "radius", radius, radius >= 0.0, "expected a radius ≥ 0")?;
                 (ShapeDescription::Sphere { radius }, self.placement(e)?)
             }
             _ => {
@@ -744,12 +832,8 @@ impl Parser<'_> {
                 self.attributes(e, &["radius", "samples"])?;
                 self.children(e, &movable)?;
                 let radius = self.required_float(e, "radius")?;
-                if radius < 0.0 {
-                    let at = Self::attribute(e, "radius").map_or(e.offset, |a| a.offset);
-                    let written = Self::shown(e, "radius", radius);
-                    return Err(self.err(at, format!("<SphereLight> radius=\"{written}\": expected a radius ≥ 0")));
-                }
-                (LightShape::Sphere { radius, samples: self.count(e, "samples", 16)? }, self.placement(e)?)
+                let radius = self.accept(e, "radius", radius, radius >= 0.0, "expected a radius ≥ 0")?;
+                (LightShape::Sphere { radius, samples: self.count(e, "samples", LightShape::DEFAULT_SAMPLES)? }, self.placement(e)?)
             }
             _ => {
                 self.attributes(e, &["samples"])?;
@@ -780,7 +864,10 @@ impl Parser<'_> {
                         ),
                     ));
                 }
-                (LightShape::Rectangle { samples: self.count(e, "samples", 16)?, corners }, Placement::Static(RigidTransform::IDENTITY))
+                (
+                    LightShape::Rectangle { samples: self.count(e, "samples", LightShape::DEFAULT_SAMPLES)?, corners },
+                    Placement::Static(RigidTransform::IDENTITY),
+                )
             }
         };
         let color = match self.single(e, "Color")? {
@@ -798,8 +885,8 @@ impl Parser<'_> {
             self.single(e, n)?;
         }
         let mut r = RenderDescription { offset: e.offset, ..RenderDescription::default() };
-        r.width = self.image_side(e, "width", 640)?;
-        r.height = self.image_side(e, "height", 480)?;
+        r.width = self.image_side(e, "width", r.width)?;
+        r.height = self.image_side(e, "height", r.height)?;
         if u64::from(r.width) * u64::from(r.height) > MAX_IMAGE_PIXELS {
             return Err(self.err(
                 e.offset,
@@ -811,14 +898,14 @@ impl Parser<'_> {
                 ),
             ));
         }
-        r.antialiasing = self.flag(e, "aa")?;
-        r.raytrace5d = self.flag(e, "raytrace5d")?;
-        r.raytrace5d_offset = Self::attribute(e, "raytrace5d").map_or(e.offset, |a| a.offset);
-        r.samples = self.count(e, "samples", 16)?;
-        r.threads = self.count(e, "threads", 0)?;
-        r.depth = self.count(e, "depth", 5)?;
-        r.jitter = self.flag(e, "jitter")?;
-        r.seed = self.integer(e, "seed", 0, u64::MAX)?;
+        r.antialiasing = self.flag(e, "aa", r.antialiasing)?;
+        r.raytrace5d = self.flag(e, "raytrace5d", r.raytrace5d)?;
+        r.raytrace5d_offset = Self::location(e, "raytrace5d");
+        r.samples = self.count(e, "samples", r.samples)?;
+        r.threads = self.count(e, "threads", r.threads)?;
+        r.depth = self.count(e, "depth", r.depth)?;
+        r.jitter = self.flag(e, "jitter", r.jitter)?;
+        r.seed = self.integer(e, "seed", r.seed, u64::MAX)?;
         if let Some(c) = self.single(e, "Camera")? {
             r.camera = self.camera(c)?;
         }
@@ -829,32 +916,21 @@ impl Parser<'_> {
             self.attributes(d, &["distance", "samples", "fnumber"])?;
             self.children(d, &[])?;
             let distance = self.required_float(d, "distance")?;
-            if distance <= 0.0 {
-                let at = Self::attribute(d, "distance").map_or(d.offset, |a| a.offset);
-                let written = Self::shown(d, "distance", distance);
-                return Err(self.err(at, format!("<DepthOfField> distance=\"{written}\": expected a focus distance > 0")));
-            }
-            let fnumber = self.float(d, "fnumber", 11.0)?;
-            if fnumber <= 0.0 {
-                let at = Self::attribute(d, "fnumber").map_or(d.offset, |a| a.offset);
-                let written = Self::shown(d, "fnumber", fnumber);
-                return Err(self.err(at, format!("<DepthOfField> fnumber=\"{written}\": expected an f-number > 0")));
-            }
-            r.depth_of_field =
-                Some(DepthOfFieldDescription { distance, samples: self.count(d, "samples", 16)?, fnumber, offset: d.offset });
+            let distance = self.accept(d, "distance", distance, distance > 0.0, "expected a focus distance > 0")?;
+            let fnumber =
+                self.float_where(d, "fnumber", DepthOfFieldDescription::DEFAULT_FNUMBER, |n| n > 0.0, "expected an f-number > 0")?;
+            let samples = self.count(d, "samples", DepthOfFieldDescription::DEFAULT_SAMPLES)?;
+            r.depth_of_field = Some(DepthOfFieldDescription { distance, samples, fnumber, offset: d.offset });
         }
         if let Some(s) = self.single(e, "SoftShadows")? {
             self.attributes(s, &["samples", "size", "probes"])?;
             self.children(s, &[])?;
-            let probes = self.non_negative(s, "probes", 0.0)?;
-            if probes > 1.0 {
-                let at = Self::attribute(s, "probes").map_or(s.offset, |a| a.offset);
-                let written = Self::shown(s, "probes", probes);
-                return Err(self.err(at, format!("<SoftShadows> probes=\"{written}\": expected a fraction in [0, 1]")));
-            }
+            let defaults = SoftShadowsDescription::default();
+            let probes = self.non_negative(s, "probes", defaults.probes)?;
+            let probes = self.accept(s, "probes", probes, probes <= 1.0, "expected a fraction in [0, 1]")?;
             r.soft_shadows = Some(SoftShadowsDescription {
-                samples: self.count(s, "samples", 16)?,
-                size: self.non_negative(s, "size", 1.0)?,
+                samples: self.count(s, "samples", defaults.samples)?,
+                size: self.non_negative(s, "size", defaults.size)?,
                 probes,
                 offset: s.offset,
             });
@@ -862,47 +938,36 @@ impl Parser<'_> {
         if let Some(b) = self.single(e, "BlurryReflection")? {
             self.attributes(b, &["samples", "dispersion"])?;
             self.children(b, &[])?;
+            let defaults = BlurryReflectionDescription::default();
             r.blurry_reflection = Some(BlurryReflectionDescription {
-                samples: self.count(b, "samples", 9)?,
-                dispersion: self.non_negative(b, "dispersion", 0.1)?,
+                samples: self.count(b, "samples", defaults.samples)?,
+                dispersion: self.non_negative(b, "dispersion", defaults.dispersion)?,
                 offset: b.offset,
             });
         }
         if let Some(m) = self.single(e, "MotionBlur")? {
             self.attributes(m, &["samples", "open", "time", "ramp", "mask"])?;
             self.children(m, &[])?;
-            let ramp = self.non_negative(m, "ramp", 0.1)?;
-            if ramp > 0.5 {
-                let at = Self::attribute(m, "ramp").map_or(m.offset, |a| a.offset);
-                return Err(self.err(
-                    at,
-                    format!(
-                        "<MotionBlur> ramp=\"{}\": expected a fraction in [0, 0.5] (opening and closing take 2·ramp of the time)",
-                        Self::shown(m, "ramp", ramp)
-                    ),
-                ));
-            }
+            let defaults = MotionBlurDescription::default();
+            let ramp = self.non_negative(m, "ramp", defaults.ramp)?;
+            let ramp =
+                self.accept(m, "ramp", ramp, ramp <= 0.5, "expected a fraction in [0, 0.5] (opening and closing take 2·ramp of the time)")?;
             r.motion_blur = Some(MotionBlurDescription {
-                samples: self.count(m, "samples", 16)?,
-                open: self.float(m, "open", 0.0)?,
-                time: self.non_negative(m, "time", 0.0)?,
+                samples: self.count(m, "samples", defaults.samples)?,
+                open: self.float(m, "open", defaults.open)?,
+                time: self.non_negative(m, "time", defaults.time)?,
                 ramp,
-                mask: self.flag(m, "mask")?,
+                mask: self.flag(m, "mask", defaults.mask)?,
                 offset: m.offset,
             });
         }
         if let Some(a) = self.single(e, "Accelerator")? {
             self.attributes(a, &["type"])?;
             self.children(a, &[])?;
-            // `type` defaults to kdtree (spec: Accelerator type, default kdtree).
             r.accelerator = Some(match Self::attribute(a, "type") {
-                None => AcceleratorKind::KdTree,
-                Some(t) => AcceleratorKind::from_name(t.value.trim()).ok_or_else(|| {
-                    self.err(
-                        t.offset,
-                        format!("<Accelerator> type=\"{}\": expected kdtree, kdtree-binned, embree, embree-native or list", t.value),
-                    )
-                })?,
+                None => RenderDescription::DEFAULT_ACCELERATOR,
+                Some(t) => AcceleratorKind::from_name(t.value.trim())
+                    .ok_or_else(|| self.invalid(a, t, &format!("expected {}", AcceleratorKind::names_sentence())))?,
             });
         }
         Ok(r)
@@ -928,29 +993,19 @@ impl Parser<'_> {
         if let Some(l) = self.single(e, "Lens")? {
             self.attributes(l, &["fov", "focal"])?;
             self.children(l, &[])?;
-            let fov = self.float(l, "fov", 50.0)?;
-            if !(fov > 0.0 && fov < 180.0) {
-                let at = Self::attribute(l, "fov").map_or(l.offset, |a| a.offset);
-                return Err(self.err(
-                    at,
-                    format!(
-                        "<Lens> fov=\"{}\": expected a field of view greater than 0 and less than 180 degrees",
-                        Self::shown(l, "fov", fov)
-                    ),
-                ));
-            }
+            // `c.fov` is still the default camera's.
+            let fov = self.float_where(
+                l,
+                "fov",
+                c.fov,
+                |f| f > 0.0 && f < 180.0,
+                "expected a field of view greater than 0 and less than 180 degrees",
+            )?;
             c.fov = fov;
-            c.focal = 18.0 / (fov.to_radians() / 2.0).tan();
-            let focal = self.float(l, "focal", c.focal)?;
-            if focal <= 0.0 {
-                let at = Self::attribute(l, "focal").map_or(l.offset, |a| a.offset);
-                let written = Self::shown(l, "focal", focal);
-                return Err(self.err(at, format!("<Lens> focal=\"{written}\": expected a focal length > 0 (millimetres)")));
-            }
-            c.focal = focal;
+            c.focal = self.float_where(l, "focal", focal_from_fov(fov), |f| f > 0.0, "expected a focal length > 0 (millimetres)")?;
             // A lens given only by its focal length frames like that lens on 36 mm film.
             if Self::attribute(l, "fov").is_none() && Self::attribute(l, "focal").is_some() {
-                c.fov = 2.0 * (18.0 / focal).atan().to_degrees();
+                c.fov = fov_from_focal(c.focal);
             }
         }
         let forward = c.look_at - c.position;
