@@ -7,6 +7,7 @@ use crate::accel::Accelerator;
 use crate::geometry::SurfacePoint;
 use crate::material::Material;
 use crate::math::{spawn_ray, spawn_ray_to, Ray, ShadowRayOrigins};
+use crate::sampling::dimensions::{BUNDLE_POINT, BUNDLE_REDRAW, STREAM_REFLECTION, STREAM_REFRACTION, STREAM_SHADOW};
 use crate::sampling::warp::{centred_square, jittered_grid, JitteredGrid};
 use crate::sampling::SampleKey;
 use crate::scene::Scene;
@@ -65,10 +66,6 @@ pub fn refract(d: Vec3, n: Vec3, eta: f32) -> Option<Vec3> {
     Some((eta * d + (eta * cos_i - cos_t) * n).normalize())
 }
 
-/// Streams of random numbers inside one primary sample (see [`SampleKey::child`]).
-const STREAM_SHADOW: u32 = 1 << 20;
-const STREAM_REFLECTION: u32 = 2 << 20;
-const STREAM_REFRACTION: u32 = 3 << 20;
 /// A perturbed direction below the surface is redrawn at most this many times, then the
 /// exact direction is used.
 const MAXIMUM_REDRAWS: u32 = 16;
@@ -97,13 +94,14 @@ pub fn perpendicular_axes(p: Vec3) -> (Vec3, Vec3) {
 fn bundle_direction(p: Vec3, dispersion: f32, index: u32, n: u32, key: &SampleKey, accept: impl Fn(Vec3) -> bool) -> Vec3 {
     let (lx, ly) = perpendicular_axes(p);
     let (lx, ly) = (lx * dispersion, ly * dispersion);
-    let first = centred_square(jittered_grid(index, n, Vec2::new(key.get(0), key.get(1))));
+    let first = centred_square(jittered_grid(index, n, Vec2::new(key.get(BUNDLE_POINT), key.get(BUNDLE_POINT + 1))));
     let direction = (p + first.x * lx + first.y * ly).normalize();
     if accept(direction) {
         return direction;
     }
     for redraw in 1..=MAXIMUM_REDRAWS {
-        let q = centred_square(Vec2::new(key.get(2 * redraw), key.get(2 * redraw + 1)));
+        let dimension = BUNDLE_REDRAW + 2 * (redraw - 1);
+        let q = centred_square(Vec2::new(key.get(dimension), key.get(dimension + 1)));
         let direction = (p + q.x * lx + q.y * ly).normalize();
         if accept(direction) {
             return direction;
@@ -267,7 +265,7 @@ impl<'a, A: Accelerator> Integrator<'a, A> {
             let origins = ShadowRayOrigins::new(s.point, geometric_normal, s.magnitude, time);
             let target = |i: u32, row: u32, column: u32| {
                 let k = key.child(STREAM_SHADOW + j as u32, i);
-                sampler.point(grid.sample_in(row, column, Vec2::new(k.get(0), k.get(1))))
+                sampler.point(grid.sample_in(row, column, Vec2::new(k.get(BUNDLE_POINT), k.get(BUNDLE_POINT + 1))))
             };
             // Shadow prediction: a fraction of the bundle, spread evenly over the strata, goes
             // first; if those that could be blocked all agree, the rest is not traced.

@@ -11,6 +11,10 @@ use rayon::prelude::*;
 use crate::accel::Accelerator;
 use crate::film::Film;
 use crate::integrator::{Integrator, RayCounts};
+use crate::sampling::dimensions::{
+    LENS, LENS_PERMUTATION, PIXEL_JITTER, PIXEL_KEY_SAMPLE, SHUTTER_REJECTION, SOBOL_LENS, SOBOL_PIXEL, SOBOL_TIME, STREAM_PRIMARY, TIME,
+    TIME_PERMUTATION,
+};
 use crate::sampling::warp::{jittered_grid, permute, Sobol02};
 use crate::sampling::SampleKey;
 use crate::scene::Scene;
@@ -80,7 +84,7 @@ pub fn tiles(width: u32, height: u32) -> Vec<Tile> {
 /// the lens). 5-D mode: `samples` rays, each with its own pixel offset (a jittered grid), lens
 /// point and time (strata of the same size, paired with the pixel strata by independent
 /// permutations). Sample `i` of a pixel takes its random numbers from
-/// `SampleKey::new(seed, x, y, i)`.
+/// `SampleKey::new(seed, x, y, i)` ([`crate::sampling::dimensions`] gives the layout).
 pub fn render_pixel<A: Accelerator>(integrator: &Integrator<'_, A>, x: u32, y: u32, counts: &mut RayCounts) -> Vec3 {
     let times = integrator.scene.settings.motion_blur.map_or(1, |(n, _)| n);
     render_pixel_with_times(integrator, x, y, times, counts)
@@ -193,7 +197,8 @@ pub fn luminance(c: Vec3) -> f64 {
 }
 
 /// The uniform 5-D pixel: `n` samples, a jittered grid of pixel offsets, lens strata and
-/// time strata paired by permutations keyed by `SampleKey::new(seed, x, y, u32::MAX)`.
+/// time strata paired by permutations keyed by the pixel's own key
+/// (`SampleKey::new(seed, x, y, PIXEL_KEY_SAMPLE)`).
 fn sample_batch_5d<A: Accelerator>(
     integrator: &Integrator<'_, A>,
     x: u32,
@@ -203,13 +208,13 @@ fn sample_batch_5d<A: Accelerator>(
     estimate: &mut PixelEstimate,
 ) {
     let settings = &integrator.scene.settings;
-    let pixel_key = SampleKey::new(settings.seed, x, y, u32::MAX);
-    let (lens_permutation, time_permutation) = (pixel_key.bits(0), pixel_key.bits(1));
+    let pixel_key = SampleKey::new(settings.seed, x, y, PIXEL_KEY_SAMPLE);
+    let (lens_permutation, time_permutation) = (pixel_key.bits(LENS_PERMUTATION), pixel_key.bits(TIME_PERMUTATION));
     for i in 0..n {
         let key = SampleKey::new(settings.seed, x, y, i);
-        let offset = jittered_grid(i, n, Vec2::new(key.get(0), key.get(1)));
-        let lens = jittered_grid(permute(i, n, lens_permutation), n, Vec2::new(key.get(2), key.get(3)));
-        let time = (permute(i, n, time_permutation) as f32 + key.get(4)) / n as f32;
+        let offset = jittered_grid(i, n, Vec2::new(key.get(PIXEL_JITTER), key.get(PIXEL_JITTER + 1)));
+        let lens = jittered_grid(permute(i, n, lens_permutation), n, Vec2::new(key.get(LENS), key.get(LENS + 1)));
+        let time = (permute(i, n, time_permutation) as f32 + key.get(TIME)) / n as f32;
         trace_5d(integrator, x, y, [offset, lens], time, &key, counts, estimate);
     }
 }
@@ -230,9 +235,9 @@ fn sample_batch_5d_progressive<A: Accelerator>(
     estimate: &mut PixelEstimate,
 ) {
     let settings = &integrator.scene.settings;
-    let pixel_key = SampleKey::new(settings.seed, x, y, u32::MAX);
+    let pixel_key = SampleKey::new(settings.seed, x, y, PIXEL_KEY_SAMPLE);
     let stream = |d: u32| Sobol02 { shuffle: pixel_key.bits(d), scramble_x: pixel_key.bits(d + 1), scramble_y: pixel_key.bits(d + 2) };
-    let (area, lens, time) = (stream(2), stream(5), stream(8));
+    let (area, lens, time) = (stream(SOBOL_PIXEL), stream(SOBOL_LENS), stream(SOBOL_TIME));
     for i in batch * n..(batch + 1) * n {
         let key = SampleKey::new(settings.seed, x, y, i);
         trace_5d(integrator, x, y, [area.point(i), lens.point(i)], time.first(i), &key, counts, estimate);
@@ -258,7 +263,7 @@ fn trace_5d<A: Accelerator>(
     let lens = if scene.camera.has_lens() { uv[1] } else { Vec2::ZERO };
     let time = scene.settings.motion_blur.map_or(0.0, |(_, shutter)| shutter.sample_inverse(u));
     let ray = scene.camera.lens_ray(x as f32 + uv[0].x, y as f32 + uv[0].y, lens).at_time(time);
-    estimate.add(integrator.trace_primary(&ray, &key.child(0, 0), counts));
+    estimate.add(integrator.trace_primary(&ray, &key.child(STREAM_PRIMARY, 0), counts));
 }
 
 /// Bundle `bundle` of a pixel in nested mode: the whole antialiasing bundle with, for each of
@@ -286,7 +291,7 @@ fn sample_bundle_nested<A: Accelerator>(
         let (fx, fy) = if settings.antialiasing {
             let jitter = if settings.jitter {
                 let key = SampleKey::new(seed, x, y, first + cell);
-                Vec2::new(key.get(0), key.get(1))
+                Vec2::new(key.get(PIXEL_JITTER), key.get(PIXEL_JITTER + 1))
             } else {
                 Vec2::splat(0.5)
             };
@@ -299,7 +304,7 @@ fn sample_bundle_nested<A: Accelerator>(
             let time = match settings.motion_blur {
                 Some((_, shutter)) => {
                     let key = SampleKey::new(seed, x, y, first + cell * times + time_index);
-                    shutter.sample_rejection(|k| key.get(8 + k))
+                    shutter.sample_rejection(|k| key.get(SHUTTER_REJECTION + k))
                 }
                 None => 0.0,
             };
@@ -307,12 +312,12 @@ fn sample_bundle_nested<A: Accelerator>(
                 let index = first + (cell * times + time_index) * lenses + lens_index;
                 let key = SampleKey::new(seed, x, y, index);
                 let ray = if has_lens {
-                    let lens = jittered_grid(lens_index, lenses, Vec2::new(key.get(2), key.get(3)));
+                    let lens = jittered_grid(lens_index, lenses, Vec2::new(key.get(LENS), key.get(LENS + 1)));
                     camera.lens_ray(fx, fy, lens)
                 } else {
                     camera.primary_ray(fx, fy)
                 };
-                estimate.add(integrator.trace_primary(&ray.at_time(time), &key.child(0, 0), counts));
+                estimate.add(integrator.trace_primary(&ray.at_time(time), &key.child(STREAM_PRIMARY, 0), counts));
             }
         }
     }

@@ -2,8 +2,10 @@
 //!
 //! Every random number turboray uses is [`SampleKey::get`]: a pure function of
 //! (seed, pixel, sample index, dimension). No generator state is carried between pixels
-//! or threads, so tile order and thread count cannot change an image.
+//! or threads, so tile order and thread count cannot change an image. [`dimensions`] states
+//! which dimension of which key each decision takes.
 
+pub mod dimensions;
 pub mod warp;
 
 /// Identifies one sample of one pixel; `get(dimension)` gives its random numbers.
