@@ -2,15 +2,13 @@
 //!
 //! 1. Valid scenes, built inline: every element and attribute of the spec, the exact value it
 //!    parses to, and the spec's default when it is absent.
-//! 2. The corpus of malformed scenes in `tests/fixtures/bad/`: `NAME.ray` must fail to load
-//!    with exactly the one line in `NAME.expected`, `NAME.ray:LINE:COLUMN: message`. The
-//!    fixture directory is stripped from the message, so the file (and any OBJ or bitmap it
-//!    names) reads relative to it. Run with `TURBORAY_BLESS=1` to rewrite the `.expected`
-//!    files after a deliberate change of a message, and review the diff.
-//!    `tests/fixtures/unsupported/` holds valid scenes using a distributed effect: a build
-//!    that does not render the effect yet refuses them with exactly `NAME.expected`; once it
-//!    does, they load.
-//! 3. No input panics: the corpus, and random byte mutations of a valid scene (proptest).
+//! 2. The fixtures. `tests/fixtures/bad/`: every `NAME.ray` must fail to load with exactly
+//!    the one line in `NAME.expected`, `NAME.ray:LINE:COLUMN: message`. The fixture directory
+//!    is stripped from the message, so the file (and any OBJ or bitmap it names) reads
+//!    relative to it. Run with `TURBORAY_BLESS=1` to rewrite the `.expected` files after a
+//!    deliberate change of a message, and review the diff. `tests/fixtures/good/`: valid
+//!    scenes, one per distributed effect, each of which must load to what its check says.
+//! 3. No input panics: the fixtures, and random byte mutations of a valid scene (proptest).
 
 use std::path::{Path, PathBuf};
 
@@ -688,7 +686,7 @@ fn fixture_obj_and_bitmap_paths_are_relative_to_the_scene_file() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// 2. The corpus of malformed scenes
+// 2. The fixtures: malformed scenes and their messages, valid scenes and what they load
 // ---------------------------------------------------------------------------------------------
 
 fn fixtures(kind: &str) -> PathBuf {
@@ -759,51 +757,102 @@ fn bad_corpus_messages() {
     assert!(failures.is_empty(), "{} of {} messages differ:\n{}", failures.len(), files.len(), failures.join("\n"));
 }
 
-/// `tests/fixtures/unsupported/`: valid scenes using a distributed effect. A build that
-/// does not render the effect yet must refuse the scene with exactly the message in
-/// `NAME.expected`, at the element or attribute that asks for it; once the effect is
-/// implemented the scene loads, and that is fine too (never render something else silently,
-/// never a vague message).
+/// The check of a good fixture: what its scene must hold once loaded.
+type GoodCheck = (&'static str, fn(&Scene));
+
+/// One check per file of `tests/fixtures/good/`, in file order.
+const GOOD: &[GoodCheck] = &[
+    ("blurry_reflection", |s| assert_eq!(s.settings.blurry_reflection, Some((9, 0.1)))),
+    ("depth_of_field", |s| {
+        let lens = s.camera.lens.expect("a lens");
+        assert_eq!(lens.focus_distance, 50.0);
+        // R = focal / (2 N) mm with the default camera's focal length, in units of 1 cm.
+        assert_close_f(lens.radius, turboray::camera::focal_from_fov(50.0) / (2.0 * 11.0) * 1e-3 / 0.01);
+        assert_eq!(s.settings.lens_samples, 32);
+        assert_eq!(s.uniform_samples_per_pixel(), 32);
+    }),
+    ("glossy_reflection", |s| {
+        let m = &s.materials[0];
+        assert_eq!((m.reflection, m.reflection_samples, m.reflection_dispersion, m.reflection_highlight), (Vec3::splat(0.1), 16, 0.2, 9.0));
+    }),
+    ("motion", |s| {
+        let m = s.geometry.objects[0].motion.as_ref().expect("the sphere moves");
+        assert_eq!((m.start, m.end, m.keys.len()), (0.0, 700.0, 2));
+        assert!(s.settings.motion_blur.is_none(), "no <MotionBlur>: every ray at time 0");
+    }),
+    ("motion_blur_mask", |s| {
+        let (samples, shutter) = s.settings.motion_blur.expect("the sphere moves: motion blur");
+        assert_eq!((samples, shutter.open, shutter.time, shutter.ramp), (64, 0.0, 700.0, 0.1));
+        assert!(s.settings.motion_mask);
+    }),
+    ("motion_blur_without_mask", |s| {
+        assert!(s.settings.motion_blur.is_none() && !s.settings.motion_mask, "nothing moves: no time bundle");
+        assert_eq!(s.uniform_samples_per_pixel(), 1);
+    }),
+    ("moving_light", |s| {
+        let m = s.lights[0].motion.as_ref().expect("the light moves");
+        assert_eq!((m.start, m.end, m.keys.len()), (0.0, 100.0, 2));
+        assert!(s.geometry.objects[0].motion.is_none());
+    }),
+    ("raytrace5d", |s| {
+        assert!(s.settings.raytrace5d);
+        assert_eq!((s.settings.samples_5d, s.uniform_samples_per_pixel()), (64, 64));
+    }),
+    ("rectangle_light", |s| {
+        let l = &s.lights[0];
+        let corner = Vec3::new(0.0, 5.0, 0.0);
+        assert_eq!(l.shape, turboray::light::LightShape::Rectangle { corner, edge_x: Vec3::X, edge_y: Vec3::Z });
+        assert_eq!((l.samples, l.position, l.color), (4, Vec3::new(0.5, 5.0, 0.5), Vec3::ONE));
+    }),
+    ("soft_shadows_probes", |s| assert_eq!((s.settings.soft_shadows, s.settings.shadow_probes), (Some((16, 1.0)), 0.5))),
+    ("soft_shadows_without_probes", |s| assert_eq!((s.settings.soft_shadows, s.settings.shadow_probes), (Some((16, 1.0)), 0.0))),
+    ("sphere_light", |s| {
+        let l = &s.lights[0];
+        assert_eq!(l.shape, turboray::light::LightShape::Sphere { radius: 2.0 });
+        assert_eq!((l.samples, l.position), (16, Vec3::new(0.0, 20.0, 0.0)));
+        assert!(l.is_area());
+    }),
+    ("translucent_refraction", |s| {
+        let m = &s.materials[0];
+        assert_eq!((m.refraction, m.index, m.refraction_samples, m.refraction_dispersion), (Vec3::splat(0.9), 1.5, 8, 0.05));
+    }),
+];
+
+/// `tests/fixtures/good/`: every file loads, to what its check in [`GOOD`] says, and every
+/// check has its file.
 #[test]
-fn unsupported_features_are_refused_at_their_element_or_load() {
-    let files = ray_files(&fixtures("unsupported"));
-    assert!(files.len() >= 9);
-    let mut failures = Vec::new();
-    for path in &files {
-        parse_file(path).unwrap_or_else(|e| panic!("{} is a valid scene, but: {e}", path.display()));
-        let expected_path = path.with_extension("expected");
-        match try_load(path) {
-            Ok(()) => {
-                if bless() {
-                    let _ = std::fs::remove_file(&expected_path);
-                }
-            }
-            Err(actual) => {
-                if bless() {
-                    std::fs::write(&expected_path, format!("{actual}\n")).expect("write .expected");
-                } else if !expected_path.exists() || actual != expected_message(path) {
-                    let expected = if expected_path.exists() { expected_message(path) } else { "(no .expected)".into() };
-                    failures.push(format!("{}\n  expected: {expected}\n  actual:   {actual}", path.display()));
-                }
-            }
-        }
+fn good_fixtures_load() {
+    let files = ray_files(&fixtures("good"));
+    let names: Vec<String> = files.iter().map(|p| p.file_stem().expect("stem").to_string_lossy().into_owned()).collect();
+    let checked: Vec<&str> = GOOD.iter().map(|(name, _)| *name).collect();
+    assert_eq!(names, checked, "one check per good fixture, in file order");
+    for (path, (_, check)) in files.iter().zip(GOOD) {
+        let scene = Scene::load(path).unwrap_or_else(|e| panic!("{} is a good fixture, but: {e}", path.display()));
+        check(&scene);
     }
-    assert!(failures.is_empty(), "{} of {} messages differ:\n{}", failures.len(), files.len(), failures.join("\n"));
 }
 
+/// Every bad fixture has its `.expected` and every `.expected` its bad fixture: one line,
+/// `NAME.ray:LINE:COLUMN: message`. Good fixtures have none.
 #[test]
 fn every_expected_file_has_its_scene() {
-    for kind in ["bad", "unsupported"] {
-        for entry in std::fs::read_dir(fixtures(kind)).expect("fixture directory") {
-            let path = entry.expect("dir entry").path();
-            if path.extension().is_some_and(|x| x == "expected") {
-                assert!(path.with_extension("ray").exists(), "{} has no .ray", path.display());
-                let text = std::fs::read_to_string(&path).expect("read");
-                let name = path.file_stem().expect("stem").to_string_lossy().into_owned();
-                assert!(text.starts_with(&format!("{name}.ray:")), "{}: {text}", path.display());
-                assert_eq!(text.lines().count(), 1, "{}: one line", path.display());
-            }
+    for path in corpus() {
+        assert!(path.with_extension("expected").exists(), "{} has no .expected", path.display());
+    }
+    for entry in std::fs::read_dir(fixtures("bad")).expect("fixture directory") {
+        let path = entry.expect("dir entry").path();
+        if path.extension().is_some_and(|x| x == "expected") {
+            assert!(path.with_extension("ray").exists(), "{} has no .ray", path.display());
+            let text = std::fs::read_to_string(&path).expect("read");
+            let name = path.file_stem().expect("stem").to_string_lossy().into_owned();
+            assert!(text.starts_with(&format!("{name}.ray:")), "{}: {text}", path.display());
+            assert_eq!(text.lines().count(), 1, "{}: one line", path.display());
+            let (line, column) = expected_location(&text);
+            assert!(line >= 1 && column >= 1, "{}: {text}", path.display());
         }
+    }
+    for path in ray_files(&fixtures("good")) {
+        assert!(!path.with_extension("expected").exists(), "{} loads: it has no message", path.display());
     }
 }
 
@@ -821,15 +870,8 @@ fn expected_location(message: &str) -> (usize, usize) {
 fn bad_corpus_locations_point_at_an_element_or_attribute() {
     // Messages about the XML itself point at the offending character instead.
     let exempt = ["malformed XML", "unexpected text", "the file is not valid UTF-8", "the file holds no XML element"];
-    let unsupported = ray_files(&fixtures("unsupported")).into_iter().filter_map(|p| try_load(&p).err().map(|m| (p, m)));
-    for (path, message) in corpus()
-        .into_iter()
-        .map(|p| {
-            let m = load_error(&p);
-            (p, m)
-        })
-        .chain(unsupported)
-    {
+    for path in corpus() {
+        let message = load_error(&path);
         let (line, column) = expected_location(&message);
         let text = String::from_utf8_lossy(&std::fs::read(&path).expect("read")).into_owned();
         // Columns of the first line count from after a byte order mark, as editors show it.
@@ -853,20 +895,23 @@ fn bad_corpus_locations_point_at_an_element_or_attribute() {
     }
 }
 
+/// Neither a bad nor a good fixture panics, loaded from its file or built from its text, and
+/// each has the same outcome both ways.
 #[test]
-fn bad_corpus_never_panics() {
+fn fixtures_never_panic() {
     let bad = corpus();
-    let unsupported = ray_files(&fixtures("unsupported"));
-    for path in bad.iter().chain(&unsupported) {
+    let good = ray_files(&fixtures("good"));
+    for path in bad.iter().chain(&good) {
         let must_fail = bad.contains(path);
         let bytes = std::fs::read(path).expect("read");
         let result = std::panic::catch_unwind(|| {
             let loaded = parse_file(path).is_ok() && Scene::load(path).is_ok();
-            assert!(!(must_fail && loaded), "{} loads", path.display());
+            assert_eq!(loaded, !must_fail, "{} loads: {loaded}", path.display());
             if let Ok(text) = std::str::from_utf8(&bytes) {
                 let _ = parse_str(text, path);
                 let built = Scene::from_text(text, path);
-                assert!(!(must_fail && built.is_ok()), "{} builds from text", path.display());
+                // Built from text, an OBJ or bitmap is read relative to the same directory.
+                assert_eq!(built.is_ok(), !must_fail, "{} builds from text: {}", path.display(), built.is_ok());
             }
         });
         assert!(result.is_ok(), "{} panics", path.display());

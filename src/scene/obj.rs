@@ -17,8 +17,14 @@ use crate::geometry::Mesh;
 /// triangle, or has a NaN or infinite number.
 pub fn load_obj(path: &Path) -> Result<(Mesh, usize), String> {
     let options = tobj::LoadOptions { triangulate: true, single_index: true, ignore_points: true, ignore_lines: true };
-    let (models, _materials) =
-        tobj::load_obj(path, &options).map_err(|e| format!("cannot load OBJ file \"{}\": {}", path.display(), describe(&e)))?;
+    let (models, _materials) = tobj::load_obj(path, &options).map_err(|e| {
+        // tobj drops the I/O error of a file it cannot open: the file system says why.
+        let reason = match (&e, std::fs::File::open(path)) {
+            (tobj::LoadError::OpenFileFailed, Err(io)) => super::format::io_reason(&io),
+            _ => describe(&e),
+        };
+        format!("cannot load OBJ file \"{}\": {reason}", path.display())
+    })?;
     mesh_from_models(&models).map_err(|e| format!("OBJ file \"{}\": {e}", path.display()))
 }
 
