@@ -1,4 +1,4 @@
-//! The RAY parser against its contract, `shared/spec/ray-format.md`.
+//! The RAY parser against its reference, `docs/ray-format.md`.
 //!
 //! 1. Valid scenes, built inline: every element and attribute of the spec, the exact value it
 //!    parses to, and the spec's default when it is absent.

@@ -1,4 +1,4 @@
-//! The RAY XML format (`shared/spec/ray-format.md`) → [`SceneDescription`]: plain data,
+//! The RAY XML format (`docs/ray-format.md`) → [`SceneDescription`]: plain data,
 //! every value checked, every element and attribute accounted for, with the byte offsets
 //! that later errors (unreadable OBJ, unknown material) are reported at.
 
