@@ -238,7 +238,9 @@ fn constants(max_triangles: usize) {
 }
 
 /// Fingerprints of the trees built over the test scenes with several option sets: a change
-/// to the builder that prints the same lines builds the same trees.
+/// to the builder that prints the same lines builds the same trees. The trees of
+/// `kdtree-binned` (binned to the leaves) come after all the others, so that the lines of the
+/// other option sets keep their order.
 fn fingerprints(max_triangles: usize) {
     let cases: Vec<(String, Geometry)> = vec![("bunny".into(), bunny())]
         .into_iter()
@@ -253,15 +255,23 @@ fn fingerprints(max_triangles: usize) {
     ];
     // KD_LINEAR=1: without block leaves, so the SAH prices every primitive alike.
     let linear = std::env::var_os("KD_LINEAR").is_some();
+    let print = |name: &str, label: &str, g: &Geometry, options: &KdTreeOptions| {
+        let options = &KdTreeOptions { block_leaves_from: if linear { usize::MAX } else { options.block_leaves_from }, ..*options };
+        let (seconds, tree) = one_thread(|| timed(|| KdTree::build(g, options)));
+        println!("{name} {label}: {:016x} ({} nodes, {seconds:.3} s)", tree.fingerprint(), tree.stats().nodes);
+    };
     for (name, g) in &cases {
         for (label, options) in &option_sets {
-            let options = &KdTreeOptions { block_leaves_from: if linear { usize::MAX } else { options.block_leaves_from }, ..*options };
             if g.primitive_count() > 200_000 && *label != "default" {
                 continue;
             }
-            let (seconds, tree) = one_thread(|| timed(|| KdTree::build(g, options)));
-            println!("{name} {label}: {:016x} ({} nodes, {seconds:.3} s)", tree.fingerprint(), tree.stats().nodes);
+            print(name, label, g, options);
         }
+    }
+    // The backend `kdtree-binned`, on every scene (it is that backend's only setting).
+    let binned = KdTreeOptions { binned_to_leaves: true, ..KdTreeOptions::default() };
+    for (name, g) in &cases {
+        print(name, "kdtree-binned", g, &binned);
     }
 }
 
