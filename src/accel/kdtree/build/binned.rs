@@ -4,10 +4,9 @@
 
 use glam::{Vec3A, Vec4};
 
-use super::clipping::straddler_parts;
 use super::cost_model::{AxisCost, CostModel};
-use super::{Builder, Plane, Reference, Side};
-use crate::accel::kdtree::node::{Node, MAX_NODE_INDEX};
+use super::{partition, Builder, Child, Plane, Reference};
+use crate::accel::kdtree::node::Node;
 use crate::math::Aabb;
 
 /// The cheapest plane among the boundaries of `bins` equal bins per axis, or `None` when
@@ -124,11 +123,7 @@ impl Builder<'_> {
     pub(super) fn binned_node(&mut self, start: usize, cell: Aabb, depth: usize) {
         let o = self.shared.options;
         let count = self.arena.len() - start;
-        let plane = if depth >= self.shared.max_depth
-            || count <= o.min_leaf_primitives
-            || self.nodes.len() + 2 >= MAX_NODE_INDEX as usize
-            || self.references.len() + 2 * count >= u32::MAX as usize
-        {
+        let plane = if depth >= self.shared.max_depth || count <= o.min_leaf_primitives || self.indices_exhausted(count) {
             None
         } else {
             // The table covers the subtree's largest node (no child has more references
@@ -148,33 +143,11 @@ impl Builder<'_> {
         };
         let primitives = self.shared.primitives;
         let Self { arena, left_references: lefts, .. } = self;
-        // The right references are compacted in place, the left ones gathered aside (each
-        // reference makes at most one of each, so the right ones never outrun the reading);
-        // then the left ones go on top.
+        // The right references stay in place, the left ones are gathered aside and then go on
+        // top.
         lefts.clear();
-        let mut kept = start;
-        for i in start..start + count {
-            let r = arena[i];
-            match plane.side(r.bounds.min[plane.axis], r.bounds.max[plane.axis]) {
-                Side::Left => lefts.push(r),
-                Side::Right => {
-                    arena[kept] = r;
-                    kept += 1;
-                }
-                Side::Both => {
-                    let [l, rr] = straddler_parts(&primitives[r.primitive as usize], &cell, &plane);
-                    if let Some(bounds) = l {
-                        lefts.push(Reference { bounds, primitive: r.primitive });
-                    }
-                    if let Some(bounds) = rr {
-                        arena[kept] = Reference { bounds, primitive: r.primitive };
-                        kept += 1;
-                    }
-                }
-            }
-        }
-        arena.truncate(kept);
-        let left_start = kept;
+        partition(primitives, arena, start, &cell, &plane, Child::Right, lefts);
+        let left_start = arena.len();
         arena.extend_from_slice(lefts);
         let (left_cell, right_cell) = plane.children(&cell);
         let index = self.nodes.len();
@@ -190,7 +163,7 @@ mod tests {
     use glam::Vec3;
 
     use super::super::testing::{grid_box, xorshift};
-    use super::super::{partition, BuildPrimitive};
+    use super::super::{split_references, BuildPrimitive};
     use super::*;
     use crate::accel::kdtree::KdTreeOptions;
 
@@ -293,7 +266,7 @@ mod tests {
         let plane = binned_plane(&references, &cell, &model, 10, &mut [0; 86], |n| model.leaf(n)).expect("a split pays");
         assert_eq!((plane.axis, plane.position), (0, 5.0));
         let primitives: Vec<BuildPrimitive> = references.iter().map(|r| BuildPrimitive::Box(r.bounds)).collect();
-        let (left, right) = partition(&primitives, references, &cell, plane);
+        let (left, right) = split_references(&primitives, references, &cell, plane);
         assert_eq!((left.len(), right.len()), (5, 5));
         assert!(left.iter().all(|r| r.bounds.max.x < 5.0) && right.iter().all(|r| r.bounds.min.x > 5.0));
     }

@@ -9,7 +9,7 @@ use super::clipping::straddler_parts;
 use super::cost_model::{mostly_triangles, with_empty_bonus, AxisCost, CostModel};
 use super::events::{event_kind, event_position, event_primitive, from_order_bits, push_events, sort_events, END, PRIMITIVE_BITS, START};
 use super::{next_stalled, spatial_median_plane, BuildPrimitive, Builder, Plane, Reference, Side, PARALLEL_PRIMITIVES};
-use crate::accel::kdtree::node::{Node, MAX_NODE_INDEX};
+use crate::accel::kdtree::node::Node;
 use crate::accel::kdtree::SplitMethod;
 use crate::math::Aabb;
 
@@ -55,13 +55,7 @@ impl Builder<'_> {
         stalled: usize,
     ) -> Option<(Plane, Option<[usize; 2]>)> {
         let o = self.shared.options;
-        if depth >= self.shared.max_depth
-            || count <= o.min_leaf_primitives
-            || count == 0
-            // Keep every index representable (never reached in practice).
-            || self.nodes.len() + 2 >= MAX_NODE_INDEX as usize
-            || self.references.len() + 2 * count >= u32::MAX as usize
-        {
+        if depth >= self.shared.max_depth || count <= o.min_leaf_primitives || count == 0 || self.indices_exhausted(count) {
             None
         } else {
             match o.split {

@@ -40,7 +40,7 @@
 
 use glam::Vec3;
 
-use super::node::Node;
+use super::node::{Node, MAX_NODE_INDEX};
 use super::{KdTreeOptions, SplitMethod};
 use crate::math::Aabb;
 
@@ -200,7 +200,7 @@ fn build_subtree(shared: &Shared<'_>, references: Vec<Reference>, cell: Aabb, de
         return Built { nodes: builder.nodes, references: builder.references };
     };
     let count = references.len();
-    let (left_references, right_references) = partition(shared.primitives, references, &cell, plane);
+    let (left_references, right_references) = split_references(shared.primitives, references, &cell, plane);
     let (left_cell, right_cell) = plane.children(&cell);
     let stalled = next_stalled(stalled, count, left_references.len(), right_references.len());
     let (left, right) = rayon::join(
@@ -243,35 +243,70 @@ fn large_plane(shared: &Shared<'_>, references: &[Reference], cell: &Aabb, depth
     }
 }
 
+/// A child of a split node.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Child {
+    Left,
+    Right,
+}
+
 /// Splits a large node's references by `plane` into (left, right); straddling primitives
 /// are clipped to both child cells. The left references replace the node's in its own
-/// buffer (each reference makes at most one left one, written no further than it was read),
-/// so only the right child's buffer is new.
-fn partition(primitives: &[BuildPrimitive], mut references: Vec<Reference>, cell: &Aabb, plane: Plane) -> (Vec<Reference>, Vec<Reference>) {
+/// buffer, so only the right child's buffer is new.
+fn split_references(
+    primitives: &[BuildPrimitive],
+    mut references: Vec<Reference>,
+    cell: &Aabb,
+    plane: Plane,
+) -> (Vec<Reference>, Vec<Reference>) {
     let mut right = Vec::with_capacity(references.len() / 2 + references.len() / 8);
-    let mut kept = 0;
-    for i in 0..references.len() {
+    partition(primitives, &mut references, 0, cell, &plane, Child::Left, &mut right);
+    (references, right)
+}
+
+/// Splits the references `references[start..]` of a node in `cell` by `plane`, keeping their
+/// order; straddling primitives are clipped to both child cells (perfect splits). The
+/// references of the child `stays` replace the node's in place, and `references` then ends
+/// after them (each reference makes at most one of each child's, so none is written
+/// beyond where it was read); the other child's are pushed onto `moved`. Inlined, so that
+/// `stays` is a constant in each caller's loop.
+#[inline(always)]
+fn partition(
+    primitives: &[BuildPrimitive],
+    references: &mut Vec<Reference>,
+    start: usize,
+    cell: &Aabb,
+    plane: &Plane,
+    stays: Child,
+    moved: &mut Vec<Reference>,
+) {
+    let mut kept = start;
+    for i in start..references.len() {
         let r = references[i];
-        match plane.side(r.bounds.min[plane.axis], r.bounds.max[plane.axis]) {
-            Side::Left => {
-                references[kept] = r;
+        let side = plane.side(r.bounds.min[plane.axis], r.bounds.max[plane.axis]);
+        if side == Side::Both {
+            let [left, right] = straddler_parts(&primitives[r.primitive as usize], cell, plane);
+            let (stay, go) = match stays {
+                Child::Left => (left, right),
+                Child::Right => (right, left),
+            };
+            if let Some(bounds) = stay {
+                references[kept] = Reference { bounds, primitive: r.primitive };
                 kept += 1;
             }
-            Side::Right => right.push(r),
-            Side::Both => {
-                let [l, rr] = straddler_parts(&primitives[r.primitive as usize], cell, &plane);
-                if let Some(bounds) = l {
-                    references[kept] = Reference { bounds, primitive: r.primitive };
-                    kept += 1;
-                }
-                if let Some(bounds) = rr {
-                    right.push(Reference { bounds, primitive: r.primitive });
-                }
+            if let Some(bounds) = go {
+                moved.push(Reference { bounds, primitive: r.primitive });
             }
+        } else if (side == Side::Left) == (stays == Child::Left) {
+            // A reference on one side moves as it is (through the straddlers' pair of parts,
+            // the binned build took 20 % longer).
+            references[kept] = r;
+            kept += 1;
+        } else {
+            moved.push(r);
         }
     }
     references.truncate(kept);
-    (references, right)
 }
 
 /// One thread's builder: writes nodes and references of one subtree, and keeps the exact
@@ -328,6 +363,12 @@ impl<'a> Builder<'a> {
         }
     }
 
+    /// Whether a node of `count` references must become a leaf so that every node and
+    /// reference index stays representable (never reached in practice).
+    fn indices_exhausted(&self, count: usize) -> bool {
+        self.nodes.len() + 2 >= MAX_NODE_INDEX as usize || self.references.len() + 2 * count >= u32::MAX as usize
+    }
+
     /// Builds the subtree of a node of the large-node phase.
     fn large_node(&mut self, references: Vec<Reference>, cell: Aabb, depth: usize, stalled: usize) {
         let Some(plane) = large_plane(self.shared, &references, &cell, depth, stalled) else {
@@ -343,7 +384,7 @@ impl<'a> Builder<'a> {
             return;
         };
         let count = references.len();
-        let (left, right) = partition(self.shared.primitives, references, &cell, plane);
+        let (left, right) = split_references(self.shared.primitives, references, &cell, plane);
         let (left_cell, right_cell) = plane.children(&cell);
         let stalled = next_stalled(stalled, count, left.len(), right.len());
         let index = self.nodes.len();
