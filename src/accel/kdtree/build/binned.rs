@@ -162,10 +162,11 @@ impl Builder<'_> {
 mod tests {
     use glam::Vec3;
 
-    use super::super::testing::{grid_box, xorshift};
+    use super::super::testing::grid_box;
     use super::super::{split_references, BuildPrimitive};
     use super::*;
     use crate::accel::kdtree::KdTreeOptions;
+    use crate::testkit::scenes::TestRng;
 
     #[test]
     fn bin_indices_round_down_and_clamp() {
@@ -178,9 +179,9 @@ mod tests {
             let got = bin_indices(Vec3A::new(x, x, x), Vec3A::splat(last));
             assert_eq!(got, [expected; 3], "{x}");
         }
-        let mut next = xorshift(0x2545_f491_4f6c_dd1du64);
+        let mut rng = TestRng::new(0x2545_f491_4f6c_dd1d);
         for _ in 0..100_000 {
-            let state = next();
+            let state = rng.next_u64();
             let x = f32::from_bits(state as u32 & 0x7fff_ffff) % 40.0 - 4.0;
             let bins = (state >> 40) as u32 % 4096 + 1;
             let last = (bins - 1) as f32;
@@ -194,7 +195,7 @@ mod tests {
     /// models and bin counts.
     #[test]
     fn the_binned_search_matches_the_boundary_by_boundary_search() {
-        let mut next = xorshift(0x9e37_79b9_7f4a_7c15u64);
+        let mut rng = TestRng::new(0x9e37_79b9_7f4a_7c15);
         let cell = Aabb::new(Vec3::new(-4.0, -2.0, 0.0), Vec3::new(4.0, 6.0, 1.0));
         let base = KdTreeOptions::default();
         let models = [
@@ -206,12 +207,12 @@ mod tests {
         ];
         let (mut splits, mut leaves) = (0, 0);
         for round in 0..400 {
-            let count = [1, 3, 9, 40, 300, 3000][round % 6] + (next() % 7) as usize;
+            let count = [1, 3, 9, 40, 300, 3000][round % 6] + rng.below(7);
             let bins = [2, 3, 4, 5, 8, 13, 32, 128, 1000][round % 9];
             let grid = [4, 32, 1000][round % 3] as f32;
             let near_full = round % 5 == 4;
             let references: Vec<Reference> = (0..count)
-                .map(|primitive| Reference { bounds: grid_box(&mut next, &cell, grid, near_full), primitive: primitive as u32 })
+                .map(|primitive| Reference { bounds: grid_box(&mut rng, &cell, grid, near_full), primitive: primitive as u32 })
                 .collect();
             for model in &models {
                 let mut counts = vec![0; 8 * bins + 6];

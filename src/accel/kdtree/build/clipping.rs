@@ -158,27 +158,27 @@ pub(super) fn straddler_parts(primitive: &BuildPrimitive, cell: &Aabb, plane: &P
 
 #[cfg(test)]
 mod tests {
-    use super::super::testing::xorshift;
     use super::*;
+    use crate::testkit::scenes::TestRng;
 
     /// The one-pass clip of a triangle inside its cell gives both children the boxes of
     /// two separate clips, bit for bit, including vertices on the plane.
     #[test]
     fn splitting_a_triangle_in_one_pass_matches_two_clips() {
-        let mut next = xorshift(0x1234_5678_9abc_def1u64);
+        let mut rng = TestRng::new(0x1234_5678_9abc_def1);
         let cell = Aabb::new(Vec3::new(-1.0, 2.0, -3.0), Vec3::new(1.5, 2.5, 0.0));
         let (mut fast, mut other) = (0, 0);
         for round in 0..20_000 {
             // Corners on a coarse grid in (or, one time in four, around) the cell, so that
             // corners on the plane occur.
             let grow = if round % 4 == 0 { 0.3 } else { 0.0 };
-            let corner = |next: &mut dyn FnMut() -> u64| {
-                let t = Vec3::new((next() % 9) as f32, (next() % 9) as f32, (next() % 9) as f32) / 8.0;
+            let corner = |rng: &mut TestRng| {
+                let t = Vec3::new(rng.below(9) as f32, rng.below(9) as f32, rng.below(9) as f32) / 8.0;
                 cell.min - Vec3::splat(grow) + t * (cell.extent() + Vec3::splat(2.0 * grow))
             };
-            let corners = [corner(&mut next), corner(&mut next), corner(&mut next)];
-            let axis = (next() % 3) as usize;
-            let position = cell.min[axis] + cell.extent()[axis] * ((1 + next() % 7) as f32 / 8.0);
+            let corners = [corner(&mut rng), corner(&mut rng), corner(&mut rng)];
+            let axis = rng.below(3);
+            let position = cell.min[axis] + cell.extent()[axis] * ((1 + rng.below(7)) as f32 / 8.0);
             let plane = Plane { axis, position, planar_left: true };
             let (left_cell, right_cell) = plane.children(&cell);
             let separate = [clip_triangle_bounds(&corners, &left_cell), clip_triangle_bounds(&corners, &right_cell)];

@@ -102,8 +102,8 @@ pub(super) fn sort_events(events: &mut Vec<u64>) {
 
 #[cfg(test)]
 mod tests {
-    use super::super::testing::xorshift;
     use super::*;
+    use crate::testkit::scenes::TestRng;
 
     #[test]
     fn event_packing_sorts_by_position_then_kind() {
@@ -123,12 +123,12 @@ mod tests {
     #[test]
     fn the_event_sort_orders_positions_and_kinds() {
         // Positions of both signs with many repeats, every kind, shuffled primitive indices.
-        let mut next = xorshift(0x2545_f491_4f6c_dd1du64);
+        let mut rng = TestRng::new(0x2545_f491_4f6c_dd1d);
         for len in [0, 1, 200, 257, 5000] {
             let mut events: Vec<u64> = (0..len)
                 .map(|i| {
-                    let position = ((next() % 64) as f32 - 32.0) * 0.37;
-                    event(position, next() % 3, i as u32 ^ 0x155)
+                    let position = (rng.below(64) as f32 - 32.0) * 0.37;
+                    event(position, rng.below(3) as u64, i as u32 ^ 0x155)
                 })
                 .collect();
             let mut expected = events.clone();

@@ -437,15 +437,16 @@ fn sweep_axis(
 mod tests {
     use glam::Vec3;
 
-    use super::super::testing::{grid_box, xorshift};
+    use super::super::testing::grid_box;
     use super::*;
     use crate::accel::kdtree::KdTreeOptions;
+    use crate::testkit::scenes::TestRng;
 
     #[test]
     fn the_bounded_search_finds_the_plane_of_the_full_sweep() {
         // Random nodes of 64 to 3,000 boxes in a cell: positions on a coarse grid (many shared
         // positions, boxes flat on an axis, boxes reaching the cell's faces), every cost model.
-        let mut next = xorshift(0x9e37_79b9_7f4a_7c15u64);
+        let mut rng = TestRng::new(0x9e37_79b9_7f4a_7c15);
         let cell = Aabb::new(Vec3::new(-4.0, -2.0, 0.0), Vec3::new(4.0, 6.0, 1.0));
         let base = KdTreeOptions::default();
         let models = [
@@ -457,12 +458,12 @@ mod tests {
         ];
         let (mut splits, mut leaves) = (0, 0);
         for round in 0..300 {
-            let count = [BOUNDED_SWEEP_FROM, 100, 700, 3000][round % 4] + (next() % 50) as usize;
+            let count = [BOUNDED_SWEEP_FROM, 100, 700, 3000][round % 4] + rng.below(50);
             let grid = [4, 32, 1000][round % 3] as f32;
             let mut events: [Vec<u64>; 3] = Default::default();
             for primitive in 0..count {
                 // Every fifth node: boxes that nearly fill the cell (no split pays: a leaf).
-                let b = grid_box(&mut next, &cell, grid, round % 5 == 4);
+                let b = grid_box(&mut rng, &cell, grid, round % 5 == 4);
                 push_events(&mut events, &b, primitive as u32);
             }
             events.iter_mut().for_each(|list| list.sort_unstable());

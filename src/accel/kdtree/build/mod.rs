@@ -421,31 +421,22 @@ mod testing {
     use glam::Vec3;
 
     use crate::math::Aabb;
-
-    /// A xorshift generator from `seed`.
-    pub(super) fn xorshift(mut state: u64) -> impl FnMut() -> u64 {
-        move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            state
-        }
-    }
+    use crate::testkit::scenes::TestRng;
 
     /// A random box in `cell` with corners on a grid of `grid` steps per axis (shared
     /// positions, boxes reaching the cell's faces), one in five flat on an axis; or, when
     /// `near_full`, a box that nearly fills the cell.
-    pub(super) fn grid_box(next: &mut impl FnMut() -> u64, cell: &Aabb, grid: f32, near_full: bool) -> Aabb {
+    pub(super) fn grid_box(rng: &mut TestRng, cell: &Aabb, grid: f32, near_full: bool) -> Aabb {
         let mut b = Aabb::EMPTY;
         for corner in 0..2 {
-            let mut t = Vec3::new((next() % 1001) as f32, (next() % 1001) as f32, (next() % 1001) as f32) / 1000.0;
+            let mut t = Vec3::new(rng.below(1001) as f32, rng.below(1001) as f32, rng.below(1001) as f32) / 1000.0;
             if near_full {
                 t = if corner == 0 { t * 0.05 } else { Vec3::ONE - t * 0.05 };
             }
             b = b.grow(cell.min + ((t * grid).round() / grid) * cell.extent());
         }
-        if !near_full && next() % 5 == 0 {
-            let axis = (next() % 3) as usize;
+        if !near_full && rng.below(5) == 0 {
+            let axis = rng.below(3);
             b.max[axis] = b.min[axis];
         }
         b
