@@ -93,11 +93,10 @@ pub struct KdTreeOptions {
     /// With the SAH, nodes of at most [`KdTreeOptions::binned_above`] primitives are binned
     /// too instead of swept exactly: at most 32 bins per axis (no more than the node's
     /// references, at least 4), straddlers still clipped (perfect splits), and a node whose
-    /// bins find no plane cheaper than a leaf becomes one. On one core it builds 1.9–2.1×
-    /// faster than the exact sweep (1M triangles: 1.07–1.09 M triangles/s against 0.56) for
-    /// rays 4–7 % slower (`cargo run --release --example kd_measure to_leaves`, `turboray
-    /// bench`): for scenes whose build outweighs their rays (previews of big meshes). The
-    /// backend `kdtree-binned`; the spatial median ignores it.
+    /// bins find no plane cheaper than a leaf becomes one. About twice as fast to build, for
+    /// rays a few per cent slower: for scenes whose build outweighs their rays (previews of
+    /// big meshes); see docs/kdtree.md, section "Binned to the leaves". The backend
+    /// `kdtree-binned`; the spatial median ignores it.
     pub binned_to_leaves: bool,
     /// With the watertight test, a leaf with at least this many (≥ 1) triangle references
     /// tests them [`BLOCK_LANES`] at a time ([`triangle::intersect_watertight_block`],
@@ -115,25 +114,10 @@ pub struct KdTreeOptions {
 }
 
 impl Default for KdTreeOptions {
-    /// The settings chosen by measurement (`cargo run --release --example kd_measure
-    /// sweep` and `constants`: CPU time of 262k camera + 262k random rays on the bunny,
-    /// meshes of 100k and 1M triangles and a mixed scene): traversal 25, intersection 20,
-    /// empty bonus 0.9, automatic depth, SAH, watertight test, leaves at 1 primitive or
-    /// fewer. Against the literature's 15 / 20 / 0.8 they traced as fast or slightly faster
-    /// (within 5 %) and built about 25 % faster. Binned SAH above 65,536 primitives with 128
-    /// bins (`kd_measure binning`); lower thresholds cost the bunny's scene 5–9 % of its
-    /// camera rays (`kd_blocks`). Leaves of 8 or more triangles are tested in SIMD blocks
-    /// (`kd_blocks`), and the SAH prices a block at 60, three single tests (see
-    /// [`KdTreeOptions::block_intersection_cost`]): on the bunny's scene (`kd_blocks` with
-    /// `KD_SAH`, `turboray bench`) camera rays 3–5 % and shadow rays 10–16 % faster than one
-    /// price per primitive, a quarter of the nodes, the 1M-triangle build 1.6× faster. Blocks
-    /// priced at 20–40 gave bigger leaves and faster builds and traced the bunny alone as fast
-    /// or faster, but the bunny on its floor 25–40 % slower: rays that wander through the
-    /// scene load a whole block (288 bytes) per leaf where single tests load one or two
-    /// triangles, so a block's real cost grows with cache misses; 60 and 80 were fast in both.
-    /// The whole render of the bunny's scene (`turboray scenes/bunny.ray`) is still about
-    /// 1.5 % slower than with the classic SAH's tree (120 renders as fast, but builds 1M
-    /// triangles only 1.2× faster instead of 1.6×).
+    /// The settings chosen by measurement (see docs/kdtree.md, section "Defaults"): traversal
+    /// 25, intersection 20, empty bonus 0.9, automatic depth, SAH, watertight test, leaves of
+    /// at most 1 primitive; the binned SAH (128 bins) above 65,536 primitives, the exact
+    /// sweep below; SIMD blocks in leaves of 8 or more triangles, a block priced at 60.
     fn default() -> Self {
         Self {
             traversal_cost: 25.0,
@@ -509,7 +493,7 @@ impl KdTree {
     /// planes strictly inside their cells (so children partition the cell), depth within
     /// the limit, no primitive twice in a leaf, every referenced primitive's box touching
     /// the leaf cell, and every primitive that overlaps the inside of a leaf cell (by more
-    /// than a relative 1e-4 of the cell, or by exact clipping for cells flat on an axis)
+    /// than [`CONSISTENCY_MARGIN`] of the cell, or by exact clipping for cells flat on an axis)
     /// referenced by that leaf. Costs about as much as a build; meant for tests.
     pub fn assert_consistent(&self) {
         let primitive_count = self.primitive_count();
@@ -662,17 +646,36 @@ impl MovingRayCache {
     };
 }
 
-/// The cell grown by a relative 1e-4 (and a few ulps) on every side.
+/// Margin of [`KdTree::assert_consistent`]'s tests, relative to a cell's extent: a leaf's
+/// primitives must touch its cell grown by it ([`expand`]), and the primitives that overlap
+/// the cell shrunk by it ([`shrink`]) must be in the leaf. Between the two lies a band
+/// around the cell's faces where either answer is right: clipped boxes are conservative by a
+/// few ulps, and a primitive that only touches a plane within rounding may go to either side.
+/// Far above the rounding of the build, far below a cell's size.
+const CONSISTENCY_MARGIN: f32 = 1e-4;
+
+/// Margin of the same tests relative to the magnitude of a cell's coordinates: 64 ulps, for
+/// cells so thin or so far from the origin that [`CONSISTENCY_MARGIN`] of their extent is
+/// below the rounding of their coordinates (clipped triangle boxes are widened by 8 ulps of
+/// the triangle's coordinates).
+const CONSISTENCY_ULPS: f32 = 64.0 * f32::EPSILON;
+
+/// The margin of [`expand`] and [`shrink`] on each axis of `cell`.
+fn consistency_margin(cell: &Aabb) -> Vec3 {
+    cell.extent() * CONSISTENCY_MARGIN + cell.min.abs().max(cell.max.abs()) * CONSISTENCY_ULPS
+}
+
+/// The cell grown by [`consistency_margin`] on every side.
 fn expand(cell: &Aabb) -> Aabb {
-    let margin = cell.extent() * 1e-4 + cell.min.abs().max(cell.max.abs()) * (64.0 * f32::EPSILON);
+    let margin = consistency_margin(cell);
     Aabb::new(cell.min - margin, cell.max + margin)
 }
 
-/// The cell shrunk by a relative 1e-4 (and at least one ulp) on every axis where it is not
-/// flat; empty for cells only an ulp or two thick.
+/// The cell shrunk by [`consistency_margin`] (at most a quarter of its extent, and at least
+/// one ulp) on every axis where it is not flat; empty for cells only an ulp or two thick.
 fn shrink(cell: &Aabb) -> Aabb {
     let e = cell.extent();
-    let margin = (e * 1e-4 + cell.min.abs().max(cell.max.abs()) * (64.0 * f32::EPSILON)).min(e * 0.25);
+    let margin = consistency_margin(cell).min(e * 0.25);
     let mut shrunk = Aabb::new(cell.min + margin, cell.max - margin);
     for axis in 0..3 {
         if e[axis] > 0.0 {

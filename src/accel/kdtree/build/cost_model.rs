@@ -135,8 +135,8 @@ impl CostModel {
     /// or more primitives. The test of a leaf is not monotone in its size (6 triangles are
     /// tested one by one, 8 in one block, which can cost less; 11 = a block and 3 single
     /// tests, 12 = two blocks), but a price must be: otherwise the SAH gains by filling leaves
-    /// up to a block with primitives that could be cut away (on the bunny's scene, the floor's
-    /// two big triangles went into every leaf along the floor, and camera rays ran 1.6× slower).
+    /// up to a block with primitives that could be cut away (see docs/kdtree.md, section
+    /// "Pricing the blocks in the SAH").
     /// Looked up in the table; above it, full blocks plus the cheapest price of the last chunk.
     #[inline]
     pub(super) fn leaf(&self, n: u32) -> f32 {

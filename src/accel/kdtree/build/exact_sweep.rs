@@ -265,9 +265,8 @@ fn sah_plane(
 const SWEEP_CHUNK: usize = 32;
 
 /// Nodes of at least this many primitives are searched by branch and bound; smaller ones by
-/// one sweep of every event (their chunks' bounds are too loose to pay for the first pass: in
-/// the 1M build, bounds made nodes of 8–31 primitives sweep 19 % slower and 32–127 8 % slower,
-/// larger ones 2–3× faster; from 64, 128 or 256 on the build took 1.95, 1.96–1.98 and 1.98 s).
+/// one sweep of every event, since their runs' bounds are too loose to pay for the first pass
+/// (see docs/kdtree.md, section "Where the 1M build's time goes, by node size").
 const BOUNDED_SWEEP_FROM: usize = 64;
 
 /// A run of one axis' events (whole positions) and a lower bound of its candidates' costs.

@@ -298,8 +298,8 @@ fn partition(
                 moved.push(Reference { bounds, primitive: r.primitive });
             }
         } else if (side == Side::Left) == (stays == Child::Left) {
-            // A reference on one side moves as it is (through the straddlers' pair of parts,
-            // the binned build took 20 % longer).
+            // A reference on one side moves as it is, not through a pair of parts like the
+            // straddlers' (see docs/kdtree.md, section "Binned to the leaves").
             references[kept] = r;
             kept += 1;
         } else {
