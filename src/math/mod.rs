@@ -42,3 +42,22 @@ pub fn next_up(x: f32) -> f32 {
 pub fn next_down(x: f32) -> f32 {
     -next_up(-x)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::{next_down, next_up};
+
+    #[test]
+    fn next_up_and_down_step_one_float() {
+        assert_eq!(next_up(1.0), 1.0 + f32::EPSILON);
+        assert_eq!(next_down(1.0), 1.0 - f32::EPSILON / 2.0);
+        assert_eq!(next_up(0.0), f32::from_bits(1));
+        assert_eq!(next_up(-0.0), f32::from_bits(1));
+        assert_eq!(next_down(0.0), -f32::from_bits(1));
+        assert_eq!(next_up(-1.0), -(1.0 - f32::EPSILON / 2.0));
+        assert_eq!(next_up(f32::INFINITY), f32::INFINITY);
+        assert_eq!(next_down(f32::INFINITY), f32::MAX);
+        assert_eq!(next_up(f32::MAX), f32::INFINITY);
+        assert!(next_up(f32::NAN).is_nan());
+    }
+}

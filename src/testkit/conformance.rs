@@ -24,7 +24,7 @@ use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 
 use crate::accel::Accelerator;
-use crate::geometry::{Geometry, Hit, PrimitiveId, Shape};
+use crate::geometry::{Geometry, Hit, Shape};
 use crate::math::{Aabb, Ray};
 use crate::testkit::scenes::TestRng;
 
@@ -683,16 +683,4 @@ pub fn standard_rays(geometry: &Geometry, planes: &[(usize, f32)], count: usize,
         rays = with_random_times(rays, t0, t1, seed + 8);
     }
     rays
-}
-
-/// Identifies which primitive ids a geometry has (for examples in reports).
-#[must_use]
-pub fn describe_primitive(geometry: &Geometry, id: PrimitiveId) -> String {
-    match geometry.objects.get(id.object as usize).map(|o| &o.shape) {
-        Some(Shape::Mesh(m)) if (id.index as usize) < m.triangles.len() => {
-            format!("object {} triangle {} {:?}", id.object, id.index, m.corners(id.index))
-        }
-        Some(Shape::Sphere(s)) => format!("object {} sphere at {} radius {}", id.object, s.center, s.radius),
-        _ => format!("unknown primitive {id:?}"),
-    }
 }

@@ -45,10 +45,6 @@ pub const INVALID_GEOMETRY_ID: u32 = u32::MAX;
 /// whose mask shares no bit with the geometry's mask, which is all ones, hits nothing).
 pub const RAY_MASK_ALL: u32 = u32::MAX;
 
-/// The library version of the headers the bindings come from (31305 for 3.13.5, 40200 for
-/// embree4-sys' 4.2.0).
-pub const HEADER_VERSION: u32 = RTC_VERSION;
-
 /// The intersect context a query passes to Embree (what `rtcInitIntersectContext`, an
 /// inline header function and so no symbol, would fill in): incoherent rays, no filter
 /// function, no instance on the stack.
