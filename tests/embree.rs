@@ -26,9 +26,12 @@ use turboray::accel::list::ListAccelerator;
 use turboray::accel::Accelerator;
 use turboray::geometry::{Geometry, Hit, Mesh, Object, PrimitiveId, Shape, Sphere};
 use turboray::math::{Ray, RigidTransform, Vec3};
+use turboray::testkit::conformance::Tolerances;
+use turboray::testkit::scenes::{self, object, TestRng};
 
-/// Relative tolerance on t for hits on the same primitive.
-const T_RELATIVE: f32 = 1e-5;
+/// Relative tolerance on t for hits on the same primitive: the suite's
+/// [`Tolerances::relative_t`].
+const T_RELATIVE: f32 = Tolerances::DEFAULT.relative_t as f32;
 /// Absolute floor (scene units along the ray) for t and hit-point comparisons.
 const WORLD_ABSOLUTE: f32 = 1e-6;
 /// How close to an edge (barycentric) or a silhouette (relative) a grazing difference is.
@@ -38,63 +41,25 @@ const EDGE_TOLERANCE: f32 = 1e-4;
 const GRAZING_BUDGET: f64 = 1e-3;
 
 // ---------------------------------------------------------------------------------------
-// Deterministic random numbers (SplitMix64) and scene / ray generators.
-
-struct Rng(u64);
-
-impl Rng {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [0, 1).
-    fn float(&mut self) -> f32 {
-        (self.next_u64() >> 40) as f32 / (1u64 << 24) as f32
-    }
-    fn range(&mut self, lo: f32, hi: f32) -> f32 {
-        lo + (hi - lo) * self.float()
-    }
-    fn point(&mut self, lo: f32, hi: f32) -> Vec3 {
-        Vec3::new(self.range(lo, hi), self.range(lo, hi), self.range(lo, hi))
-    }
-    fn index(&mut self, n: usize) -> usize {
-        (self.next_u64() % n as u64) as usize
-    }
-    fn unit_vector(&mut self) -> Vec3 {
-        loop {
-            let v = self.point(-1.0, 1.0);
-            let l = v.length_squared();
-            if l > 1e-4 && l <= 1.0 {
-                return v / l.sqrt();
-            }
-        }
-    }
-}
-
-fn object(shape: Shape) -> Object {
-    Object { shape, material: 0, object_from_world: RigidTransform::IDENTITY, motion: None }
-}
+// Scene and ray generators (random numbers from `TestRng`).
 
 fn sphere_object(center: Vec3, radius: f32) -> Object {
     object(Shape::Sphere(Sphere { center, radius, world_from_object: RigidTransform::translation(center) }))
 }
 
 fn mesh_object(positions: Vec<Vec3>, triangles: Vec<[u32; 3]>) -> Object {
-    object(Shape::Mesh(Mesh { positions, normals: None, uvs: None, triangles }))
+    object(Shape::Mesh(scenes::mesh(positions, triangles)))
 }
 
 /// `count` independent random triangles in [-1, 1]³, split over `objects` meshes.
-fn triangle_soup(rng: &mut Rng, count: usize, objects: usize) -> Vec<Object> {
+fn triangle_soup(rng: &mut TestRng, count: usize, objects: usize) -> Vec<Object> {
     (0..objects)
         .map(|_| {
             let n = count / objects;
             let mut positions = Vec::with_capacity(3 * n);
             let mut triangles = Vec::with_capacity(n);
             for i in 0..n as u32 {
-                let a = rng.point(-1.0, 1.0);
+                let a = rng.point_in_cube(1.0);
                 let size = rng.range(0.05, 0.4);
                 positions.push(a);
                 positions.push(a + size * rng.unit_vector());
@@ -106,69 +71,24 @@ fn triangle_soup(rng: &mut Rng, count: usize, objects: usize) -> Vec<Object> {
         .collect()
 }
 
-fn random_spheres(rng: &mut Rng, count: usize) -> Vec<Object> {
-    (0..count).map(|_| sphere_object(rng.point(-1.0, 1.0), rng.range(0.02, 0.25))).collect()
+fn random_spheres(rng: &mut TestRng, count: usize) -> Vec<Object> {
+    (0..count).map(|_| sphere_object(rng.point_in_cube(1.0), rng.range(0.02, 0.25))).collect()
 }
 
 /// An axis-aligned box as a closed 12-triangle mesh.
 fn box_mesh(min: Vec3, max: Vec3) -> Mesh {
-    let corner = |i: u32| {
-        Vec3::new(if i & 1 == 0 { min.x } else { max.x }, if i & 2 == 0 { min.y } else { max.y }, if i & 4 == 0 { min.z } else { max.z })
-    };
-    let positions = (0..8).map(corner).collect();
-    let quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]];
-    let triangles = quads.iter().flat_map(|&[a, b, c, d]| [[a, b, c], [a, c, d]]).collect();
-    Mesh { positions, normals: None, uvs: None, triangles }
-}
-
-/// A closed icosphere around the origin: the icosahedron subdivided `levels` times, every
-/// vertex shared by all its triangles (indexed, not duplicated).
-fn icosphere(levels: u32, radius: f32) -> Mesh {
-    let t = (1.0 + 5.0_f32.sqrt()) / 2.0;
-    #[rustfmt::skip]
-    let mut positions: Vec<Vec3> = [
-        [-1.0, t, 0.0], [1.0, t, 0.0], [-1.0, -t, 0.0], [1.0, -t, 0.0],
-        [0.0, -1.0, t], [0.0, 1.0, t], [0.0, -1.0, -t], [0.0, 1.0, -t],
-        [t, 0.0, -1.0], [t, 0.0, 1.0], [-t, 0.0, -1.0], [-t, 0.0, 1.0],
-    ]
-    .iter()
-    .map(|&p| Vec3::from_array(p).normalize() * radius)
-    .collect();
-    #[rustfmt::skip]
-    let mut triangles: Vec<[u32; 3]> = vec![
-        [0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4],
-        [11, 10, 2], [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8],
-        [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1],
-    ];
-    for _ in 0..levels {
-        let mut midpoints = std::collections::HashMap::new();
-        let mut midpoint = |a: u32, b: u32, positions: &mut Vec<Vec3>| {
-            *midpoints.entry((a.min(b), a.max(b))).or_insert_with(|| {
-                let p = ((positions[a as usize] + positions[b as usize]) * 0.5).normalize() * radius;
-                positions.push(p);
-                (positions.len() - 1) as u32
-            })
-        };
-        triangles = triangles
-            .iter()
-            .flat_map(|&[a, b, c]| {
-                let ab = midpoint(a, b, &mut positions);
-                let bc = midpoint(b, c, &mut positions);
-                let ca = midpoint(c, a, &mut positions);
-                [[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]
-            })
-            .collect();
-    }
-    Mesh { positions, normals: None, uvs: None, triangles }
+    let mut mesh = Mesh::default();
+    scenes::push_box(&mut mesh, min, max);
+    mesh
 }
 
 /// Rays from random points around the scene toward random points inside it (so most of
 /// them hit), with t in (0, ∞).
-fn rays_toward(rng: &mut Rng, count: usize, outer: f32, inner: f32) -> Vec<Ray> {
+fn rays_toward(rng: &mut TestRng, count: usize, outer: f32, inner: f32) -> Vec<Ray> {
     (0..count)
         .map(|_| {
-            let origin = rng.point(-outer, outer);
-            let target = rng.point(-inner, inner);
+            let origin = rng.point_in_cube(outer);
+            let target = rng.point_in_cube(inner);
             // Unnormalised on purpose: t is in units of the direction.
             Ray::new(origin, (target - origin) * rng.range(0.3, 3.0))
         })
@@ -357,7 +277,7 @@ fn assert_agreement(
 
 #[test]
 fn random_triangle_soup_agrees_with_list() {
-    let mut rng = Rng(1);
+    let mut rng = TestRng::new(1);
     let (geometry, embree) = build(triangle_soup(&mut rng, 1200, 3));
     let rays = rays_toward(&mut rng, 120_000, 3.0, 1.0);
     let tally = assert_agreement("triangle soup", &geometry, &embree, &rays, false, GRAZING_BUDGET);
@@ -366,7 +286,7 @@ fn random_triangle_soup_agrees_with_list() {
 
 #[test]
 fn random_spheres_agree_with_list() {
-    let mut rng = Rng(2);
+    let mut rng = TestRng::new(2);
     let (geometry, embree) = build(random_spheres(&mut rng, 300));
     let mut rays = rays_toward(&mut rng, 80_000, 3.0, 1.0);
     // Rays from inside spheres (the far root), too.
@@ -380,7 +300,7 @@ fn random_spheres_agree_with_list() {
 
 #[test]
 fn mixed_scene_agrees_with_list_including_occlusion_and_finite_intervals() {
-    let mut rng = Rng(3);
+    let mut rng = TestRng::new(10);
     let mut objects = triangle_soup(&mut rng, 600, 2);
     objects.extend(random_spheres(&mut rng, 100));
     objects.push(mesh_object(
@@ -393,7 +313,7 @@ fn mixed_scene_agrees_with_list_including_occlusion_and_finite_intervals() {
     let mut rays = rays_toward(&mut rng, 60_000, 3.0, 1.0);
     // Finite intervals: t_min and t_max cut through the scene.
     for ray in rays_toward(&mut rng, 60_000, 3.0, 1.0) {
-        let t_min = if rng.float() < 0.5 { 0.0 } else { rng.range(0.0, 0.8) };
+        let t_min = if rng.next_f32() < 0.5 { 0.0 } else { rng.range(0.0, 0.8) };
         let t_max = t_min + rng.range(0.0, 1.0);
         rays.push(Ray { t_min, t_max, ..ray });
     }
@@ -409,13 +329,13 @@ fn bunny_agrees_with_list() {
     let bounds = geometry.bounds();
     let center = bounds.center();
     let size = bounds.extent().max_element();
-    let mut rng = Rng(4);
+    let mut rng = TestRng::new(4);
     // Primary-like rays from a camera point, and rays from all around.
     let eye = center + Vec3::new(0.0, 0.1, 2.0) * size;
-    let mut rays: Vec<Ray> = (0..6_000).map(|_| Ray::new(eye, center + 0.6 * size * rng.point(-1.0, 1.0) - eye)).collect();
+    let mut rays: Vec<Ray> = (0..6_000).map(|_| Ray::new(eye, center + 0.6 * size * rng.point_in_cube(1.0) - eye)).collect();
     for _ in 0..6_000 {
         let origin = center + 1.5 * size * rng.unit_vector();
-        rays.push(Ray::new(origin, center + 0.5 * size * rng.point(-1.0, 1.0) - origin));
+        rays.push(Ray::new(origin, center + 0.5 * size * rng.point_in_cube(1.0) - origin));
     }
     let tally = assert_agreement("bunny", &geometry, &embree, &rays, false, GRAZING_BUDGET);
     assert!(tally.hits > rays.len() / 4, "{tally:?}");
@@ -423,7 +343,7 @@ fn bunny_agrees_with_list() {
 
 #[test]
 fn axis_aligned_boxes_and_signed_zero_directions_agree_with_list() {
-    let mut rng = Rng(5);
+    let mut rng = TestRng::new(5);
     let mut objects = Vec::new();
     for i in 0..4 {
         for j in 0..4 {
@@ -438,23 +358,23 @@ fn axis_aligned_boxes_and_signed_zero_directions_agree_with_list() {
     for n in 0..150_000 {
         // Directions along an axis or in an axis plane, with +0 and −0 components.
         let mut d = match n % 3 {
-            0 => axes[rng.index(3)],
+            0 => axes[rng.below(3)],
             1 => {
-                let a = rng.index(3);
+                let a = rng.below(3);
                 axes[a] + rng.range(-1.0, 1.0) * axes[(a + 1) % 3]
             }
             _ => rng.unit_vector(),
         };
         d = Vec3::new(
-            if d.x == 0.0 && rng.float() < 0.5 { -0.0 } else { d.x },
-            if d.y == 0.0 && rng.float() < 0.5 { -0.0 } else { d.y },
-            if d.z == 0.0 && rng.float() < 0.5 { -0.0 } else { d.z },
+            if d.x == 0.0 && rng.next_f32() < 0.5 { -0.0 } else { d.x },
+            if d.y == 0.0 && rng.next_f32() < 0.5 { -0.0 } else { d.y },
+            if d.z == 0.0 && rng.next_f32() < 0.5 { -0.0 } else { d.z },
         );
-        if rng.float() < 0.5 {
+        if rng.next_f32() < 0.5 {
             d = -d;
         }
         // Origins on a grid of quarter units: many rays run exactly along faces and edges.
-        let origin = (rng.point(-3.0, 3.0) * 4.0).round() / 4.0;
+        let origin = (rng.point_in_cube(3.0) * 4.0).round() / 4.0;
         rays.push(Ray::new(origin, d));
     }
     // Rays along faces and through edges on purpose: a few percent graze.
@@ -467,7 +387,7 @@ fn axis_aligned_boxes_and_signed_zero_directions_agree_with_list() {
 /// occlusion answer equal, on random and on axis-aligned rays, with finite intervals.
 #[test]
 fn the_watertight_test_matches_the_list_backend_exactly() {
-    let mut rng = Rng(9);
+    let mut rng = TestRng::new(9);
     let mut objects = triangle_soup(&mut rng, 600, 2);
     objects.extend(random_spheres(&mut rng, 60));
     for i in 0..3 {
@@ -486,7 +406,7 @@ fn the_watertight_test_matches_the_list_backend_exactly() {
     }
     let axes = [Vec3::X, Vec3::Y, Vec3::Z, -Vec3::X, -Vec3::Y, -Vec3::Z];
     for _ in 0..20_000 {
-        rays.push(Ray::new((rng.point(-2.0, 2.0) * 4.0).round() / 4.0, axes[rng.index(6)]));
+        rays.push(Ray::new((rng.point_in_cube(2.0) * 4.0).round() / 4.0, axes[rng.below(6)]));
     }
     let mismatches: Vec<String> = rays
         .par_iter()
@@ -592,7 +512,7 @@ fn with_the_watertight_test_rays_never_escape_even_through_vertices() {
 /// vertex rays).
 fn leak_test(triangle_test: TriangleTest) -> (usize, usize) {
     const EDGE_RAYS_PER_ORIGIN: usize = 8_000;
-    let sphere = icosphere(3, 1.0);
+    let sphere = scenes::icosphere(3, Vec3::ZERO, 1.0);
     let cube = box_mesh(Vec3::splat(-1.0), Vec3::new(1.0, 2.0, 3.0));
     let (mut edge_rays, mut vertex_rays, mut vertex_escapes) = (0usize, 0usize, 0usize);
     for mesh in [sphere, cube] {
@@ -604,21 +524,21 @@ fn leak_test(triangle_test: TriangleTest) -> (usize, usize) {
         edges.sort_unstable();
         edges.dedup();
         let bounds = geometry.bounds();
-        let mut rng = Rng(6);
+        let mut rng = TestRng::new(6);
         let mut origins = vec![bounds.center(), Vec3::ZERO];
-        origins.extend((0..62).map(|_| bounds.center() + 0.25 * bounds.extent() * rng.point(-1.0, 1.0)));
+        origins.extend((0..62).map(|_| bounds.center() + 0.25 * bounds.extent() * rng.point_in_cube(1.0)));
         let escapes = |ray: &Ray| embree.intersect(ray).is_none() || !embree.occluded(ray);
         let (edge_escapes, vertex_escaped): (usize, usize) = origins
             .par_iter()
             .enumerate()
             .map(|(k, &origin)| {
-                let mut rng = Rng(100 + k as u64);
+                let mut rng = TestRng::new(100 + k as u64);
                 let edge_targets = edges.iter().cycle().take(EDGE_RAYS_PER_ORIGIN).enumerate().map(|(i, &(a, b))| {
                     let (pa, pb) = (mesh.positions[a as usize], mesh.positions[b as usize]);
                     if i % 4 == 0 {
                         (pa + pb) * 0.5
                     } else {
-                        pa.lerp(pb, rng.float())
+                        pa.lerp(pb, rng.next_f32())
                     }
                 });
                 let edge_escapes = edge_targets.filter(|&target| escapes(&Ray::new(origin, target - origin))).count();
@@ -691,7 +611,7 @@ fn degenerate_and_non_finite_shapes_are_never_hit() {
     ];
     let (geometry, embree) = build(objects);
     let list = ListAccelerator::new(&geometry);
-    let mut rng = Rng(8);
+    let mut rng = TestRng::new(8);
     for _ in 0..20_000 {
         let ray = Ray::new(Vec3::new(rng.range(-1.0, 4.0), rng.range(-1.0, 1.0), -1.0), Vec3::Z + 0.1 * rng.unit_vector());
         let (l, e) = (list.intersect(&ray), embree.intersect(&ray));
@@ -706,7 +626,7 @@ fn degenerate_and_non_finite_shapes_are_never_hit() {
 
 #[test]
 fn queries_from_rayon_threads_match_single_threaded_ones() {
-    let mut rng = Rng(7);
+    let mut rng = TestRng::new(7);
     let mut objects = triangle_soup(&mut rng, 2000, 4);
     objects.extend(random_spheres(&mut rng, 200));
     let (_geometry, embree) = build(objects);

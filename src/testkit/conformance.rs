@@ -47,10 +47,17 @@ pub struct Tolerances {
     pub near_origin: f64,
 }
 
+impl Tolerances {
+    /// The tolerances for backends that run the list backend's exact tests (or agree with
+    /// them to rounding): `relative_t` 1e-5, `barycentric_edge` 1e-5, `grazing_cosine` 1e-4,
+    /// `near_origin` 1e-5.
+    pub const DEFAULT: Self = Self { relative_t: 1e-5, barycentric_edge: 1e-5, grazing_cosine: 1e-4, near_origin: 1e-5 };
+}
+
 impl Default for Tolerances {
-    /// `relative_t` 1e-5, `barycentric_edge` 1e-5, `grazing_cosine` 1e-4, `near_origin` 1e-5.
+    /// [`Tolerances::DEFAULT`].
     fn default() -> Self {
-        Self { relative_t: 1e-5, barycentric_edge: 1e-5, grazing_cosine: 1e-4, near_origin: 1e-5 }
+        Self::DEFAULT
     }
 }
 

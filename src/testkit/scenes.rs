@@ -49,6 +49,11 @@ impl TestRng {
         Vec3::new(self.range(lo.x, hi.x), self.range(lo.y, hi.y), self.range(lo.z, hi.z))
     }
 
+    /// Uniform in the cube [−`half`, `half`)³ (`point_in` with those corners).
+    pub fn point_in_cube(&mut self, half: f32) -> Vec3 {
+        self.point_in(Vec3::splat(-half), Vec3::splat(half))
+    }
+
     /// Uniform on the unit sphere.
     pub fn unit_vector(&mut self) -> Vec3 {
         let z = self.range(-1.0, 1.0);
