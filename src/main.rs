@@ -318,7 +318,7 @@ fn run_render(args: &RenderArgs) -> Result<(), Failure> {
     if let Some(seed) = args.seed {
         scene.settings.seed = seed;
     }
-    set_resolution(&mut scene, args.width, args.height)?;
+    scene.set_requested_resolution(args.width, args.height).map_err(Failure)?;
     let reference = match &args.reference {
         None => None,
         Some(path) => {
@@ -459,33 +459,6 @@ fn report(
     }
 }
 
-/// Applies `--width` / `--height`: with only one of them the other keeps the scene's aspect.
-fn set_resolution(scene: &mut Scene, width: Option<u32>, height: Option<u32>) -> Result<(), Failure> {
-    if width.is_some() || height.is_some() {
-        let (w0, h0) = (f64::from(scene.settings.width), f64::from(scene.settings.height));
-        let (w, h) = match (width, height) {
-            (Some(w), Some(h)) => (w, h),
-            (Some(w), None) => (w, ((f64::from(w) * h0 / w0).round() as u32).max(1)),
-            (None, Some(h)) => (((f64::from(h) * w0 / h0).round() as u32).max(1), h),
-            (None, None) => unreachable!(),
-        };
-        if w == 0
-            || h == 0
-            || w > turboray::scene::format::MAX_IMAGE_SIDE
-            || h > turboray::scene::format::MAX_IMAGE_SIDE
-            || u64::from(w) * u64::from(h) > turboray::scene::format::MAX_IMAGE_PIXELS
-        {
-            return Err(Failure(format!(
-                "--width/--height {w}×{h}: expected 1 to {} pixels per side and at most {} pixels",
-                turboray::scene::format::MAX_IMAGE_SIDE,
-                turboray::scene::format::MAX_IMAGE_PIXELS
-            )));
-        }
-        scene.set_resolution(w, h);
-    }
-    Ok(())
-}
-
 fn run_tradeoff(args: &TradeoffArgs) -> Result<(), Failure> {
     use turboray::tools::tradeoff::{run, Series, TradeoffOptions};
     let mut series = vec![Series::parse(&args.vary, &args.values).map_err(Failure)?];
@@ -501,7 +474,7 @@ fn run_tradeoff(args: &TradeoffArgs) -> Result<(), Failure> {
     if let Some(seed) = args.seed {
         scene.settings.seed = seed;
     }
-    set_resolution(&mut scene, args.width, args.height)?;
+    scene.set_requested_resolution(args.width, args.height).map_err(Failure)?;
     let directory = match &args.out {
         Some(d) => d.clone(),
         None => match args.scene.parent() {
@@ -628,10 +601,7 @@ fn run_compare(scene_path: &Path, accel: &[String], rays: usize, seed: u64, json
 fn run_bench(scene_path: &Path, accel: &[String], rays: usize, repeats: usize, width: Option<u32>, json: bool) -> Result<(), Failure> {
     let kinds = parse_backends(accel)?;
     let mut scene = Scene::load(scene_path)?;
-    if let Some(w) = width {
-        let h = ((f64::from(w) * f64::from(scene.settings.height) / f64::from(scene.settings.width)).round() as u32).max(1);
-        scene.set_resolution(w.max(1), h);
-    }
+    scene.set_requested_resolution(width, None).map_err(Failure)?;
     let rows = turboray::tools::bench::bench(&scene, &kinds, rays, repeats, 1).map_err(Failure)?;
     if json {
         for row in &rows {

@@ -252,3 +252,27 @@ fn bench_prints_one_json_line_per_backend() {
         }
     }
 }
+
+/// The render, `tradeoff` and `bench` take `--width` / `--height` through one helper: the same
+/// bounds and the same message, before anything is rendered.
+#[test]
+fn render_tradeoff_and_bench_check_the_resolution_alike() {
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/billiard.ray");
+    let expected = "--width/--height 70000×52500: expected 1 to 65536 pixels per side and at most 134217728 pixels";
+    let runs: [&[&str]; 3] = [
+        &["--width", "70000", "-o", "/tmp/never.png"],
+        &["tradeoff", "--vary", "samples", "--values", "1", "--out", "/tmp/never", "--width", "70000"],
+        &["bench", "--rays", "10", "--repeats", "1", "--width", "70000"],
+    ];
+    for args in runs {
+        let (first, rest) = if args[0].starts_with('-') { (None, args) } else { (Some(args[0]), &args[1..]) };
+        let mut command = turboray();
+        command.args(first).arg(&scene).args(rest);
+        let run = command.output().unwrap();
+        assert!(!run.status.success(), "{args:?}");
+        assert_eq!(String::from_utf8_lossy(&run.stderr).trim(), expected, "{args:?}");
+    }
+    let run = turboray().arg("bench").arg(&scene).args(["--width", "0", "--rays", "10", "--repeats", "1"]).output().unwrap();
+    assert!(!run.status.success());
+    assert!(String::from_utf8_lossy(&run.stderr).contains("--width/--height 0×1: expected 1 to 65536 pixels per side"));
+}

@@ -285,6 +285,35 @@ impl Scene {
         (16 * self.uniform_samples_per_pixel()).clamp(1, MAX_PRIMARY_SAMPLES_PER_PIXEL) as u32
     }
 
+    /// Sets the image size the command line asks for (`--width` / `--height`): with only one
+    /// of them the other keeps the scene's aspect (rounded to the nearest pixel, at least 1);
+    /// with neither the scene is unchanged.
+    ///
+    /// # Errors
+    /// A message when the size is not 1 to [`format::MAX_IMAGE_SIDE`] pixels per side and at
+    /// most [`format::MAX_IMAGE_PIXELS`] pixels (the bounds of `<Render>`); the scene is then
+    /// unchanged.
+    pub fn set_requested_resolution(&mut self, width: Option<u32>, height: Option<u32>) -> Result<(), String> {
+        let (scene_width, scene_height) = (f64::from(self.settings.width), f64::from(self.settings.height));
+        let follow = |given: u32, this: f64, other: f64| ((f64::from(given) * other / this).round() as u32).max(1);
+        let (width, height) = match (width, height) {
+            (None, None) => return Ok(()),
+            (Some(w), Some(h)) => (w, h),
+            (Some(w), None) => (w, follow(w, scene_width, scene_height)),
+            (None, Some(h)) => (follow(h, scene_height, scene_width), h),
+        };
+        let side = 1..=format::MAX_IMAGE_SIDE;
+        if !side.contains(&width) || !side.contains(&height) || u64::from(width) * u64::from(height) > format::MAX_IMAGE_PIXELS {
+            return Err(format!(
+                "--width/--height {width}×{height}: expected 1 to {} pixels per side and at most {} pixels",
+                format::MAX_IMAGE_SIDE,
+                format::MAX_IMAGE_PIXELS
+            ));
+        }
+        self.set_resolution(width, height);
+        Ok(())
+    }
+
     /// Changes the image size (and the camera's film with it).
     pub fn set_resolution(&mut self, width: u32, height: u32) {
         self.settings.width = width;
