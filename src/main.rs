@@ -532,64 +532,12 @@ fn run_compare(scene_path: &Path, accel: &[String], rays: usize, seed: u64, json
     let kinds = parse_backends(accel)?;
     let scene = Scene::load(scene_path)?;
     let result = turboray::tools::compare::compare(&scene, &kinds, rays, seed).map_err(Failure)?;
-    let total = result.camera_rays + result.random_rays + result.shadow_rays;
     if json {
-        for row in &result.rows {
-            let r = &row.report;
-            println!(
-                "{}",
-                serde_json::json!({
-                    "reference": row.reference.name(),
-                    "accel": row.candidate.name(),
-                    "rays": r.rays,
-                    "same": r.same,
-                    "ties": r.ties,
-                    "edge": r.edge,
-                    "mismatches": r.mismatches + r.occlusion_mismatches,
-                    "closest_mismatches": r.mismatches,
-                    "occlusion_same": r.occlusion_same,
-                    "occlusion_edge": r.occlusion_edge,
-                    "occlusion_mismatches": r.occlusion_mismatches,
-                    "max_rel_t_error": r.max_rel_t_error,
-                })
-            );
+        for line in result.json_lines() {
+            println!("{line}");
         }
     } else {
-        let t = &result.tolerances;
-        println!(
-            "{}: {total} rays ({} camera, {} random through the scene's bounds, {} shadow), both queries each",
-            scene_path.display(),
-            result.camera_rays,
-            result.random_rays,
-            result.shadow_rays
-        );
-        println!(
-            "tolerances: t within {:.0e} relative; an edge is within {:.0e} (barycentric) of a triangle's edge or a sphere's silhouette, a ray within cos {:.0e} of a triangle's plane, or a hit within {:.0e} of the origin",
-            t.relative_t, t.barycentric_edge, t.grazing_cosine, t.near_origin
-        );
-        println!(
-            "{:<16} {:>10} {:>10} {:>8} {:>8} {:>10} | {:>10} {:>8} {:>10} | {:>12}",
-            "reference→accel", "rays", "same", "ties", "edge", "mismatches", "occl same", "occl edge", "occl mism", "max rel t err"
-        );
-        for row in &result.rows {
-            let r = &row.report;
-            println!(
-                "{:<16} {:>10} {:>10} {:>8} {:>8} {:>10} | {:>10} {:>8} {:>10} | {:>12.2e}",
-                format!("{}→{}", row.reference, row.candidate),
-                r.rays,
-                r.same,
-                r.ties,
-                r.edge,
-                r.mismatches,
-                r.occlusion_same,
-                r.occlusion_edge,
-                r.occlusion_mismatches,
-                r.max_rel_t_error
-            );
-            for e in r.examples.iter().take(3) {
-                println!("    example: {:?} ray {:?}: {:?} vs {:?}", e.query, e.ray, e.reference, e.candidate);
-            }
-        }
+        print!("{}", result.table(scene_path));
     }
     if result.is_clean() {
         Ok(())
@@ -602,67 +550,13 @@ fn run_bench(scene_path: &Path, accel: &[String], rays: usize, repeats: usize, w
     let kinds = parse_backends(accel)?;
     let mut scene = Scene::load(scene_path)?;
     scene.set_requested_resolution(width, None).map_err(Failure)?;
-    let rows = turboray::tools::bench::bench(&scene, &kinds, rays, repeats, 1).map_err(Failure)?;
+    let result = turboray::tools::bench::bench(&scene, &kinds, rays, repeats, 1).map_err(Failure)?;
     if json {
-        for row in &rows {
-            let mut line = serde_json::json!({
-                "accel": row.kind.name(),
-                "primitives": row.primitives,
-                "build_s": row.build_seconds,
-                "primary_mrays_s": row.primary.mrays_per_second(),
-                "shadow_mrays_s": row.shadow.mrays_per_second(),
-                "incoherent_mrays_s": row.incoherent.mrays_per_second(),
-                "primary_rays": row.primary.rays,
-                "shadow_rays": row.shadow.rays,
-                "incoherent_rays": row.incoherent.rays,
-            });
-            if let Some(s) = &row.kdtree {
-                line["kdtree"] = serde_json::json!({
-                    "nodes": s.nodes, "leaves": s.leaves, "empty_leaves": s.empty_leaves,
-                    "max_depth": s.max_depth, "mean_depth": s.mean_depth,
-                    "mean_primitives_per_leaf": s.mean_primitives_per_leaf, "memory_bytes": s.memory_bytes,
-                });
-            }
+        for line in result.json_lines() {
             println!("{line}");
         }
-        return Ok(());
-    }
-    println!(
-        "{}: {} primitives; one thread; {} primary, {} shadow, {} incoherent rays; best of {repeats}",
-        scene_path.display(),
-        rows.first().map_or(0, |r| r.primitives),
-        rows.first().map_or(0, |r| r.primary.rays),
-        rows.first().map_or(0, |r| r.shadow.rays),
-        rows.first().map_or(0, |r| r.incoherent.rays)
-    );
-    println!("{:<13} {:>10} {:>16} {:>16} {:>16}", "accel", "build s", "primary Mrays/s", "shadow Mrays/s", "incoh. Mrays/s");
-    let first = rows[0].clone();
-    for row in &rows {
-        let ratio = |a: f64, b: f64| if rows.len() > 1 { format!(" ({:.2}×)", a / b.max(1e-12)) } else { String::new() };
-        println!(
-            "{:<13} {:>10.4} {:>16} {:>16} {:>16}",
-            row.kind.name(),
-            row.build_seconds,
-            format!("{:.3}{}", row.primary.mrays_per_second(), ratio(row.primary.mrays_per_second(), first.primary.mrays_per_second())),
-            format!("{:.3}{}", row.shadow.mrays_per_second(), ratio(row.shadow.mrays_per_second(), first.shadow.mrays_per_second())),
-            format!(
-                "{:.3}{}",
-                row.incoherent.mrays_per_second(),
-                ratio(row.incoherent.mrays_per_second(), first.incoherent.mrays_per_second())
-            ),
-        );
-        if let Some(s) = &row.kdtree {
-            println!(
-                "         kd-tree: {} nodes, {} leaves ({} empty), depth max {} mean {:.1}, {:.2} primitives per leaf, {:.1} MiB",
-                s.nodes,
-                s.leaves,
-                s.empty_leaves,
-                s.max_depth,
-                s.mean_depth,
-                s.mean_primitives_per_leaf,
-                s.memory_bytes as f64 / (1024.0 * 1024.0)
-            );
-        }
+    } else {
+        print!("{}", result.table(scene_path));
     }
     Ok(())
 }

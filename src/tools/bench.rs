@@ -1,5 +1,7 @@
 //! `turboray bench`: build each backend, then trace identical ray sets on one thread.
 
+use std::fmt::Write as _;
+use std::path::Path;
 use std::time::Instant;
 
 use crate::accel::backend::Backend;
@@ -35,6 +37,103 @@ pub struct BenchRow {
     pub primary: Throughput,
     pub shadow: Throughput,
     pub incoherent: Throughput,
+}
+
+/// What `bench` measured: one row per backend, in the order asked.
+#[derive(Clone, Debug)]
+pub struct BenchResult {
+    /// Runs per ray set (the fastest counts), as asked.
+    pub repeats: usize,
+    pub rows: Vec<BenchRow>,
+}
+
+impl BenchResult {
+    /// The table `turboray bench` prints, one line per `\n`: the scene (`scene` names it) and
+    /// the ray counts, a header, then one line per backend with its build time and Mrays/s per
+    /// ray set (with more than one backend, each followed by its ratio to the first backend's),
+    /// and for a kd-tree a line of its statistics.
+    #[must_use]
+    pub fn table(&self, scene: &Path) -> String {
+        let rows = &self.rows;
+        let mut out = String::new();
+        let _ = writeln!(
+            out,
+            "{}: {} primitives; one thread; {} primary, {} shadow, {} incoherent rays; best of {}",
+            scene.display(),
+            rows.first().map_or(0, |r| r.primitives),
+            rows.first().map_or(0, |r| r.primary.rays),
+            rows.first().map_or(0, |r| r.shadow.rays),
+            rows.first().map_or(0, |r| r.incoherent.rays),
+            self.repeats
+        );
+        let _ =
+            writeln!(out, "{:<13} {:>10} {:>16} {:>16} {:>16}", "accel", "build s", "primary Mrays/s", "shadow Mrays/s", "incoh. Mrays/s");
+        let Some(first) = rows.first() else { return out };
+        let rate = |row: &BenchRow, set: fn(&BenchRow) -> &Throughput| {
+            let ratio = if rows.len() > 1 {
+                format!(" ({:.2}×)", set(row).mrays_per_second() / set(first).mrays_per_second().max(1e-12))
+            } else {
+                String::new()
+            };
+            format!("{:.3}{ratio}", set(row).mrays_per_second())
+        };
+        for row in rows {
+            let _ = writeln!(
+                out,
+                "{:<13} {:>10.4} {:>16} {:>16} {:>16}",
+                row.kind.name(),
+                row.build_seconds,
+                rate(row, |r| &r.primary),
+                rate(row, |r| &r.shadow),
+                rate(row, |r| &r.incoherent),
+            );
+            if let Some(s) = &row.kdtree {
+                let _ = writeln!(
+                    out,
+                    "         kd-tree: {} nodes, {} leaves ({} empty), depth max {} mean {:.1}, {:.2} primitives per leaf, {:.1} MiB",
+                    s.nodes,
+                    s.leaves,
+                    s.empty_leaves,
+                    s.max_depth,
+                    s.mean_depth,
+                    s.mean_primitives_per_leaf,
+                    s.memory_bytes as f64 / (1024.0 * 1024.0)
+                );
+            }
+        }
+        out
+    }
+
+    /// One JSON object per backend (`turboray bench --json`): `accel`, `primitives`, `build_s`,
+    /// `primary_mrays_s`, `shadow_mrays_s`, `incoherent_mrays_s`, `primary_rays`, `shadow_rays`,
+    /// `incoherent_rays`, and for a kd-tree `kdtree` (an object of its statistics).
+    #[must_use]
+    pub fn json_lines(&self) -> Vec<serde_json::Value> {
+        self.rows
+            .iter()
+            .map(|row| {
+                let mut line = serde_json::json!({
+                    "accel": row.kind.name(),
+                    "primitives": row.primitives,
+                    "build_s": row.build_seconds,
+                    "primary_mrays_s": row.primary.mrays_per_second(),
+                    "shadow_mrays_s": row.shadow.mrays_per_second(),
+                    "incoherent_mrays_s": row.incoherent.mrays_per_second(),
+                    "primary_rays": row.primary.rays,
+                    "shadow_rays": row.shadow.rays,
+                    "incoherent_rays": row.incoherent.rays,
+                });
+                if let Some(s) = &row.kdtree {
+                    line["kdtree"] = serde_json::json!({
+                        "nodes": s.nodes, "leaves": s.leaves, "empty_leaves": s.empty_leaves,
+                        "max_depth": s.max_depth, "mean_depth": s.mean_depth,
+                        "mean_primitives_per_leaf": s.mean_primitives_per_leaf, "memory_bytes": s.memory_bytes,
+                    });
+                }
+                line
+            })
+            .collect()
+    }
 }
 
 /// Incoherent rays: origins uniform inside `bounds`, directions uniform on the sphere.
@@ -86,7 +185,7 @@ fn time_occluded(backend: &dyn Accelerator, rays: &[Ray]) -> Throughput {
 ///
 /// # Errors
 /// A message when a backend cannot be built.
-pub fn bench(scene: &Scene, kinds: &[AcceleratorKind], incoherent: usize, repeats: usize, seed: u64) -> Result<Vec<BenchRow>, String> {
+pub fn bench(scene: &Scene, kinds: &[AcceleratorKind], incoherent: usize, repeats: usize, seed: u64) -> Result<BenchResult, String> {
     let options = KdTreeOptions::default();
     let primary = super::camera_rays(scene, seed);
     let random = incoherent_rays(scene, incoherent, seed);
@@ -114,5 +213,36 @@ pub fn bench(scene: &Scene, kinds: &[AcceleratorKind], incoherent: usize, repeat
             incoherent: best(&|| time_closest(&backend, &random)),
         });
     }
-    Ok(rows)
+    Ok(BenchResult { repeats, rows })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn billiard() -> (std::path::PathBuf, Scene) {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/billiard.ray");
+        let mut scene = Scene::load(&path).unwrap();
+        scene.set_resolution(8, 6);
+        (path, scene)
+    }
+
+    #[test]
+    fn the_table_has_a_line_per_backend_and_ratios_only_beside_another_backend() {
+        let (path, scene) = billiard();
+        let both = bench(&scene, &[AcceleratorKind::List, AcceleratorKind::KdTree], 50, 1, 1).unwrap();
+        let table = both.table(&path);
+        let lines: Vec<&str> = table.lines().collect();
+        assert_eq!(lines.len(), 5, "{table}");
+        assert!(lines[0].ends_with("13 primitives; one thread; 48 primary, 80 shadow, 50 incoherent rays; best of 1"), "{table}");
+        assert!(lines[2].starts_with("list ") && lines[2].contains("(1.00×)"), "{table}");
+        assert!(lines[3].starts_with("kdtree ") && lines[4].starts_with("         kd-tree: 17 nodes"), "{table}");
+        let alone = bench(&scene, &[AcceleratorKind::List], 50, 1, 1).unwrap().table(&path);
+        assert!(!alone.contains('×'), "{alone}");
+        let json = both.json_lines();
+        assert_eq!(json.len(), 2);
+        assert_eq!((&json[0]["accel"], &json[1]["accel"]), (&"list".into(), &"kdtree".into()));
+        assert!(json[0].get("kdtree").is_none() && json[1]["kdtree"]["nodes"] == 17);
+        assert_eq!(json[1]["incoherent_rays"], 50);
+    }
 }

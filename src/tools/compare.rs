@@ -1,5 +1,8 @@
 //! `turboray compare`: the same rays through several backends, every difference classified.
 
+use std::fmt::Write as _;
+use std::path::Path;
+
 use crate::accel::backend::Backend;
 use crate::accel::kdtree::KdTreeOptions;
 use crate::accel::AcceleratorKind;
@@ -29,6 +32,83 @@ impl CompareResult {
     #[must_use]
     pub fn is_clean(&self) -> bool {
         self.rows.iter().all(|r| r.report.is_clean())
+    }
+
+    /// The table `turboray compare` prints, one line per `\n`: the rays traced (`scene` names
+    /// the scene), the tolerances, a header, then one line per candidate followed by up to
+    /// three of its differences.
+    #[must_use]
+    pub fn table(&self, scene: &Path) -> String {
+        let mut out = String::new();
+        let total = self.camera_rays + self.random_rays + self.shadow_rays;
+        let _ = writeln!(
+            out,
+            "{}: {total} rays ({} camera, {} random through the scene's bounds, {} shadow), both queries each",
+            scene.display(),
+            self.camera_rays,
+            self.random_rays,
+            self.shadow_rays
+        );
+        let t = &self.tolerances;
+        let _ = writeln!(
+            out,
+            "tolerances: t within {:.0e} relative; an edge is within {:.0e} (barycentric) of a triangle's edge or a sphere's silhouette, a ray within cos {:.0e} of a triangle's plane, or a hit within {:.0e} of the origin",
+            t.relative_t, t.barycentric_edge, t.grazing_cosine, t.near_origin
+        );
+        let _ = writeln!(
+            out,
+            "{:<16} {:>10} {:>10} {:>8} {:>8} {:>10} | {:>10} {:>8} {:>10} | {:>12}",
+            "reference→accel", "rays", "same", "ties", "edge", "mismatches", "occl same", "occl edge", "occl mism", "max rel t err"
+        );
+        for row in &self.rows {
+            let r = &row.report;
+            let _ = writeln!(
+                out,
+                "{:<16} {:>10} {:>10} {:>8} {:>8} {:>10} | {:>10} {:>8} {:>10} | {:>12.2e}",
+                format!("{}→{}", row.reference, row.candidate),
+                r.rays,
+                r.same,
+                r.ties,
+                r.edge,
+                r.mismatches,
+                r.occlusion_same,
+                r.occlusion_edge,
+                r.occlusion_mismatches,
+                r.max_rel_t_error
+            );
+            for e in r.examples.iter().take(3) {
+                let _ = writeln!(out, "    example: {:?} ray {:?}: {:?} vs {:?}", e.query, e.ray, e.reference, e.candidate);
+            }
+        }
+        out
+    }
+
+    /// One JSON object per candidate (`turboray compare --json`): `reference`, `accel`, `rays`,
+    /// `same`, `ties`, `edge`, `mismatches` (closest-hit and occlusion together),
+    /// `closest_mismatches`, `occlusion_same`, `occlusion_edge`, `occlusion_mismatches`,
+    /// `max_rel_t_error`.
+    #[must_use]
+    pub fn json_lines(&self) -> Vec<serde_json::Value> {
+        self.rows
+            .iter()
+            .map(|row| {
+                let r = &row.report;
+                serde_json::json!({
+                    "reference": row.reference.name(),
+                    "accel": row.candidate.name(),
+                    "rays": r.rays,
+                    "same": r.same,
+                    "ties": r.ties,
+                    "edge": r.edge,
+                    "mismatches": r.mismatches + r.occlusion_mismatches,
+                    "closest_mismatches": r.mismatches,
+                    "occlusion_same": r.occlusion_same,
+                    "occlusion_edge": r.occlusion_edge,
+                    "occlusion_mismatches": r.occlusion_mismatches,
+                    "max_rel_t_error": r.max_rel_t_error,
+                })
+            })
+            .collect()
     }
 }
 
@@ -67,4 +147,31 @@ pub fn compare(scene: &Scene, kinds: &[AcceleratorKind], random: usize, seed: u6
         })
         .collect();
     Ok(CompareResult { camera_rays: camera_count, random_rays: random_count, shadow_rays: shadow_count, tolerances, rows })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_table_and_the_json_have_a_row_per_candidate() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/billiard.ray");
+        let mut scene = Scene::load(&path).unwrap();
+        scene.set_resolution(8, 6);
+        let kinds = [AcceleratorKind::List, AcceleratorKind::KdTree, AcceleratorKind::KdTreeBinned];
+        let result = compare(&scene, &kinds, 100, 1).unwrap();
+        assert!(result.is_clean());
+        let table = result.table(&path);
+        let lines: Vec<&str> = table.lines().filter(|l| !l.starts_with("    example: ")).collect();
+        assert_eq!(lines.len(), 5, "{table}");
+        assert!(lines[0].starts_with(&format!("{}: ", path.display())) && lines[0].ends_with("shadow), both queries each"), "{table}");
+        assert!(lines[1].starts_with("tolerances: ") && lines[2].starts_with("reference→accel"), "{table}");
+        assert!(lines[3].starts_with("list→kdtree ") && lines[4].starts_with("list→kdtree-binned "), "{table}");
+        let json = result.json_lines();
+        assert_eq!(json.len(), 2);
+        assert_eq!((&json[1]["reference"], &json[1]["accel"]), (&"list".into(), &"kdtree-binned".into()));
+        let rays = (result.camera_rays + result.random_rays + result.shadow_rays) as u64;
+        assert_eq!(json[0]["rays"].as_u64(), Some(rays));
+        assert_eq!(json[0]["mismatches"], 0);
+    }
 }
