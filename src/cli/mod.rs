@@ -1,0 +1,63 @@
+//! The `turboray` binary's parts: the arguments ([`args`]), one module per subcommand (the
+//! render, [`compare`], [`bench`], [`tradeoff`], [`speed_chapter`]), and what they share: the
+//! user's failure and the choice of backends. The library knows nothing of this module.
+
+pub mod args;
+pub mod bench;
+pub mod compare;
+pub mod render;
+pub mod speed_chapter;
+pub mod tradeoff;
+
+use turboray::accel::AcceleratorKind;
+use turboray::scene::Scene;
+
+/// A failure the user can act on: printed as is, exit status 1.
+pub struct Failure(pub String);
+
+impl<E: std::fmt::Display> From<E> for Failure {
+    fn from(e: E) -> Self {
+        Failure(e.to_string())
+    }
+}
+
+/// Picks the backend: the command line's, else the scene's, else the kd-tree.
+pub fn choose_accelerator(requested: Option<&str>, scene: &Scene) -> Result<AcceleratorKind, Failure> {
+    let kind = match requested {
+        Some(name) => AcceleratorKind::from_name(name).ok_or_else(|| {
+            Failure(format!("--accel {name}: unknown accelerator (expected list, kdtree, kdtree-binned, embree or embree-native)"))
+        })?,
+        None => scene.settings.accelerator.unwrap_or(AcceleratorKind::KdTree),
+    };
+    if !kind.is_built() {
+        let built: Vec<&str> = AcceleratorKind::ALL.iter().filter(|k| k.is_built()).map(|k| k.name()).collect();
+        let why = match kind {
+            AcceleratorKind::Embree | AcceleratorKind::EmbreeNative => {
+                "this turboray was built without Embree (the `embree` feature is off)"
+            }
+            _ => "this version of turboray does not have it yet",
+        };
+        return Err(Failure(format!("accelerator \"{kind}\" is not available: {why}; choose one of: {} (with --accel)", built.join(", "))));
+    }
+    Ok(kind)
+}
+
+/// The backends named on the command line (all built ones when none is named).
+pub fn parse_backends(names: &[String]) -> Result<Vec<AcceleratorKind>, Failure> {
+    if names.is_empty() {
+        return Ok(AcceleratorKind::ALL.into_iter().filter(|k| k.is_built()).collect());
+    }
+    names
+        .iter()
+        .map(|name| {
+            let kind = AcceleratorKind::from_name(name.trim()).ok_or_else(|| {
+                Failure(format!("--accel {name}: unknown accelerator (expected list, kdtree, kdtree-binned, embree or embree-native)"))
+            })?;
+            if kind.is_built() {
+                Ok(kind)
+            } else {
+                Err(Failure(format!("--accel {name}: this turboray was built without it")))
+            }
+        })
+        .collect()
+}

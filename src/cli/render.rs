@@ -1,0 +1,197 @@
+//! The render: `turboray SCENE [OUTPUT]`.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+
+use turboray::accel::backend::Backend;
+use turboray::accel::kdtree::KdTreeOptions;
+use turboray::accel::AcceleratorKind;
+use turboray::film::ImageFormat;
+use turboray::render::{render_backend, RenderStatistics};
+use turboray::scene::Scene;
+
+use super::args::{AdaptiveArgs, RenderArgs};
+use super::{choose_accelerator, Failure};
+
+/// `out.png` → `out.partial.png`: where an interrupted render's finished tiles go.
+fn partial_path(output: &Path) -> PathBuf {
+    let stem = output.file_stem().map_or_else(|| "out".into(), |s| s.to_string_lossy().into_owned());
+    let extension = output.extension().map_or_else(String::new, |e| e.to_string_lossy().into_owned());
+    output.with_file_name(format!("{stem}.partial.{extension}"))
+}
+
+/// Without an output on the command line: the scene's stem + `.png`, in the current directory.
+fn default_output(scene_path: &Path) -> PathBuf {
+    let stem = scene_path.file_stem().map_or_else(|| "out".into(), |s| s.to_string_lossy().into_owned());
+    PathBuf::from(format!("{stem}.png"))
+}
+
+/// Renders the scene to the output image (with Ctrl-C, `interrupted`: the finished tiles to
+/// the partial image) and prints the summary.
+pub fn run(args: &RenderArgs, interrupted: &AtomicBool) -> Result<(), Failure> {
+    let scene_path = args.scene.as_ref().expect("clap requires the scene");
+    let output = match (&args.output, &args.output_positional) {
+        (Some(_), Some(_)) => return Err(Failure("give the output either as -o FILE or as the second argument, not both".into())),
+        (Some(o), None) | (None, Some(o)) => o.clone(),
+        (None, None) => default_output(scene_path),
+    };
+    if ImageFormat::from_path(&output).is_none() {
+        return Err(Failure(format!("{}: unknown image format (expected a .png or .exr file name)", output.display())));
+    }
+    let mut scene = Scene::load(scene_path)?;
+    if scene.degenerate_triangles > 0 && !args.quiet {
+        eprintln!("warning: skipped {} zero-area triangle(s): they can never be hit", scene.degenerate_triangles);
+    }
+    if let Some(seed) = args.seed {
+        scene.settings.seed = seed;
+    }
+    scene.set_requested_resolution(args.width, args.height).map_err(Failure)?;
+    let reference = match &args.reference {
+        None => None,
+        Some(path) => {
+            let film = turboray::film::Film::read_exr(path).map_err(Failure)?;
+            if (film.width, film.height) != (scene.settings.width, scene.settings.height) {
+                return Err(Failure(format!(
+                    "--reference {}: the reference is {}×{}, the image {}×{}",
+                    path.display(),
+                    film.width,
+                    film.height,
+                    scene.settings.width,
+                    scene.settings.height
+                )));
+            }
+            Some(film)
+        }
+    };
+    apply_adaptive(&args.adaptive, &mut scene)?;
+    let threads = args.threads.unwrap_or(scene.settings.threads as usize);
+    let kind = choose_accelerator(args.accel.as_deref(), &scene)?;
+    // One monomorphised render per backend: no dynamic dispatch on the hot path.
+    let backend = Backend::build(kind, &scene.geometry, &KdTreeOptions::default()).map_err(Failure)?;
+    let (film, statistics) = render_with(&scene, &backend, threads, args, interrupted)?;
+    if !statistics.is_complete() {
+        let partial = partial_path(&output);
+        film.write(&partial)?;
+        eprintln!(
+            "interrupted: {} of {} tiles ({:.0} %) rendered in {:.2} s; the finished tiles are in {} (the rest is black)",
+            statistics.tiles_done,
+            statistics.tiles_total,
+            100.0 * statistics.tiles_done as f64 / statistics.tiles_total.max(1) as f64,
+            statistics.seconds,
+            partial.display()
+        );
+        return Ok(());
+    }
+    film.write(&output)?;
+    let error = reference.as_ref().and_then(|r| film.error_against(r));
+    report(&scene, &statistics, &output, kind, error, args);
+    Ok(())
+}
+
+fn render_with(
+    scene: &Scene,
+    accelerator: &Backend<'_>,
+    threads: usize,
+    args: &RenderArgs,
+    interrupted: &AtomicBool,
+) -> Result<(turboray::film::Film, RenderStatistics), Failure> {
+    let show_progress = !args.quiet && std::io::stderr().is_terminal();
+    let bar = if show_progress {
+        let bar = indicatif::ProgressBar::new(1);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} tiles, ETA {eta}")
+                .expect("a valid template"),
+        );
+        Some(bar)
+    } else {
+        None
+    };
+    let progress = |done: usize, total: usize| {
+        if let Some(bar) = &bar {
+            bar.set_length(total as u64);
+            bar.set_position(done as u64);
+        }
+    };
+    if let Some(path) = &args.motion_mask {
+        if !scene.settings.motion_mask {
+            return Err(Failure(format!(
+                "--motion-mask {}: the scene has no motion mask (it needs <MotionBlur mask=\"1\"> and something that moves)",
+                path.display()
+            )));
+        }
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+        let mask = pool.install(|| turboray::render::motion_mask(scene, accelerator, &mut Default::default()));
+        let mut film = turboray::film::Film::new(scene.settings.width, scene.settings.height);
+        for (pixel, &marked) in film.pixels.iter_mut().zip(&mask) {
+            *pixel = if marked { glam::Vec3::ONE } else { glam::Vec3::ZERO };
+        }
+        film.write(path)?;
+    }
+    let result = render_backend(scene, accelerator, threads, &progress, interrupted)?;
+    if let Some(bar) = bar {
+        bar.finish_and_clear();
+    }
+    Ok(result)
+}
+
+fn report(
+    scene: &Scene,
+    s: &RenderStatistics,
+    output: &Path,
+    kind: AcceleratorKind,
+    error: Option<turboray::film::ImageError>,
+    args: &RenderArgs,
+) {
+    let rays = s.rays;
+    let rate = rays.total() as f64 / s.seconds.max(1e-9);
+    let error_text = error.map_or_else(String::new, |e| format!(", RMSE {:.6} (relative MSE {:.6})", e.rmse, e.relative_mse));
+    let samples_per_pixel = s.samples_per_pixel(scene.settings.width, scene.settings.height);
+    let adaptive_text =
+        if scene.settings.adaptive.is_some() { format!(", {samples_per_pixel:.1} samples per pixel (adaptive)") } else { String::new() };
+    if !args.quiet && !args.json {
+        eprintln!(
+            "rendered {}×{} in {:.2} s with {kind} on {} thread(s): {} rays ({} primary, {} shadow, {} secondary), {:.2} Mrays/s{adaptive_text}{error_text} → {}",
+            scene.settings.width,
+            scene.settings.height,
+            s.seconds,
+            s.threads,
+            rays.total(),
+            rays.primary,
+            rays.shadow,
+            rays.secondary,
+            rate / 1e6,
+            output.display()
+        );
+    }
+    if args.json {
+        let json = serde_json::json!({
+            "width": scene.settings.width,
+            "height": scene.settings.height,
+            "seconds": s.seconds,
+            "threads": s.threads,
+            "accel": kind.name(),
+            "rays_total": rays.total(),
+            "rays_primary": rays.primary,
+            "rays_shadow": rays.shadow,
+            "rays_secondary": rays.secondary,
+            "rays_per_second": rate,
+            "samples_per_pixel": samples_per_pixel,
+            "output": output.display().to_string(),
+        });
+        let mut json = json;
+        if let Some(e) = error {
+            json["rmse"] = serde_json::json!(e.rmse);
+            json["relative_mse"] = serde_json::json!(e.relative_mse);
+        }
+        println!("{json}");
+    }
+}
+
+/// Applies `--noise-target` / `--max-samples` to the scene.
+fn apply_adaptive(args: &AdaptiveArgs, scene: &mut Scene) -> Result<(), Failure> {
+    let Some(noise_target) = args.noise_target else { return Ok(()) };
+    let max_samples = args.max_samples.unwrap_or_else(|| scene.default_adaptive_max_samples());
+    scene.settings.adaptive = Some(turboray::scene::AdaptiveSampling::new(noise_target, max_samples).map_err(Failure)?);
+    Ok(())
+}
