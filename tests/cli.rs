@@ -227,7 +227,8 @@ fn compare_prints_the_documented_json_and_the_kd_tree_builds_agree() {
     assert!(json["rays"].as_u64().unwrap() > 3000, "camera, random and shadow rays: {stdout}");
     let bad = turboray().arg("compare").arg(&scene).args(["--accel", "kdtree,bvh"]).output().unwrap();
     assert!(!bad.status.success());
-    assert!(String::from_utf8_lossy(&bad.stderr).contains("expected list, kdtree, kdtree-binned, embree or embree-native"));
+    let expected = format!("--accel bvh: unknown accelerator (expected {})", AcceleratorKind::names_sentence());
+    assert_eq!(String::from_utf8_lossy(&bad.stderr).trim(), expected);
 }
 
 /// `turboray bench` prints one JSON line per backend with the documented keys, the kd-tree

@@ -83,16 +83,31 @@ impl AcceleratorKind {
         }
     }
 
+    /// A few words on what the backend is, for the command line's help (`None`: the name says
+    /// it).
+    #[must_use]
+    pub fn note(self) -> Option<&'static str> {
+        match self {
+            AcceleratorKind::List => Some("brute force"),
+            AcceleratorKind::KdTree => None,
+            AcceleratorKind::KdTreeBinned => Some("the kd-tree binned to its leaves: faster to build"),
+            AcceleratorKind::Embree => Some("watertight"),
+            AcceleratorKind::EmbreeNative => Some("Embree's own triangles"),
+        }
+    }
+
     /// Every backend's name, in [`AcceleratorKind::ALL`]'s order, as a sentence's list:
     /// `"list, kdtree, kdtree-binned, embree or embree-native"` (for messages and help).
     #[must_use]
     pub fn names_sentence() -> String {
-        let names: Vec<&str> = Self::ALL.iter().map(|k| k.name()).collect();
-        match names.split_last() {
-            Some((last, [])) => (*last).to_owned(),
-            Some((last, rest)) => format!("{} or {last}", rest.join(", ")),
-            None => String::new(),
-        }
+        sentence(Self::ALL.iter().map(|k| k.name().to_owned()).collect())
+    }
+
+    /// [`Self::names_sentence`] with each backend's [`Self::note`] in parentheses after its
+    /// name: `"list (brute force), kdtree, …"` (for the command line's help).
+    #[must_use]
+    pub fn names_sentence_with_notes() -> String {
+        sentence(Self::ALL.iter().map(|k| k.note().map_or_else(|| k.name().to_owned(), |note| format!("{} ({note})", k.name()))).collect())
     }
 
     /// Parses a command-line / scene-file name.
@@ -104,11 +119,31 @@ impl AcceleratorKind {
     /// Whether this build of turboray contains the backend.
     #[must_use]
     pub fn is_built(self) -> bool {
+        self.missing_reason().is_none()
+    }
+
+    /// Why this build of turboray lacks the backend, for messages; `None` when it has it.
+    #[must_use]
+    pub fn missing_reason(self) -> Option<&'static str> {
         match self {
-            AcceleratorKind::List => true,
-            AcceleratorKind::KdTree | AcceleratorKind::KdTreeBinned => true,
-            AcceleratorKind::Embree | AcceleratorKind::EmbreeNative => cfg!(any(feature = "embree", feature = "embree4")),
+            AcceleratorKind::List | AcceleratorKind::KdTree | AcceleratorKind::KdTreeBinned => None,
+            AcceleratorKind::Embree | AcceleratorKind::EmbreeNative => (!cfg!(any(feature = "embree", feature = "embree4")))
+                .then_some("this turboray was built without Embree (the `embree` feature is off)"),
         }
+    }
+
+    /// The backends this build contains, in [`AcceleratorKind::ALL`]'s order.
+    pub fn built() -> impl Iterator<Item = AcceleratorKind> {
+        Self::ALL.into_iter().filter(|k| k.is_built())
+    }
+}
+
+/// `["a", "b", "c"]` → `"a, b or c"`.
+fn sentence(items: Vec<String>) -> String {
+    match items.split_last() {
+        Some((last, [])) => last.clone(),
+        Some((last, rest)) => format!("{} or {last}", rest.join(", ")),
+        None => String::new(),
     }
 }
 
@@ -128,5 +163,14 @@ mod tests {
             assert_eq!(AcceleratorKind::from_name(kind.name()), Some(kind));
         }
         assert_eq!(AcceleratorKind::names_sentence(), "list, kdtree, kdtree-binned, embree or embree-native");
+        assert_eq!(
+            AcceleratorKind::names_sentence_with_notes(),
+            "list (brute force), kdtree, kdtree-binned (the kd-tree binned to its leaves: faster to build), embree (watertight) or \
+             embree-native (Embree's own triangles)"
+        );
+        for kind in AcceleratorKind::ALL {
+            assert_eq!(kind.is_built(), AcceleratorKind::built().any(|k| k == kind));
+            assert_eq!(kind.is_built(), kind.missing_reason().is_none());
+        }
     }
 }

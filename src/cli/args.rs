@@ -3,6 +3,7 @@
 use std::path::PathBuf;
 
 use clap::{Parser, Subcommand};
+use turboray::accel::AcceleratorKind;
 
 /// A distributed ray tracer for RAY scene files.
 #[derive(Parser, Debug)]
@@ -26,8 +27,8 @@ pub struct RenderArgs {
     /// Output image (.png: 8-bit sRGB, .exr: linear float).
     #[arg(short, long, value_name = "FILE")]
     pub output: Option<PathBuf>,
-    /// Accelerator: list (brute force), kdtree, kdtree-binned (the kd-tree binned to its leaves: faster to build), embree (watertight) or embree-native (Embree's own triangles). Overrides the scene's <Accelerator>.
-    #[arg(long, value_name = "KIND")]
+    // The help names every backend of `AcceleratorKind::ALL`.
+    #[arg(long, value_name = "KIND", help = format!("Accelerator: {}. Overrides the scene's <Accelerator>", AcceleratorKind::names_sentence_with_notes()))]
     pub accel: Option<String>,
     /// Render threads (0 = all cores). Overrides the scene's `threads`.
     #[arg(short = 't', long, value_name = "N")]
@@ -163,8 +164,8 @@ pub struct TradeoffArgs {
     /// Directory for the outputs and the cached reference (default: the scene's directory).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
-    /// Accelerator: list, kdtree, kdtree-binned, embree or embree-native.
-    #[arg(long, value_name = "KIND")]
+    // The help names every backend of `AcceleratorKind::ALL`.
+    #[arg(long, value_name = "KIND", help = format!("Accelerator: {}", AcceleratorKind::names_sentence()))]
     pub accel: Option<String>,
     /// Render threads (0 = all cores).
     #[arg(short = 't', long, value_name = "N")]

@@ -24,19 +24,12 @@ impl<E: std::fmt::Display> From<E> for Failure {
 /// Picks the backend: the command line's, else the scene's, else the kd-tree.
 pub fn choose_accelerator(requested: Option<&str>, scene: &Scene) -> Result<AcceleratorKind, Failure> {
     let kind = match requested {
-        Some(name) => AcceleratorKind::from_name(name).ok_or_else(|| {
-            Failure(format!("--accel {name}: unknown accelerator (expected list, kdtree, kdtree-binned, embree or embree-native)"))
-        })?,
+        Some(name) => AcceleratorKind::from_name(name)
+            .ok_or_else(|| Failure(format!("--accel {name}: unknown accelerator (expected {})", AcceleratorKind::names_sentence())))?,
         None => scene.settings.accelerator.unwrap_or(AcceleratorKind::KdTree),
     };
-    if !kind.is_built() {
-        let built: Vec<&str> = AcceleratorKind::ALL.iter().filter(|k| k.is_built()).map(|k| k.name()).collect();
-        let why = match kind {
-            AcceleratorKind::Embree | AcceleratorKind::EmbreeNative => {
-                "this turboray was built without Embree (the `embree` feature is off)"
-            }
-            _ => "this version of turboray does not have it yet",
-        };
+    if let Some(why) = kind.missing_reason() {
+        let built: Vec<&str> = AcceleratorKind::built().map(AcceleratorKind::name).collect();
         return Err(Failure(format!("accelerator \"{kind}\" is not available: {why}; choose one of: {} (with --accel)", built.join(", "))));
     }
     Ok(kind)
@@ -45,14 +38,13 @@ pub fn choose_accelerator(requested: Option<&str>, scene: &Scene) -> Result<Acce
 /// The backends named on the command line (all built ones when none is named).
 pub fn parse_backends(names: &[String]) -> Result<Vec<AcceleratorKind>, Failure> {
     if names.is_empty() {
-        return Ok(AcceleratorKind::ALL.into_iter().filter(|k| k.is_built()).collect());
+        return Ok(AcceleratorKind::built().collect());
     }
     names
         .iter()
         .map(|name| {
-            let kind = AcceleratorKind::from_name(name.trim()).ok_or_else(|| {
-                Failure(format!("--accel {name}: unknown accelerator (expected list, kdtree, kdtree-binned, embree or embree-native)"))
-            })?;
+            let kind = AcceleratorKind::from_name(name.trim())
+                .ok_or_else(|| Failure(format!("--accel {name}: unknown accelerator (expected {})", AcceleratorKind::names_sentence())))?;
             if kind.is_built() {
                 Ok(kind)
             } else {
