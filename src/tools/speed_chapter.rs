@@ -159,18 +159,20 @@ struct Backing {
 const KDTREE: Backing = Backing { kind: AcceleratorKind::KdTree, split: SplitMethod::Sah };
 
 /// One setting of a scene: the file, what is changed after loading it, how it is rendered.
-struct Setup<'a> {
+struct Setup {
+    /// Names the setting in the log, in its group's rows ([`RowPlan`]) and, for a reference,
+    /// in the cache key; unique within a group.
     label: String,
-    file: &'a str,
-    adjust: Box<dyn Fn(&mut Scene) + 'a>,
+    file: &'static str,
+    adjust: Box<dyn Fn(&mut Scene)>,
     backing: Backing,
     threads: usize,
     /// The image is the options' width divided by this.
     shrink: u32,
 }
 
-impl<'a> Setup<'a> {
-    fn new(label: impl Into<String>, file: &'a str, threads: usize, adjust: impl Fn(&mut Scene) + 'a) -> Self {
+impl Setup {
+    fn new(label: impl Into<String>, file: &'static str, threads: usize, adjust: impl Fn(&mut Scene) + 'static) -> Self {
         Self { label: label.into(), file, adjust: Box::new(adjust), backing: KDTREE, threads, shrink: 1 }
     }
 
@@ -183,6 +185,64 @@ impl<'a> Setup<'a> {
         self.shrink = shrink;
         self
     }
+
+    /// `like`'s scene file, size, backend and threads, in 5D with `samples` primary rays per
+    /// pixel (`like`'s own adjustment left out), labelled `5D N`.
+    fn five_d(like: &Setup, samples: u32) -> Self {
+        Setup::new(format!("5D {samples}"), like.file, like.threads, move |s| set_5d(s, samples)).backed(like.backing).shrunk(like.shrink)
+    }
+}
+
+/// What a group's RMSE is measured against.
+enum Reference {
+    /// A converged render of this setup (with [`REFERENCE_SEED`], cached when the options give
+    /// a cache); the rows say so by its label.
+    Converged(Setup),
+    /// The image of the group's first setup; the rows say so by this text.
+    FirstImage(&'static str),
+}
+
+/// A row of the table: its two setups named by their labels in its group. In `name`,
+/// `baseline` and `variant`, `{samples}` stands for the 5D sample count the group found
+/// ([`Group::equal_rmse_5d`]).
+struct RowPlan {
+    name: &'static str,
+    baseline: &'static str,
+    variant: &'static str,
+    kind: RatioKind,
+    thesis: &'static str,
+    target: Option<Target>,
+}
+
+impl RowPlan {
+    /// A row whose variant costs more ([`RatioKind::Slower`]).
+    fn slower(name: &'static str, baseline: &'static str, variant: &'static str, thesis: &'static str) -> Self {
+        Self { name, baseline, variant, kind: RatioKind::Slower, thesis, target: None }
+    }
+
+    /// A row whose variant saves time ([`RatioKind::Faster`]).
+    fn faster(name: &'static str, baseline: &'static str, variant: &'static str, thesis: &'static str) -> Self {
+        Self { name, baseline, variant, kind: RatioKind::Faster, thesis, target: None }
+    }
+
+    fn with_target(mut self, target: Option<Target>) -> Self {
+        self.target = target;
+        self
+    }
+}
+
+/// Setups of one scene measured together (interleaved, against one reference) and the rows
+/// made of them. A setup whose backend this build lacks is left out, and with it the rows
+/// that name it.
+struct Group {
+    reference: Reference,
+    setups: Vec<Setup>,
+    /// `(label, max)`: before the group is measured, its setup of that label is measured alone
+    /// and the fewest 5D samples that reach its RMSE are found ([`Runner::equal_rmse_5d`], at
+    /// most `max`); the group then also measures [`Setup::five_d`] of that setup, labelled
+    /// `5D {samples}` in the rows.
+    equal_rmse_5d: Option<(&'static str, u32)>,
+    rows: Vec<RowPlan>,
 }
 
 /// Turns every light into a point at its centre: one shadow ray, hard shadows.
@@ -218,13 +278,22 @@ fn set_time_samples(scene: &mut Scene, samples: u32) {
     }
 }
 
+fn motion_mask_off(scene: &mut Scene) {
+    scene.settings.motion_mask = false;
+}
+
+fn no_antialiasing(scene: &mut Scene) {
+    scene.settings.antialiasing = false;
+}
+
+/// Loads, renders and measures setups, telling `log` of each render.
 struct Runner<'o, 'l> {
     options: &'o SpeedChapterOptions,
     log: &'l mut dyn FnMut(&str),
 }
 
 impl Runner<'_, '_> {
-    fn load(&self, setup: &Setup<'_>) -> Result<(Scene, String), String> {
+    fn load(&self, setup: &Setup) -> Result<(Scene, String), String> {
         let path = self.options.scenes.join(setup.file);
         let text = std::fs::read_to_string(&path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
         let mut scene = Scene::from_text(&text, &path).map_err(|e| e.to_string())?;
@@ -236,7 +305,7 @@ impl Runner<'_, '_> {
     }
 
     /// Builds the setup's backend and renders once.
-    fn render(&self, scene: &Scene, setup: &Setup<'_>) -> Result<(Film, RenderStatistics), String> {
+    fn render(&self, scene: &Scene, setup: &Setup) -> Result<(Film, RenderStatistics), String> {
         let options = KdTreeOptions { split: setup.backing.split, ..KdTreeOptions::default() };
         let backend = Backend::build(setup.backing.kind, &scene.geometry, &options)?;
         let quiet = |_: usize, _: usize| {};
@@ -246,7 +315,7 @@ impl Runner<'_, '_> {
 
     /// The reference image of `setup` (rendered with [`REFERENCE_SEED`]), from the cache when
     /// it holds one for the same scene text, size and setting.
-    fn reference(&mut self, setup: &Setup<'_>) -> Result<Film, String> {
+    fn reference(&mut self, setup: &Setup) -> Result<Film, String> {
         let (mut scene, text) = self.load(setup)?;
         scene.settings.seed = REFERENCE_SEED;
         let cached = self.options.cache.as_ref().map(|dir| {
@@ -281,7 +350,7 @@ impl Runner<'_, '_> {
     /// Renders every setup `repeats` times, interleaved (so a change in the machine's load
     /// touches all alike), keeping each one's fastest time; the RMSE is against `reference`,
     /// or against the first setup's image when it is `None`.
-    fn measure(&mut self, setups: &[Setup<'_>], reference: Option<&Film>) -> Result<Vec<Measurement>, String> {
+    fn measure(&mut self, setups: &[Setup], reference: Option<&Film>) -> Result<Vec<Measurement>, String> {
         let scenes = setups.iter().map(|s| self.load(s).map(|(scene, _)| scene)).collect::<Result<Vec<_>, _>>()?;
         let mut best: Vec<Option<(Film, RenderStatistics)>> = setups.iter().map(|_| None).collect();
         for _ in 0..self.options.repeats.max(1) {
@@ -316,17 +385,16 @@ impl Runner<'_, '_> {
         Ok(out)
     }
 
-    /// The smallest 5D sample count whose RMSE against `reference` is at most `target`:
-    /// doubling from 8, then bisection to within 1/8. Capped at `max` (returned when even
-    /// that misses the target).
-    fn equal_rmse_5d(&mut self, file: &str, target: f64, max: u32, reference: &Film) -> Result<u32, String> {
-        let threads = self.options.threads;
+    /// The smallest 5D sample count ([`Setup::five_d`] of `like`) whose RMSE against
+    /// `reference` is at most `target`: doubling from 8, then bisection to within 1/8. Capped
+    /// at `max` (returned when even that misses the target).
+    fn equal_rmse_5d(&mut self, like: &Setup, target: f64, max: u32, reference: &Film) -> Result<u32, String> {
         let rmse_at = |runner: &mut Self, n: u32| -> Result<f64, String> {
-            let setup = Setup::new(format!("5D {n}"), file, threads, move |s| set_5d(s, n)).shrunk(2);
+            let setup = Setup::five_d(like, n);
             let (scene, _) = runner.load(&setup)?;
             let (film, _) = runner.render(&scene, &setup)?;
             let rmse = film.error_against(reference).ok_or("a reference of another size")?.rmse;
-            (runner.log)(&format!("{file} 5D {n}: RMSE {rmse:.5} (nested {target:.5})"));
+            (runner.log)(&format!("{} 5D {n}: RMSE {rmse:.5} (nested {target:.5})", like.file));
             Ok(rmse)
         };
         let (mut low, mut high) = (0u32, 8u32);
@@ -347,24 +415,214 @@ impl Runner<'_, '_> {
         }
         Ok(high)
     }
+
+    /// Measures one group: its reference, the equal-RMSE search when it has one, then its
+    /// setups; returns its rows.
+    fn measure_group(&mut self, group: Group) -> Result<Vec<Row>, String> {
+        let (reference, reference_text) = match &group.reference {
+            Reference::Converged(setup) => (Some(self.reference(setup)?), setup.label.clone()),
+            Reference::FirstImage(text) => (None, (*text).to_owned()),
+        };
+        let mut setups: Vec<Setup> = group.setups.into_iter().filter(|s| s.backing.kind.is_built()).collect();
+        let mut samples = None;
+        if let Some((label, max)) = group.equal_rmse_5d {
+            let like = setups.iter().find(|s| s.label == label).expect("the equal-RMSE search names a setup of its group");
+            let reference = reference.as_ref().expect("an equal-RMSE search has a converged reference");
+            let target = self.measure(std::slice::from_ref(like), Some(reference))?[0].rmse;
+            let found = self.equal_rmse_5d(like, target, max, reference)?;
+            setups.push(Setup::five_d(like, found));
+            samples = Some(found);
+        }
+        let measured = self.measure(&setups, reference.as_ref())?;
+        let fill = |text: &str| samples.map_or_else(|| text.to_owned(), |n| text.replace("{samples}", &n.to_string()));
+        let find = |label: &str| measured.iter().find(|m| m.label == fill(label));
+        let rows = group.rows.iter().filter_map(|plan| {
+            Some(Row {
+                name: fill(plan.name),
+                baseline: find(plan.baseline)?.clone(),
+                variant: find(plan.variant)?.clone(),
+                kind: plan.kind,
+                thesis: plan.thesis,
+                reference: reference_text.clone(),
+                target: plan.target,
+            })
+        });
+        Ok(rows.collect())
+    }
 }
 
-/// Rows of one group: (name, baseline index, variant index, kind, thesis, target).
-type RowPlan<'a> = (&'a str, usize, usize, RatioKind, &'static str, Option<Target>);
-
-fn rows_of(plans: &[RowPlan<'_>], measured: &[Measurement], reference: &str) -> Vec<Row> {
-    plans
-        .iter()
-        .map(|&(name, b, v, kind, thesis, target)| Row {
-            name: name.to_owned(),
-            baseline: measured[b].clone(),
-            variant: measured[v].clone(),
-            kind,
-            thesis,
-            reference: reference.to_owned(),
-            target,
-        })
-        .collect()
+/// The chapter as data: every group of setups and its rows, in the table's order.
+fn groups(options: &SpeedChapterOptions) -> Vec<Group> {
+    let threads = options.threads;
+    let k = options.reference_factor.max(1);
+    // The two expensive rows' references: a quarter of the factor.
+    let k4 = (k / 4).max(1);
+    let (shadows, glossy, glass, dof, motion, bunny) =
+        ("speed/shadows.ray", "speed/glossy.ray", "speed/glass.ray", "speed/dof.ray", "speed/motion.ray", "bunny.ray");
+    let soft_shadows_reference =
+        || Setup::new(format!("2 lights × {} rays", 48 * k), shadows, threads, move |s| set_light_samples(s, 48 * k));
+    let probes = |p: u32| move |s: &mut Scene| s.settings.shadow_probes = p as f32 / 48.0;
+    let embree_native = Backing { kind: AcceleratorKind::EmbreeNative, split: SplitMethod::Sah };
+    let prediction = Some(Target { speedup: 1.4, max_rmse_increase: Some(0.10) });
+    vec![
+        // Shadows: hard, soft 48, prediction. The kd-tree answers a bundle of shadow rays from
+        // the primitives in its hull; Embree's own triangles trace them one by one, as the
+        // thesis did: prediction measured there too.
+        Group {
+            reference: Reference::Converged(soft_shadows_reference()),
+            setups: vec![
+                Setup::new("2 point lights", shadows, threads, make_lights_points),
+                Setup::new("2 lights × 48 rays", shadows, threads, |_| {}),
+                Setup::new("probes 6/48", shadows, threads, probes(6)),
+                Setup::new("probes 12/48", shadows, threads, probes(12)),
+                Setup::new("probes 24/48", shadows, threads, probes(24)),
+                Setup::new("probes 36/48", shadows, threads, probes(36)),
+                Setup::new("2 lights × 48 rays, Embree", shadows, threads, |_| {}).backed(embree_native),
+                Setup::new("probes 24/48, Embree", shadows, threads, probes(24)).backed(embree_native),
+            ],
+            equal_rmse_5d: None,
+            rows: vec![
+                RowPlan::slower("hard → soft shadows (2 lights, 48 rays)", "2 point lights", "2 lights × 48 rays", "≈ 48× slower"),
+                RowPlan::faster("prediction 6/48 (12.5 % probes)", "2 lights × 48 rays", "probes 6/48", "3.4× faster"),
+                RowPlan::faster("prediction 12/48 (25 % probes)", "2 lights × 48 rays", "probes 12/48", "“66 % faster”"),
+                RowPlan::faster("prediction 24/48 (50 % probes)", "2 lights × 48 rays", "probes 24/48", "1.6× faster; “45 % faster”")
+                    .with_target(prediction),
+                RowPlan::faster("prediction 36/48 (75 % probes)", "2 lights × 48 rays", "probes 36/48", "“25 % faster”"),
+                RowPlan::faster(
+                    "prediction 24/48, shadow rays one by one (Embree's own triangles)",
+                    "2 lights × 48 rays, Embree",
+                    "probes 24/48, Embree",
+                    "1.6× faster; “45 % faster”",
+                )
+                .with_target(prediction),
+                RowPlan::faster(
+                    "soft 48: one by one (Embree's own triangles) → kd-tree bundles",
+                    "2 lights × 48 rays, Embree",
+                    "2 lights × 48 rays",
+                    "",
+                ),
+            ],
+        },
+        // Blurry reflection.
+        Group {
+            reference: Reference::Converged(Setup::new(format!("{} glossy rays", 9 * k), glossy, threads, move |s| {
+                s.settings.blurry_reflection = Some((9 * k, 0.5));
+            })),
+            setups: vec![
+                Setup::new("mirror", glossy, threads, |_| {}),
+                Setup::new("9 glossy rays", glossy, threads, |s| s.settings.blurry_reflection = Some((9, 0.5))),
+            ],
+            equal_rmse_5d: None,
+            rows: vec![RowPlan::slower("mirror → 9 glossy rays (dispersion 0.5)", "mirror", "9 glossy rays", "≈ 6× slower")],
+        },
+        // Translucency.
+        Group {
+            reference: Reference::Converged(Setup::new(format!("{} refracted rays", 32 * k), glass, threads, move |s| {
+                set_refraction(s, 32 * k, 0.3);
+            })),
+            setups: vec![
+                Setup::new("clear", glass, threads, |_| {}),
+                Setup::new("32 translucent rays", glass, threads, |s| set_refraction(s, 32, 0.3)),
+            ],
+            equal_rmse_5d: None,
+            rows: vec![RowPlan::slower("clear → 32 translucent rays (dispersion 0.3)", "clear", "32 translucent rays", "≈ 32× slower")],
+        },
+        // Antialiasing + depth of field: nested (16 × 32 = 512 primary rays) against 5D at the
+        // same RMSE, at half the width.
+        Group {
+            reference: Reference::Converged(
+                Setup::new(format!("5D {} rays", 512 * k4), dof, threads, move |s| set_5d(s, 512 * k4)).shrunk(2),
+            ),
+            setups: vec![Setup::new("nested 4×4 × 32", dof, threads, |_| {}).shrunk(2)],
+            equal_rmse_5d: Some(("nested 4×4 × 32", 2048)),
+            rows: vec![RowPlan::faster(
+                "AA 4×4 + DOF 32 nested (512 rays) → 5D {samples} rays at equal RMSE (+ soft 9; half width)",
+                "nested 4×4 × 32",
+                "5D {samples}",
+                "3.75× faster (5D 128 rays)",
+            )
+            .with_target(Some(Target { speedup: 3.0, max_rmse_increase: None }))],
+        },
+        // Motion blur: the mask, with point lights and with soft shadows (6 rays).
+        Group {
+            reference: Reference::Converged(Setup::new(format!("{} time rays, point lights", 64 * k), motion, threads, move |s| {
+                make_lights_points(s);
+                motion_mask_off(s);
+                set_time_samples(s, 64 * k);
+            })),
+            setups: vec![
+                Setup::new("64 time rays", motion, threads, |s| {
+                    make_lights_points(s);
+                    motion_mask_off(s);
+                }),
+                Setup::new("64 time rays, mask", motion, threads, make_lights_points),
+            ],
+            equal_rmse_5d: None,
+            rows: vec![RowPlan::faster("motion blur 64 → with mask (point lights)", "64 time rays", "64 time rays, mask", "")
+                .with_target(Some(Target { speedup: 2.0, max_rmse_increase: Some(0.10) }))],
+        },
+        Group {
+            reference: Reference::Converged(Setup::new(format!("{} time rays", 64 * k4), motion, threads, move |s| {
+                motion_mask_off(s);
+                set_time_samples(s, 64 * k4);
+            })),
+            setups: vec![
+                Setup::new("64 time rays", motion, threads, motion_mask_off),
+                Setup::new("64 time rays, mask", motion, threads, |_| {}),
+            ],
+            equal_rmse_5d: None,
+            rows: vec![RowPlan::faster(
+                "motion blur 64 + soft 6 → with mask",
+                "64 time rays",
+                "64 time rays, mask",
+                "with mask 26 min; 5D 50 min",
+            )],
+        },
+        // Accelerators: the bunny, one ray per pixel; the RMSE is against the list's image. The
+        // list, about a thousand times slower, renders a quarter of the width (beside the
+        // kd-tree at that size).
+        Group {
+            reference: Reference::FirstImage("the list backend's image"),
+            setups: vec![
+                Setup::new("list", bunny, threads, no_antialiasing)
+                    .backed(Backing { kind: AcceleratorKind::List, split: SplitMethod::Sah })
+                    .shrunk(4),
+                Setup::new("kd-tree SAH", bunny, threads, no_antialiasing).shrunk(4),
+            ],
+            equal_rmse_5d: None,
+            rows: vec![RowPlan::faster(
+                "list → kd-tree SAH (bunny, 27,864 triangles; quarter width)",
+                "list",
+                "kd-tree SAH",
+                "“hours into minutes”",
+            )],
+        },
+        // At full width the list would take minutes: the kd-tree's image is the reference here
+        // (the row above checks it against the list's).
+        Group {
+            reference: Reference::FirstImage("the kd-tree's image"),
+            setups: vec![
+                Setup::new("kd-tree SAH", bunny, threads, no_antialiasing),
+                Setup::new("kd-tree spatial median", bunny, threads, no_antialiasing)
+                    .backed(Backing { kind: AcceleratorKind::KdTree, split: SplitMethod::SpatialMedian }),
+                Setup::new("Embree", bunny, threads, no_antialiasing)
+                    .backed(Backing { kind: AcceleratorKind::Embree, split: SplitMethod::Sah }),
+            ],
+            equal_rmse_5d: None,
+            rows: vec![
+                RowPlan::slower("kd-tree SAH → spatial median (bunny)", "kd-tree SAH", "kd-tree spatial median", "SAH best"),
+                RowPlan::faster("kd-tree SAH → Embree (bunny)", "kd-tree SAH", "Embree", ""),
+            ],
+        },
+        // Threads.
+        Group {
+            reference: Reference::Converged(soft_shadows_reference()),
+            setups: vec![Setup::new("1 thread", shadows, 1, |_| {}), Setup::new("2 threads", shadows, 2, |_| {})],
+            equal_rmse_5d: None,
+            rows: vec![RowPlan::faster("1 → 2 threads (soft shadows 48)", "1 thread", "2 threads", "“as many threads as cores”")
+                .with_target(Some(Target { speedup: 1.9, max_rmse_increase: None }))],
+        },
+    ]
 }
 
 /// Measures every row of the chapter; `log` hears of each render as it finishes.
@@ -372,219 +630,17 @@ fn rows_of(plans: &[RowPlan<'_>], measured: &[Measurement], reference: &str) -> 
 /// # Errors
 /// A message when the width is outside [`MIN_WIDTH`]..=[`MAX_WIDTH`], a scene cannot be
 /// loaded, a backend cannot be built or a reference cannot be cached.
-#[allow(clippy::too_many_lines)]
 pub fn run(options: &SpeedChapterOptions, log: &mut dyn FnMut(&str)) -> Result<SpeedChapter, String> {
     if !(MIN_WIDTH..=MAX_WIDTH).contains(&options.width) {
         return Err(format!("speed chapter: width {} is outside {MIN_WIDTH} to {MAX_WIDTH} pixels", options.width));
     }
     let mut runner = Runner { options, log };
-    let threads = options.threads;
-    let k = options.reference_factor.max(1);
-    let k4 = (k / 4).max(1);
     let mut rows = Vec::new();
-
-    // Shadows: hard, soft 48, prediction.
-    let shadows = "speed/shadows.ray";
-    let soft_reference = Setup::new(format!("2 lights × {} rays", 48 * k), shadows, threads, move |s| set_light_samples(s, 48 * k));
-    let reference = runner.reference(&soft_reference)?;
-    let probes = |p: u32| move |s: &mut Scene| s.settings.shadow_probes = p as f32 / 48.0;
-    let mut setups = vec![
-        Setup::new("2 point lights", shadows, threads, make_lights_points),
-        Setup::new("2 lights × 48 rays", shadows, threads, |_| {}),
-        Setup::new("probes 6/48", shadows, threads, probes(6)),
-        Setup::new("probes 12/48", shadows, threads, probes(12)),
-        Setup::new("probes 24/48", shadows, threads, probes(24)),
-        Setup::new("probes 36/48", shadows, threads, probes(36)),
-    ];
-    // The kd-tree answers a bundle of shadow rays from the primitives in its hull; Embree's own
-    // triangles trace them one by one, as the thesis did: prediction measured there too.
-    let one_by_one = AcceleratorKind::EmbreeNative.is_built();
-    if one_by_one {
-        let native = Backing { kind: AcceleratorKind::EmbreeNative, split: SplitMethod::Sah };
-        setups.push(Setup::new("2 lights × 48 rays, Embree", shadows, threads, |_| {}).backed(native));
-        setups.push(Setup::new("probes 24/48, Embree", shadows, threads, probes(24)).backed(native));
+    for group in groups(options) {
+        rows.extend(runner.measure_group(group)?);
     }
-    let measured = runner.measure(&setups, Some(&reference))?;
-    let prediction = Some(Target { speedup: 1.4, max_rmse_increase: Some(0.10) });
-    rows.extend(rows_of(
-        &[
-            ("hard → soft shadows (2 lights, 48 rays)", 0, 1, RatioKind::Slower, "≈ 48× slower", None),
-            ("prediction 6/48 (12.5 % probes)", 1, 2, RatioKind::Faster, "3.4× faster", None),
-            ("prediction 12/48 (25 % probes)", 1, 3, RatioKind::Faster, "“66 % faster”", None),
-            ("prediction 24/48 (50 % probes)", 1, 4, RatioKind::Faster, "1.6× faster; “45 % faster”", prediction),
-            ("prediction 36/48 (75 % probes)", 1, 5, RatioKind::Faster, "“25 % faster”", None),
-        ],
-        &measured,
-        &soft_reference.label,
-    ));
-    if one_by_one {
-        rows.extend(rows_of(
-            &[
-                (
-                    "prediction 24/48, shadow rays one by one (Embree's own triangles)",
-                    6,
-                    7,
-                    RatioKind::Faster,
-                    "1.6× faster; “45 % faster”",
-                    prediction,
-                ),
-                ("soft 48: one by one (Embree's own triangles) → kd-tree bundles", 6, 1, RatioKind::Faster, "", None),
-            ],
-            &measured,
-            &soft_reference.label,
-        ));
-    }
-
-    // Blurry reflection.
-    let glossy = "speed/glossy.ray";
-    let glossy_reference = Setup::new(format!("{} glossy rays", 9 * k), glossy, threads, move |s| {
-        s.settings.blurry_reflection = Some((9 * k, 0.5));
-    });
-    let reference = runner.reference(&glossy_reference)?;
-    let measured = runner.measure(
-        &[
-            Setup::new("mirror", glossy, threads, |_| {}),
-            Setup::new("9 glossy rays", glossy, threads, |s| s.settings.blurry_reflection = Some((9, 0.5))),
-        ],
-        Some(&reference),
-    )?;
-    rows.extend(rows_of(
-        &[("mirror → 9 glossy rays (dispersion 0.5)", 0, 1, RatioKind::Slower, "≈ 6× slower", None)],
-        &measured,
-        &glossy_reference.label,
-    ));
-
-    // Translucency.
-    let glass = "speed/glass.ray";
-    let glass_reference = Setup::new(format!("{} refracted rays", 32 * k), glass, threads, move |s| set_refraction(s, 32 * k, 0.3));
-    let reference = runner.reference(&glass_reference)?;
-    let measured = runner.measure(
-        &[Setup::new("clear", glass, threads, |_| {}), Setup::new("32 translucent rays", glass, threads, |s| set_refraction(s, 32, 0.3))],
-        Some(&reference),
-    )?;
-    rows.extend(rows_of(
-        &[("clear → 32 translucent rays (dispersion 0.3)", 0, 1, RatioKind::Slower, "≈ 32× slower", None)],
-        &measured,
-        &glass_reference.label,
-    ));
-
-    // Antialiasing + depth of field: nested (16 × 32 = 512 primary rays) against 5D at the
-    // same RMSE.
-    let dof = "speed/dof.ray";
-    let dof_reference = Setup::new(format!("5D {} rays", 512 * k4), dof, threads, move |s| set_5d(s, 512 * k4)).shrunk(2);
-    let reference = runner.reference(&dof_reference)?;
-    let nested = runner.measure(&[Setup::new("nested 4×4 × 32", dof, threads, |_| {}).shrunk(2)], Some(&reference))?;
-    let samples = runner.equal_rmse_5d(dof, nested[0].rmse, 2048, &reference)?;
-    let measured = runner.measure(
-        &[
-            Setup::new("nested 4×4 × 32", dof, threads, |_| {}).shrunk(2),
-            Setup::new(format!("5D {samples}"), dof, threads, move |s| set_5d(s, samples)).shrunk(2),
-        ],
-        Some(&reference),
-    )?;
-    let name = format!("AA 4×4 + DOF 32 nested (512 rays) → 5D {samples} rays at equal RMSE (+ soft 9; half width)");
-    rows.extend(rows_of(
-        &[(&name, 0, 1, RatioKind::Faster, "3.75× faster (5D 128 rays)", Some(Target { speedup: 3.0, max_rmse_increase: None }))],
-        &measured,
-        &dof_reference.label,
-    ));
-
-    // Motion blur: the mask, with point lights and with soft shadows (6 rays).
-    let motion = "speed/motion.ray";
-    let mask_off = |s: &mut Scene| s.settings.motion_mask = false;
-    let hard_reference = Setup::new(format!("{} time rays, point lights", 64 * k), motion, threads, move |s| {
-        make_lights_points(s);
-        mask_off(s);
-        set_time_samples(s, 64 * k);
-    });
-    let reference = runner.reference(&hard_reference)?;
-    let measured = runner.measure(
-        &[
-            Setup::new("64 time rays", motion, threads, move |s| {
-                make_lights_points(s);
-                mask_off(s);
-            }),
-            Setup::new("64 time rays, mask", motion, threads, make_lights_points),
-        ],
-        Some(&reference),
-    )?;
-    rows.extend(rows_of(
-        &[(
-            "motion blur 64 → with mask (point lights)",
-            0,
-            1,
-            RatioKind::Faster,
-            "",
-            Some(Target { speedup: 2.0, max_rmse_increase: Some(0.10) }),
-        )],
-        &measured,
-        &hard_reference.label,
-    ));
-    let soft_reference = Setup::new(format!("{} time rays", 64 * k4), motion, threads, move |s| {
-        mask_off(s);
-        set_time_samples(s, 64 * k4);
-    });
-    let reference = runner.reference(&soft_reference)?;
-    let measured = runner.measure(
-        &[Setup::new("64 time rays", motion, threads, mask_off), Setup::new("64 time rays, mask", motion, threads, |_| {})],
-        Some(&reference),
-    )?;
-    rows.extend(rows_of(
-        &[("motion blur 64 + soft 6 → with mask", 0, 1, RatioKind::Faster, "with mask 26 min; 5D 50 min", None)],
-        &measured,
-        &soft_reference.label,
-    ));
-
-    // Accelerators: the bunny, one ray per pixel; the RMSE is against the list's image. The
-    // list, about a thousand times slower, renders a quarter of the width (beside the
-    // kd-tree at that size).
-    let bunny = "bunny.ray";
-    let no_aa = |s: &mut Scene| s.settings.antialiasing = false;
-    let list = Backing { kind: AcceleratorKind::List, split: SplitMethod::Sah };
-    let measured = runner.measure(
-        &[Setup::new("list", bunny, threads, no_aa).backed(list).shrunk(4), Setup::new("kd-tree SAH", bunny, threads, no_aa).shrunk(4)],
-        None,
-    )?;
-    rows.extend(rows_of(
-        &[("list → kd-tree SAH (bunny, 27,864 triangles; quarter width)", 0, 1, RatioKind::Faster, "“hours into minutes”", None)],
-        &measured,
-        "the list backend's image",
-    ));
-    let mut accelerators = vec![
-        Setup::new("kd-tree SAH", bunny, threads, no_aa),
-        Setup::new("kd-tree spatial median", bunny, threads, no_aa)
-            .backed(Backing { kind: AcceleratorKind::KdTree, split: SplitMethod::SpatialMedian }),
-    ];
-    let mut plans: Vec<RowPlan<'_>> = vec![("kd-tree SAH → spatial median (bunny)", 0, 1, RatioKind::Slower, "SAH best", None)];
-    if AcceleratorKind::Embree.is_built() {
-        accelerators
-            .push(Setup::new("Embree", bunny, threads, no_aa).backed(Backing { kind: AcceleratorKind::Embree, split: SplitMethod::Sah }));
-        plans.push(("kd-tree SAH → Embree (bunny)", 0, 2, RatioKind::Faster, "", None));
-    }
-    // At full width the list would take minutes: the kd-tree's image is the reference here
-    // (the row above checks it against the list's).
-    let measured = runner.measure(&accelerators, None)?;
-    rows.extend(rows_of(&plans, &measured, "the kd-tree's image"));
-
-    // Threads.
-    let soft_reference = Setup::new(format!("2 lights × {} rays", 48 * k), shadows, threads, move |s| set_light_samples(s, 48 * k));
-    let reference = runner.reference(&soft_reference)?;
-    let measured =
-        runner.measure(&[Setup::new("1 thread", shadows, 1, |_| {}), Setup::new("2 threads", shadows, 2, |_| {})], Some(&reference))?;
-    rows.extend(rows_of(
-        &[(
-            "1 → 2 threads (soft shadows 48)",
-            0,
-            1,
-            RatioKind::Faster,
-            "“as many threads as cores”",
-            Some(Target { speedup: 1.9, max_rmse_increase: None }),
-        )],
-        &measured,
-        &soft_reference.label,
-    ));
-
-    let threads = if threads == 0 { std::thread::available_parallelism().map_or(1, std::num::NonZero::get) } else { threads };
+    let threads =
+        if options.threads == 0 { std::thread::available_parallelism().map_or(1, std::num::NonZero::get) } else { options.threads };
     Ok(SpeedChapter { options: options.clone(), rows, threads })
 }
 
@@ -635,5 +691,34 @@ impl SpeedChapter {
             );
         }
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every row names two setups of its group (the 5D one of an equal-RMSE search under its
+    /// placeholder), labels are unique within a group, and the search names a setup.
+    #[test]
+    fn every_row_names_setups_of_its_group() {
+        let groups = groups(&SpeedChapterOptions::new(PathBuf::from("scenes"), None));
+        let mut rows = 0;
+        for group in &groups {
+            let mut labels: Vec<&str> = group.setups.iter().map(|s| s.label.as_str()).collect();
+            if let Some((label, _)) = group.equal_rmse_5d {
+                assert!(labels.contains(&label), "{label}");
+                labels.push("5D {samples}");
+            }
+            let mut unique = labels.clone();
+            unique.sort_unstable();
+            unique.dedup();
+            assert_eq!(unique.len(), labels.len(), "{labels:?}");
+            for row in &group.rows {
+                assert!(labels.contains(&row.baseline) && labels.contains(&row.variant), "{}: {labels:?}", row.name);
+                rows += 1;
+            }
+        }
+        assert_eq!(rows, 16);
     }
 }
