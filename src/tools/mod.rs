@@ -1,12 +1,14 @@
 //! The command line's tools besides rendering: `compare` (the same rays through several
-//! backends, every difference classified), `bench` (build and trace speed per backend) and
+//! backends, every difference classified), `bench` (build and trace speed per backend),
 //! `tradeoff` (error against time per value of a sampling setting, with its `plot`) and
-//! `speed_chapter` (the thesis' speed chapter measured on turboray); `timing` (a thread's CPU
-//! time, for the measuring examples).
+//! `speed_chapter` (the thesis' speed chapter measured on turboray), the last two keeping their
+//! converged references in a `reference_cache`; `timing` (a thread's CPU time, for the
+//! measuring examples).
 
 pub mod bench;
 pub mod compare;
 pub mod plot;
+pub mod reference_cache;
 pub mod speed_chapter;
 pub mod timing;
 pub mod tradeoff;

@@ -5,13 +5,11 @@
 //! for the accelerators), rendered in the same run, interleaved, best of a few repeats. Per
 //! setting it reports the render's wall time, its rays and its RMSE against a converged
 //! reference of the row (the same scene with many more samples, rendered with another seed so
-//! its noise is independent; cached as EXR when a cache directory is given, keyed by the scene
-//! text, the setting, the size and the crate version: delete the cache after changing the
-//! renderer). Targets are reported, never asserted: timings on a shared machine are noisy.
+//! its noise is independent; cached as EXR when a cache directory is given
+//! ([`reference_cache`]), keyed by the scene text, the setting, the size and the crate
+//! version: delete the cache after changing the renderer). Targets are reported, never asserted: timings on a shared machine are noisy.
 
-use std::collections::hash_map::DefaultHasher;
 use std::fmt::Write as _;
-use std::hash::{Hash, Hasher};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
@@ -23,6 +21,7 @@ use crate::integrator::RayCounts;
 use crate::light::LightShape;
 use crate::render::{render_backend, RenderStatistics};
 use crate::scene::Scene;
+use crate::tools::reference_cache;
 
 /// The seed of every reference render (the measured renders keep the scene's seed 0), so a
 /// reference's noise is independent of the images it judges.
@@ -314,35 +313,34 @@ impl Runner<'_, '_> {
     }
 
     /// The reference image of `setup` (rendered with [`REFERENCE_SEED`]), from the cache when
-    /// it holds one for the same scene text, size and setting.
+    /// it holds one for the same scene text, size and setting: `STEM-WxH-KEY.exr`, KEY a
+    /// [`reference_cache::key`] of the scene text, the size, the seed and the setup's label.
     fn reference(&mut self, setup: &Setup) -> Result<Film, String> {
         let (mut scene, text) = self.load(setup)?;
         scene.settings.seed = REFERENCE_SEED;
-        let cached = self.options.cache.as_ref().map(|dir| {
-            let mut hasher = DefaultHasher::new();
-            (env!("CARGO_PKG_VERSION"), REFERENCE_SEED, &text, &setup.label, scene.settings.width, scene.settings.height).hash(&mut hasher);
-            let stem = Path::new(setup.file).file_stem().map_or_else(String::new, |s| s.to_string_lossy().into_owned());
-            dir.join(format!("{stem}-{}x{}-{:016x}.exr", scene.settings.width, scene.settings.height, hasher.finish()))
-        });
-        if let Some(path) = &cached {
-            if let Ok(film) = Film::read_exr(path) {
-                if (film.width, film.height) == (scene.settings.width, scene.settings.height) {
-                    (self.log)(&format!("reference {} ({}): cached {}", setup.file, setup.label, path.display()));
-                    return Ok(film);
-                }
-            }
-        }
-        let (film, statistics) = self.render(&scene, setup)?;
-        (self.log)(&format!(
-            "reference {} ({}): {:.1} s, {:.1} M rays",
-            setup.file,
-            setup.label,
-            statistics.seconds,
-            statistics.rays.total() as f64 / 1e6
-        ));
-        if let Some(path) = &cached {
-            std::fs::create_dir_all(path.parent().unwrap_or(Path::new("."))).map_err(|e| format!("cannot create the cache: {e}"))?;
-            film.write(path).map_err(|e| e.to_string())?;
+        let (width, height) = (scene.settings.width, scene.settings.height);
+        let render = |runner: &mut Self| -> Result<(Film, ()), String> {
+            let (film, statistics) = runner.render(&scene, setup)?;
+            (runner.log)(&format!(
+                "reference {} ({}): {:.1} s, {:.1} M rays",
+                setup.file,
+                setup.label,
+                statistics.seconds,
+                statistics.rays.total() as f64 / 1e6
+            ));
+            Ok((film, ()))
+        };
+        let Some(directory) = &self.options.cache else { return render(self).map(|(film, ())| film) };
+        let key = reference_cache::key(
+            "turboray speed chapter reference 1",
+            text.as_bytes(),
+            &format!("{width}x{height} seed {REFERENCE_SEED} {}", setup.label),
+        );
+        let stem = Path::new(setup.file).file_stem().map_or_else(String::new, |s| s.to_string_lossy().into_owned());
+        let path = directory.join(format!("{stem}-{width}x{height}-{key:016x}.exr"));
+        let (film, rendered) = reference_cache::get_or_render(&path, width, height, || render(self))?;
+        if rendered.is_none() {
+            (self.log)(&format!("reference {} ({}): cached {}", setup.file, setup.label, path.display()));
         }
         Ok(film)
     }

@@ -12,10 +12,11 @@ use std::sync::atomic::AtomicBool;
 use crate::accel::backend::Backend;
 use crate::accel::kdtree::KdTreeOptions;
 use crate::accel::AcceleratorKind;
-use crate::film::{encode_png_rgb8, write_atomically, Film};
+use crate::film::{encode_png_rgb8, write_atomically};
 use crate::render::render_backend;
 use crate::scene::{AdaptiveSampling, Scene, MAX_BUNDLE_SAMPLES, MAX_PRIMARY_SAMPLES_PER_PIXEL};
 use crate::tools::plot::{log_log_plot, PlotPoint, PlotSeries};
+use crate::tools::reference_cache;
 
 /// A setting `tradeoff` can vary, and what it maps to in the scene.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -355,12 +356,6 @@ pub struct TradeoffResult {
     pub rows: Vec<TradeoffRow>,
 }
 
-/// FNV-1a, 64 bits: a hash that is the same on every platform and build (the cache key).
-#[must_use]
-fn fnv1a(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3))
-}
-
 /// The reference scene: `base` with every series' setting raised ([`Setting::raise`]), in the
 /// order of increasing `K` so that a quantity two settings share (the pixel bundle of
 /// `samples` and `noise-target`) gets the larger. Returns the scene and its description.
@@ -398,9 +393,9 @@ fn reference_scene(base: &Scene, series: &[Series], options: &TradeoffOptions) -
 /// time, rays, samples per pixel and error. `log` receives one line per step.
 ///
 /// The reference is cached in `options.cache_directory` as
-/// `STEM.tradeoff-reference-KEY.exr`, KEY a hash of the scene file's content, the image size,
-/// the seed, the raised settings and this program's version (files the scene names, such as
-/// OBJ meshes and bitmaps, are not part of the key).
+/// `STEM.tradeoff-reference-KEY.exr`, KEY a [`reference_cache::key`] of the scene file's
+/// content, the image size, the seed, the raised settings and this program's version (files
+/// the scene names, such as OBJ meshes and bitmaps, are not part of the key).
 ///
 /// # Errors
 /// A message for a setting that does not apply, a value the renderer refuses, a backend that
@@ -422,34 +417,22 @@ pub fn run(scene: &Scene, series: &[Series], options: &TradeoffOptions, log: &dy
     let never = AtomicBool::new(false);
     let render = |s: &Scene| render_backend(s, &backend, options.threads, &|_, _| {}, &never).map_err(|e| e.to_string());
     let (width, height) = (scene.settings.width, scene.settings.height);
-    let key = {
-        let mut bytes = b"turboray tradeoff reference 1\0".to_vec();
-        bytes.extend_from_slice(env!("CARGO_PKG_VERSION").as_bytes());
-        bytes.push(0);
-        bytes.extend_from_slice(&options.scene_identity);
-        bytes.extend_from_slice(format!("\0{width}x{height} seed {} {description}", scene.settings.seed).as_bytes());
-        fnv1a(&bytes)
-    };
+    let key = reference_cache::key(
+        "turboray tradeoff reference 1",
+        &options.scene_identity,
+        &format!("{width}x{height} seed {} {description}", scene.settings.seed),
+    );
     let reference_path = options.cache_directory.join(format!("{}.tradeoff-reference-{key:016x}.exr", options.stem));
-    let cached = if reference_path.exists() {
-        let film = Film::read_exr(&reference_path)?;
-        ((film.width, film.height) == (width, height)).then_some(film)
-    } else {
-        None
-    };
-    let (reference, reused, seconds) = match cached {
-        Some(film) => {
-            log(&format!("reference ({description}): reusing {}", reference_path.display()));
-            (film, true, None)
-        }
-        None => {
-            log(&format!("reference ({description}): rendering…"));
-            let (film, statistics) = render(&reference_scene)?;
-            film.write(&reference_path).map_err(|e| e.to_string())?;
-            log(&format!("reference: {:.2} s → {}", statistics.seconds, reference_path.display()));
-            (film, false, Some(statistics.seconds))
-        }
-    };
+    let (reference, rendered) = reference_cache::get_or_render(&reference_path, width, height, || {
+        log(&format!("reference ({description}): rendering…"));
+        render(&reference_scene)
+    })?;
+    let seconds = rendered.map(|statistics| statistics.seconds);
+    match seconds {
+        None => log(&format!("reference ({description}): reusing {}", reference_path.display())),
+        Some(seconds) => log(&format!("reference: {seconds:.2} s → {}", reference_path.display())),
+    }
+    let reused = seconds.is_none();
     let mut rows = Vec::new();
     for (setting, value, value_text, variant) in &scenes {
         let (film, statistics) = render(variant)?;
@@ -599,11 +582,5 @@ mod tests {
         let s = Series::parse_assignment("samples=16,32").unwrap();
         assert_eq!(s.values, vec![(16.0, "16".to_owned()), (32.0, "32".to_owned())]);
         assert!(Series::parse_assignment("samples").unwrap_err().contains("SETTING=a,b,c"));
-    }
-
-    #[test]
-    fn the_cache_hash_is_fnv1a() {
-        assert_eq!(fnv1a(b""), 0xcbf2_9ce4_8422_2325);
-        assert_eq!(fnv1a(b"a"), 0xaf63_dc4c_8601_ec8c);
     }
 }
