@@ -227,7 +227,8 @@ fn compare_prints_the_documented_json_and_the_kd_tree_builds_agree() {
     assert!(json["rays"].as_u64().unwrap() > 3000, "camera, random and shadow rays: {stdout}");
     let bad = turboray().arg("compare").arg(&scene).args(["--accel", "kdtree,bvh"]).output().unwrap();
     assert!(!bad.status.success());
-    assert!(String::from_utf8_lossy(&bad.stderr).contains("expected list, kdtree, kdtree-binned, embree or embree-native"));
+    let expected = format!("--accel bvh: unknown accelerator (expected {})", AcceleratorKind::names_sentence());
+    assert_eq!(String::from_utf8_lossy(&bad.stderr).trim(), expected);
 }
 
 /// `turboray bench` prints one JSON line per backend with the documented keys, the kd-tree
@@ -251,4 +252,28 @@ fn bench_prints_one_json_line_per_backend() {
             assert!(line[key].as_f64().is_some_and(|v| v >= 0.0), "{key} in {stdout}");
         }
     }
+}
+
+/// The render, `tradeoff` and `bench` take `--width` / `--height` through one helper: the same
+/// bounds and the same message, before anything is rendered.
+#[test]
+fn render_tradeoff_and_bench_check_the_resolution_alike() {
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/billiard.ray");
+    let expected = "--width/--height 70000×52500: expected 1 to 65536 pixels per side and at most 134217728 pixels";
+    let runs: [&[&str]; 3] = [
+        &["--width", "70000", "-o", "/tmp/never.png"],
+        &["tradeoff", "--vary", "samples", "--values", "1", "--out", "/tmp/never", "--width", "70000"],
+        &["bench", "--rays", "10", "--repeats", "1", "--width", "70000"],
+    ];
+    for args in runs {
+        let (first, rest) = if args[0].starts_with('-') { (None, args) } else { (Some(args[0]), &args[1..]) };
+        let mut command = turboray();
+        command.args(first).arg(&scene).args(rest);
+        let run = command.output().unwrap();
+        assert!(!run.status.success(), "{args:?}");
+        assert_eq!(String::from_utf8_lossy(&run.stderr).trim(), expected, "{args:?}");
+    }
+    let run = turboray().arg("bench").arg(&scene).args(["--width", "0", "--rays", "10", "--repeats", "1"]).output().unwrap();
+    assert!(!run.status.success());
+    assert!(String::from_utf8_lossy(&run.stderr).contains("--width/--height 0×1: expected 1 to 65536 pixels per side"));
 }
