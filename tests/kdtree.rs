@@ -54,8 +54,23 @@ fn sah_cuts_away_empty_space_and_agrees_with_the_median_split() {
     let rays = conformance::camera_rays_at(&g.bounds(), 64, 64);
     let median = KdTree::build(&g, &KdTreeOptions { split: SplitMethod::SpatialMedian, ..KdTreeOptions::default() });
     let sah_tree = KdTree::build(&g, &KdTreeOptions::default());
-    let hits = |t: &KdTree| rays.iter().filter(|r| t.intersect(r).is_some()).count();
-    assert_eq!(hits(&median), hits(&sah_tree));
+    let mut hits = 0;
+    for ray in &rays {
+        // The same watertight test on the same triangle gives the same t bit for bit; two
+        // triangles may differ only where they tie (a shared edge), at the same t.
+        match (median.intersect(ray), sah_tree.intersect(ray)) {
+            (None, None) => {}
+            (Some(m), Some(s)) => {
+                assert_eq!(m.t.to_bits(), s.t.to_bits(), "{ray:?}: median {m:?}, SAH {s:?}");
+                if m.primitive == s.primitive {
+                    assert_eq!((m.u.to_bits(), m.v.to_bits()), (s.u.to_bits(), s.v.to_bits()), "{ray:?}: median {m:?}, SAH {s:?}");
+                }
+                hits += 1;
+            }
+            (m, s) => panic!("{ray:?}: median {m:?}, SAH {s:?}"),
+        }
+    }
+    assert!(hits > rays.len() / 4, "{hits} of {} rays hit", rays.len());
 }
 
 #[test]

@@ -70,15 +70,19 @@ fn no_ray_escapes_a_closed_mesh_through_an_edge_or_vertex() {
     assert!(total >= 1_000_000, "{total}");
 }
 
-/// What the command line's backends do (`--accel kdtree`, `--accel embree`): no ray escapes,
-/// over more than a million rays aimed at shared edges and vertices. `embree-native`
-/// (Embree's own triangles) is the one backend without this guarantee; its vertex leaks are
-/// bounded and counted in `tests/embree.rs`.
+/// What the command line's backends do (every `--accel` but `list`, which shares the kd-tree's
+/// test and is checked on a subset above): no ray escapes, over more than a million rays aimed
+/// at shared edges and vertices. `embree-native` (Embree's own triangles) is the one backend
+/// without this guarantee; its vertex leaks are bounded and counted in `tests/embree.rs`.
 #[test]
 fn the_watertight_backends_let_no_ray_escape() {
     use turboray::accel::backend::Backend;
     use turboray::accel::AcceleratorKind;
-    let kinds: Vec<AcceleratorKind> = [AcceleratorKind::KdTree, AcceleratorKind::Embree].into_iter().filter(|k| k.is_built()).collect();
+    let kinds: Vec<AcceleratorKind> = AcceleratorKind::ALL
+        .into_iter()
+        .filter(|&k| k.is_built() && k != AcceleratorKind::List && k != AcceleratorKind::EmbreeNative)
+        .collect();
+    assert!(kinds.contains(&AcceleratorKind::KdTreeBinned), "{kinds:?}");
     let mut total = 0;
     for (name, geometry, origins) in closed_meshes() {
         let rays = conformance::rays_at_edges_and_vertices(&geometry, &origins, 340_000, 11);
