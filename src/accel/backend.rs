@@ -10,6 +10,9 @@ use crate::math::{Ray, Vec3};
 
 /// A built backend of any kind. Moving objects are handled by [`WithMotion`] in the kd-tree
 /// and Embree; the list backend tests them itself.
+// The kd-tree's variant is much larger than the list's; a backend is built once per render and
+// never stored in bulk, and boxing it would only add an indirection.
+#[allow(clippy::large_enum_variant)]
 pub enum Backend<'g> {
     List(ListAccelerator<'g>),
     KdTree(WithMotion<KdTree>),

@@ -21,7 +21,7 @@ impl Motion {
     #[inline]
     pub fn at(&self, time: f32) -> RigidTransform {
         let n = self.keys.len();
-        if n == 1 || !(time > self.start) || !(self.end > self.start) {
+        if n == 1 || !(time > self.start && self.end > self.start) {
             return self.keys[0];
         }
         if time >= self.end {

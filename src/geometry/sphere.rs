@@ -16,7 +16,8 @@ pub fn intersect(ray: &Ray, center: Vec3, radius: f32) -> Option<f32> {
     let d = ray.direction;
     let f = ray.origin - center;
     let a = d.dot(d);
-    if !(a > 0.0) || !(radius > 0.0) {
+    // Also refuses NaN.
+    if !(a > 0.0 && radius > 0.0) {
         return None;
     }
     let b = -f.dot(d);

@@ -259,11 +259,17 @@ impl Shutter {
     }
 
     /// The spec's rejection sampler: `uniform(k)` gives the k-th uniform number in [0, 1).
+    /// Whether the shutter opens for a positive time (false for 0 and NaN).
+    #[must_use]
+    fn is_open(&self) -> bool {
+        self.time > 0.0
+    }
+
     /// Draw t in [t0, t1); accept it inside the fully open part, else accept only if a second
     /// draw w ≤ w(t); else draw again. A shutter of length 0 returns `open`.
     #[must_use]
     pub fn sample_rejection(&self, mut uniform: impl FnMut(u32) -> f32) -> f32 {
-        if !(self.time > 0.0) {
+        if !self.is_open() {
             return self.open;
         }
         let td = self.ramp * self.time;
@@ -285,7 +291,7 @@ impl Shutter {
     /// to a time, monotonically, so strata in `u` stay strata in time.
     #[must_use]
     pub fn sample_inverse(&self, u: f32) -> f32 {
-        if !(self.time > 0.0) {
+        if !self.is_open() {
             return self.open;
         }
         let td = self.ramp * self.time;
