@@ -23,7 +23,7 @@ use crate::scene::Scene;
 pub const TILE_SIZE: u32 = 32;
 
 /// What a render produced besides the image.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Debug, Default)]
 pub struct RenderStatistics {
     pub rays: RayCounts,
     /// Primary samples of the image (the rays of the motion mask's pre-pass not counted).
@@ -32,7 +32,10 @@ pub struct RenderStatistics {
     pub threads: usize,
     /// Tiles rendered; below `tiles_total` when the render was cancelled.
     pub tiles_done: usize,
+    /// Tiles the render was asked for.
     pub tiles_total: usize,
+    /// Indices into [`tiles`] of the finished tiles, in increasing order.
+    pub finished_tiles: Vec<usize>,
 }
 
 impl RenderStatistics {
@@ -446,6 +449,34 @@ pub fn motion_mask<A: Accelerator>(scene: &Scene, accelerator: &A, counts: &mut 
     dilated
 }
 
+/// How a render runs: its threads, which of its tiles, when it stops and who hears of each
+/// finished tile. `RenderOptions::default()` renders every tile on all cores.
+#[derive(Clone, Copy, Default)]
+pub struct RenderOptions<'a> {
+    /// Worker threads (0 = all cores).
+    pub threads: usize,
+    /// Indices into [`tiles`] of the tiles to render (the others stay black); `None` = all.
+    /// Indices out of range are ignored; a repeated index is rendered once.
+    pub tiles: Option<&'a [usize]>,
+    /// Once set, no new tile starts: tiles already started finish.
+    pub cancel: Option<&'a AtomicBool>,
+    /// Called after each tile (from any thread, tiles in any order) with its pixels.
+    pub on_tile: Option<&'a (dyn Fn(&TileUpdate<'_>) + Sync)>,
+}
+
+/// A tile just finished, as [`RenderOptions::on_tile`] hears of it.
+#[derive(Clone, Copy, Debug)]
+pub struct TileUpdate<'a> {
+    /// The tile's index in [`tiles`] and its rectangle.
+    pub index: usize,
+    pub tile: Tile,
+    /// Its pixels, row by row (`tile.x1 - tile.x0` per row), linear RGB.
+    pub pixels: &'a [Vec3],
+    /// Tiles finished so far (this one included) and tiles to render in all.
+    pub done: usize,
+    pub total: usize,
+}
+
 /// Renders the scene on `threads` threads (0 = all cores). `progress` is called with the
 /// number of finished tiles and the total after each tile (from any thread).
 ///
@@ -472,27 +503,54 @@ pub fn render_until<A: Accelerator>(
     progress: &(dyn Fn(usize, usize) + Sync),
     cancel: &AtomicBool,
 ) -> Result<(Film, RenderStatistics), rayon::ThreadPoolBuildError> {
+    let on_tile = |update: &TileUpdate<'_>| progress(update.done, update.total);
+    render_with(scene, accelerator, &RenderOptions { threads, tiles: None, cancel: Some(cancel), on_tile: Some(&on_tile) })
+}
+
+/// Renders the tiles `options` selects. Every pixel is a pure function of the scene and its
+/// position, so a tile is the same whichever tiles, threads or order rendered it.
+///
+/// # Errors
+/// When the thread pool cannot be created.
+pub fn render_with<A: Accelerator>(
+    scene: &Scene,
+    accelerator: &A,
+    options: &RenderOptions<'_>,
+) -> Result<(Film, RenderStatistics), rayon::ThreadPoolBuildError> {
     let started = Instant::now();
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(options.threads).build()?;
     let (width, height) = (scene.settings.width, scene.settings.height);
     let integrator = Integrator::new(scene, accelerator);
     let all = tiles(width, height);
+    let selected: Vec<usize> = match options.tiles {
+        None => (0..all.len()).collect(),
+        Some(indices) => {
+            let mut indices: Vec<usize> = indices.iter().copied().filter(|&i| i < all.len()).collect();
+            indices.sort_unstable();
+            indices.dedup();
+            indices
+        }
+    };
     let mut mask_counts = RayCounts::default();
-    let mask = if scene.settings.motion_mask && !scene.settings.raytrace5d {
+    let mask = if scene.settings.motion_mask && !scene.settings.raytrace5d && !selected.is_empty() {
         Some(pool.install(|| motion_mask(scene, accelerator, &mut mask_counts)))
     } else {
         None
     };
     let full_times = scene.settings.motion_blur.map_or(1, |(n, _)| n);
+    let never = AtomicBool::new(false);
+    let cancel = options.cancel.unwrap_or(&never);
     let done = AtomicUsize::new(0);
     let film = Mutex::new(Film::new(width, height));
+    let finished = Mutex::new(Vec::with_capacity(selected.len()));
     let total_counts = Mutex::new(RayCounts::default());
     let total_samples = AtomicU64::new(0);
     pool.install(|| {
-        all.par_iter().for_each(|tile| {
+        selected.par_iter().for_each(|&index| {
             if cancel.load(Ordering::Relaxed) {
                 return;
             }
+            let tile = all[index];
             let mut counts = RayCounts::default();
             let mut samples = 0u64;
             let mut block = Vec::with_capacity(((tile.x1 - tile.x0) * (tile.y1 - tile.y0)) as usize);
@@ -515,20 +573,27 @@ pub fn render_until<A: Accelerator>(
                     film.pixels[start..start + w].copy_from_slice(&block[row * w..(row + 1) * w]);
                 }
             }
+            finished.lock().expect("no panics while holding the list").push(index);
             total_counts.lock().expect("no panics while holding the counts").add(&counts);
             total_samples.fetch_add(samples, Ordering::Relaxed);
-            progress(done.fetch_add(1, Ordering::Relaxed) + 1, all.len());
+            let done = done.fetch_add(1, Ordering::Relaxed) + 1;
+            if let Some(on_tile) = options.on_tile {
+                on_tile(&TileUpdate { index, tile, pixels: &block, done, total: selected.len() });
+            }
         });
     });
     let mut rays = total_counts.into_inner().expect("not poisoned");
     rays.add(&mask_counts);
+    let mut finished_tiles = finished.into_inner().expect("not poisoned");
+    finished_tiles.sort_unstable();
     let statistics = RenderStatistics {
         rays,
         samples: total_samples.into_inner(),
         seconds: started.elapsed().as_secs_f64(),
         threads: pool.current_num_threads(),
         tiles_done: done.load(Ordering::Relaxed),
-        tiles_total: all.len(),
+        tiles_total: selected.len(),
+        finished_tiles,
     };
     Ok((film.into_inner().expect("not poisoned"), statistics))
 }
@@ -545,11 +610,24 @@ pub fn render_backend(
     progress: &(dyn Fn(usize, usize) + Sync),
     cancel: &AtomicBool,
 ) -> Result<(Film, RenderStatistics), rayon::ThreadPoolBuildError> {
+    let on_tile = |update: &TileUpdate<'_>| progress(update.done, update.total);
+    render_backend_with(scene, backend, &RenderOptions { threads, tiles: None, cancel: Some(cancel), on_tile: Some(&on_tile) })
+}
+
+/// [`render_with`] on any built backend, each kind through its own monomorphised renderer.
+///
+/// # Errors
+/// When the thread pool cannot be created.
+pub fn render_backend_with(
+    scene: &Scene,
+    backend: &crate::accel::backend::Backend<'_>,
+    options: &RenderOptions<'_>,
+) -> Result<(Film, RenderStatistics), rayon::ThreadPoolBuildError> {
     use crate::accel::backend::Backend;
     match backend {
-        Backend::List(a) => render_until(scene, a, threads, progress, cancel),
-        Backend::KdTree(a) => render_until(scene, a, threads, progress, cancel),
+        Backend::List(a) => render_with(scene, a, options),
+        Backend::KdTree(a) => render_with(scene, a, options),
         #[cfg(any(feature = "embree", feature = "embree4"))]
-        Backend::Embree(a) => render_until(scene, a, threads, progress, cancel),
+        Backend::Embree(a) => render_with(scene, a, options),
     }
 }

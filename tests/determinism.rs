@@ -31,3 +31,41 @@ fn the_same_seed_twice_gives_the_same_image_and_another_seed_another() {
     assert_eq!(a, b);
     assert_ne!(a, c, "jittered antialiasing must depend on the seed");
 }
+
+#[test]
+fn a_subset_of_tiles_renders_those_tiles_bit_for_bit_and_reports_each_one() {
+    use std::sync::Mutex;
+    use turboray::accel::list::ListAccelerator;
+    use turboray::render::{render_with, tiles, RenderOptions, TileUpdate};
+    let scene = billiard(100, true, 3);
+    let (full, _) = common::render_list(&scene, 2);
+    let accelerator = ListAccelerator::new(&scene.geometry);
+    let all = tiles(scene.settings.width, scene.settings.height);
+    let chosen = [4, 0, 2, 4, 999];
+    let heard = Mutex::new(Vec::new());
+    let on_tile = |update: &TileUpdate<'_>| {
+        let w = (update.tile.x1 - update.tile.x0) as usize;
+        for (i, pixel) in update.pixels.iter().enumerate() {
+            let (x, y) = (update.tile.x0 as usize + i % w, update.tile.y0 as usize + i / w);
+            assert_eq!(*pixel, full.pixels[y * scene.settings.width as usize + x], "tile {} pixel ({x}, {y})", update.index);
+        }
+        heard.lock().unwrap().push((update.index, update.done, update.total));
+    };
+    let options = RenderOptions { threads: 2, tiles: Some(&chosen), cancel: None, on_tile: Some(&on_tile) };
+    let (part, statistics) = render_with(&scene, &accelerator, &options).unwrap();
+    assert_eq!(statistics.finished_tiles, vec![0, 2, 4]);
+    assert_eq!((statistics.tiles_done, statistics.tiles_total), (3, 3));
+    let mut heard = heard.into_inner().unwrap();
+    heard.sort_unstable();
+    assert_eq!(heard.iter().map(|h| h.0).collect::<Vec<_>>(), vec![0, 2, 4]);
+    assert!(heard.iter().all(|h| h.2 == 3) && heard.iter().map(|h| h.1).max() == Some(3));
+    for (index, tile) in all.iter().enumerate() {
+        for y in tile.y0..tile.y1 {
+            for x in tile.x0..tile.x1 {
+                let at = y as usize * scene.settings.width as usize + x as usize;
+                let expected = if [0, 2, 4].contains(&index) { full.pixels[at] } else { glam::Vec3::ZERO };
+                assert_eq!(part.pixels[at].to_array().map(f32::to_bits), expected.to_array().map(f32::to_bits), "({x}, {y})");
+            }
+        }
+    }
+}
