@@ -19,6 +19,9 @@ use crate::sampling::warp::{jittered_grid, permute, Sobol02};
 use crate::sampling::SampleKey;
 use crate::scene::Scene;
 
+mod motion_mask;
+pub use motion_mask::{motion_mask, MAX_SWEEP_PIECES};
+
 /// Edge of a render tile, pixels.
 pub const TILE_SIZE: u32 = 32;
 
@@ -376,77 +379,6 @@ pub fn render_pixel_estimate<A: Accelerator>(
         }
     }
     estimate
-}
-
-/// Time rays per pixel in the motion mask's pre-pass.
-pub const MASK_TIME_SAMPLES: u32 = 4;
-/// How far the motion mask is dilated, pixels.
-pub const MASK_DILATION: i64 = 4;
-
-/// The motion mask (algorithms.md §5): `true` for pixels that may see a moving object or its
-/// shadow. Each pixel sends [`MASK_TIME_SAMPLES`] rays through its centre at times spread over
-/// the shutter; it is marked when a ray hits a moving object, or when a shadow ray from the
-/// visible point toward a light (its centre and four points of its area) meets a moving
-/// object. A moving light marks every pixel. The mask is then dilated by
-/// [`MASK_DILATION`] pixels. Glossy and transparent surfaces are not followed (the thesis'
-/// limitation: they may show moving objects in unmarked pixels).
-pub fn motion_mask<A: Accelerator>(scene: &Scene, accelerator: &A, counts: &mut RayCounts) -> Vec<bool> {
-    let (width, height) = (scene.settings.width as usize, scene.settings.height as usize);
-    let Some((_, shutter)) = scene.settings.motion_blur else { return vec![false; width * height] };
-    if scene.lights.iter().any(|l| l.motion.is_some()) {
-        return vec![true; width * height];
-    }
-    let moving = |hit: &crate::geometry::Hit| scene.geometry.objects[hit.primitive.object as usize].motion.is_some();
-    let light_points = [Vec2::new(0.5, 0.5), Vec2::new(0.05, 0.05), Vec2::new(0.95, 0.05), Vec2::new(0.05, 0.95), Vec2::new(0.95, 0.95)];
-    let pixel_is_marked = |i: usize, local: &mut RayCounts| -> bool {
-        let (x, y) = ((i % width) as f32 + 0.5, (i / width) as f32 + 0.5);
-        for k in 0..MASK_TIME_SAMPLES {
-            let time = shutter.sample_inverse((k as f32 + 0.5) / MASK_TIME_SAMPLES as f32);
-            let ray = scene.camera.primary_ray(x, y).at_time(time);
-            local.primary += 1;
-            let Some(hit) = accelerator.intersect(&ray) else { continue };
-            if moving(&hit) {
-                return true;
-            }
-            let surface = scene.geometry.surface(&ray, &hit);
-            for light in &scene.lights {
-                let points: &[Vec2] = if light.is_area() { &light_points } else { &light_points[..1] };
-                for &u in points {
-                    let target = light.sample_point(surface.point, time, u);
-                    let shadow = crate::math::spawn_ray_to(surface.point, surface.geometric_normal, surface.magnitude, target, time);
-                    local.shadow += 1;
-                    if accelerator.intersect(&shadow).is_some_and(|h| moving(&h)) {
-                        return true;
-                    }
-                }
-            }
-        }
-        false
-    };
-    let results: Vec<(bool, RayCounts)> = (0..width * height)
-        .into_par_iter()
-        .map(|i| {
-            let mut local = RayCounts::default();
-            (pixel_is_marked(i, &mut local), local)
-        })
-        .collect();
-    let marked: Vec<bool> = results.iter().map(|(m, _)| *m).collect();
-    for (_, c) in &results {
-        counts.add(c);
-    }
-    let mut dilated = vec![false; width * height];
-    for y in 0..height as i64 {
-        for x in 0..width as i64 {
-            let near = (-MASK_DILATION..=MASK_DILATION).any(|dy| {
-                (-MASK_DILATION..=MASK_DILATION).any(|dx| {
-                    let (nx, ny) = (x + dx, y + dy);
-                    nx >= 0 && ny >= 0 && nx < width as i64 && ny < height as i64 && marked[ny as usize * width + nx as usize]
-                })
-            });
-            dilated[y as usize * width + x as usize] = near;
-        }
-    }
-    dilated
 }
 
 /// How a render runs: its threads, which of its tiles, when it stops and who hears of each

@@ -462,7 +462,7 @@ fn groups(options: &SpeedChapterOptions) -> Vec<Group> {
     let probes = |p: u32| move |s: &mut Scene| s.settings.shadow_probes = p as f32 / 48.0;
     let embree_native = Backing { kind: AcceleratorKind::EmbreeNative, split: SplitMethod::Sah };
     let prediction = Some(Target { speedup: 1.4, max_rmse_increase: Some(0.10) });
-    vec![
+    let mut chapter = vec![
         // Shadows: hard, soft 48, prediction. The kd-tree answers a bundle of shadow rays from
         // the primitives in its hull; Embree's own triangles trace them one by one, as the
         // thesis did: prediction measured there too.
@@ -576,6 +576,27 @@ fn groups(options: &SpeedChapterOptions) -> Vec<Group> {
                 "with mask 26 min; 5D 50 min",
             )],
         },
+    ];
+    // The mask on movers of other kinds (point lights: the mask's own error, without the
+    // soft shadows' noise it also trades).
+    chapter.extend(MOVERS.iter().map(|&(file, row)| Group {
+        reference: Reference::Converged(Setup::new(format!("{} time rays, point lights", 64 * k), file, threads, move |s| {
+            make_lights_points(s);
+            motion_mask_off(s);
+            set_time_samples(s, 64 * k);
+        })),
+        setups: vec![
+            Setup::new("64 time rays", file, threads, |s| {
+                make_lights_points(s);
+                motion_mask_off(s);
+            }),
+            Setup::new("64 time rays, mask", file, threads, make_lights_points),
+        ],
+        equal_rmse_5d: None,
+        rows: vec![RowPlan::faster(row, "64 time rays", "64 time rays, mask", "")
+            .with_target(Some(Target { speedup: 1.0, max_rmse_increase: Some(0.10) }))],
+    }));
+    chapter.extend(vec![
         // Accelerators: the bunny, one ray per pixel; the RMSE is against the list's image. The
         // list, about a thousand times slower, renders a quarter of the width (beside the
         // kd-tree at that size).
@@ -620,8 +641,17 @@ fn groups(options: &SpeedChapterOptions) -> Vec<Group> {
             rows: vec![RowPlan::faster("1 → 2 threads (soft shadows 48)", "1 thread", "2 threads", "“as many threads as cores”")
                 .with_target(Some(Target { speedup: 1.9, max_rmse_increase: None }))],
         },
-    ]
+    ]);
+    chapter
 }
+
+/// Scenes whose movers the motion mask must follow, and their rows.
+const MOVERS: [(&str, &str); 4] = [
+    ("speed/motion_fast.ray", "motion mask, fast ball (40 units in 100 ms, point lights)"),
+    ("speed/motion_rotating.ray", "motion mask, spinning bar (half a turn, point lights)"),
+    ("speed/motion_tiny.ray", "motion mask, tiny fast ball (radius 0.3, point lights)"),
+    ("speed/motion_entering.ray", "motion mask, ball entering from off screen (point lights)"),
+];
 
 /// Measures every row of the chapter; `log` hears of each render as it finishes.
 ///
