@@ -12,11 +12,12 @@ use crate::accel::Accelerator;
 use crate::film::Film;
 use crate::integrator::{Integrator, RayCounts};
 use crate::sampling::dimensions::{
-    LENS, LENS_PERMUTATION, PIXEL_JITTER, PIXEL_KEY_SAMPLE, SHUTTER_REJECTION, SOBOL_LENS, SOBOL_PIXEL, SOBOL_TIME, STREAM_PRIMARY, TIME,
-    TIME_PERMUTATION,
+    LENS, LENS_PERMUTATION, PIXEL_JITTER, PIXEL_KEY_SAMPLE, SHUTTER_REJECTION, SOBOL_5D, SOBOL_LENS, SOBOL_PIXEL, SOBOL_TIME,
+    STREAM_PRIMARY, TIME, TIME_PERMUTATION,
 };
+use crate::sampling::sobol::Sobol5;
 use crate::sampling::warp::{jittered_grid, permute, Sobol02};
-use crate::sampling::SampleKey;
+use crate::sampling::{SampleKey, Sampler5d};
 use crate::scene::Scene;
 
 mod motion_mask;
@@ -115,7 +116,10 @@ fn sample_uniform<A: Accelerator>(
 ) {
     let settings = &integrator.scene.settings;
     if settings.raytrace5d {
-        sample_batch_5d(integrator, x, y, settings.samples_5d, counts, estimate);
+        match settings.sampler_5d {
+            Sampler5d::Sobol => sample_batch_5d_sobol(integrator, x, y, settings.samples_5d, counts, estimate),
+            Sampler5d::Permuted => sample_batch_5d(integrator, x, y, settings.samples_5d, counts, estimate),
+        }
     } else {
         sample_bundle_nested(integrator, x, y, times, 0, counts, estimate);
     }
@@ -222,6 +226,28 @@ fn sample_batch_5d<A: Accelerator>(
         let lens = jittered_grid(permute(i, n, lens_permutation), n, Vec2::new(key.get(LENS), key.get(LENS + 1)));
         let time = (permute(i, n, time_permutation) as f32 + key.get(TIME)) / n as f32;
         trace_5d(integrator, x, y, [offset, lens], time, &key, counts, estimate);
+    }
+}
+
+/// The uniform 5-D pixel by [`Sampler5d::Sobol`]: the first `n` points of the pixel's
+/// Owen-scrambled 5-D Sobol sequence (seeded by the pixel's own key), dimensions 0–1 the pixel
+/// offset (a (0, 2)-sequence), 2–3 the lens point, 4 the time.
+fn sample_batch_5d_sobol<A: Accelerator>(
+    integrator: &Integrator<'_, A>,
+    x: u32,
+    y: u32,
+    n: u32,
+    counts: &mut RayCounts,
+    estimate: &mut PixelEstimate,
+) {
+    let settings = &integrator.scene.settings;
+    let pixel_key = SampleKey::new(settings.seed, x, y, PIXEL_KEY_SAMPLE);
+    let sequence =
+        Sobol5 { shuffle: pixel_key.bits(SOBOL_5D), scrambles: std::array::from_fn(|d| pixel_key.bits(SOBOL_5D + 1 + d as u32)) };
+    for i in 0..n {
+        let key = SampleKey::new(settings.seed, x, y, i);
+        let p = sequence.point(i);
+        trace_5d(integrator, x, y, [Vec2::new(p[0], p[1]), Vec2::new(p[2], p[3])], p[4], &key, counts, estimate);
     }
 }
 

@@ -69,3 +69,20 @@ fn a_subset_of_tiles_renders_those_tiles_bit_for_bit_and_reports_each_one() {
         }
     }
 }
+
+#[test]
+fn both_5d_samplers_give_the_same_image_on_one_and_two_threads_and_differ_from_each_other() {
+    use turboray::sampling::Sampler5d;
+    let mut images = Vec::new();
+    for sampler in Sampler5d::ALL {
+        let mut scene = billiard(48, false, 5);
+        scene.settings.raytrace5d = true;
+        scene.settings.samples_5d = 16;
+        scene.settings.sampler_5d = sampler;
+        let (one, _) = common::render_list(&scene, 1);
+        let (two, _) = common::render_list(&scene, 2);
+        assert_eq!(one, two, "{sampler:?}");
+        images.push(one);
+    }
+    assert_ne!(images[0], images[1], "the samplers place their samples differently");
+}

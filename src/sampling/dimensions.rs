@@ -22,6 +22,7 @@
 //! | [`SOBOL_PIXEL`], + 1, + 2 | shuffle, x and y scrambles of the pixel-offset (0, 2)-sequence (adaptive 5-D) |
 //! | [`SOBOL_LENS`], + 1, + 2 | the same for the lens points |
 //! | [`SOBOL_TIME`], + 1, + 2 | the same for the times (first coordinate) |
+//! | [`SOBOL_5D`], + 1 … + 5 | shuffle and the five scrambles of the 5-D Sobol sequence (uniform 5-D, the default sampler) |
 //!
 //! **Below a primary sample**, `key.child(stream, index)` of the sample's key:
 //!
@@ -59,6 +60,9 @@ pub const SOBOL_PIXEL: u32 = 2;
 pub const SOBOL_LENS: u32 = 5;
 /// Bits 8, 9, 10 of the pixel's key: the time (0, 2)-sequence.
 pub const SOBOL_TIME: u32 = 8;
+/// Pixel-key dimensions 11–16: the shuffle and the five scrambles of the uniform 5-D pixel's
+/// Owen-scrambled Sobol sequence.
+pub const SOBOL_5D: u32 = 11;
 
 /// The child stream of a primary sample's key that the primary ray's key is.
 pub const STREAM_PRIMARY: u32 = 0;

@@ -6,6 +6,7 @@
 //! which dimension of which key each decision takes.
 
 pub mod dimensions;
+pub mod sobol;
 pub mod warp;
 
 /// Identifies one sample of one pixel; `get(dimension)` gives its random numbers.
@@ -58,4 +59,37 @@ pub fn mix64(mut z: u64) -> u64 {
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
     z ^ (z >> 31)
+}
+
+/// How the uniform 5-D pixel places its `samples` points (pixel offset, lens point, time):
+/// `<Render sampler>`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Sampler5d {
+    /// `sobol`: one Owen-scrambled Sobol sequence in five dimensions per pixel, so offsets,
+    /// lens points and times are stratified jointly.
+    #[default]
+    Sobol,
+    /// `permuted`: the thesis' sampler, jittered strata of the offsets, lens points and times
+    /// paired by random permutations.
+    Permuted,
+}
+
+impl Sampler5d {
+    /// Every sampler, in the order of the format's documentation.
+    pub const ALL: [Self; 2] = [Self::Sobol, Self::Permuted];
+
+    /// The name in `<Render sampler>`.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Sobol => "sobol",
+            Self::Permuted => "permuted",
+        }
+    }
+
+    /// The sampler named `name`, if any.
+    #[must_use]
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|s| s.name() == name)
+    }
 }

@@ -195,7 +195,7 @@ fn sobol_02_bits(mut index: u32) -> (u32, u32) {
 /// A 32-bit fraction as an `f32` in [0, 1) (its 24 high bits).
 #[must_use]
 #[inline]
-fn unit_fraction(bits: u32) -> f32 {
+pub(crate) fn unit_fraction(bits: u32) -> f32 {
     (bits >> 8) as f32 * (1.0 / (1u32 << 24) as f32)
 }
 

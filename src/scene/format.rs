@@ -278,6 +278,7 @@ pub struct RenderDescription {
     /// Byte offset of the `raytrace5d` attribute, when present.
     pub raytrace5d_offset: usize,
     pub samples: u32,
+    pub sampler_5d: crate::sampling::Sampler5d,
     pub threads: u32,
     pub depth: u32,
     pub jitter: bool,
@@ -309,6 +310,7 @@ impl Default for RenderDescription {
             raytrace5d: false,
             raytrace5d_offset: 0,
             samples: 16,
+            sampler_5d: crate::sampling::Sampler5d::default(),
             threads: 0,
             depth: 5,
             jitter: false,
@@ -878,7 +880,7 @@ impl Parser<'_> {
     }
 
     fn render(&self, e: &XmlElement) -> Result<RenderDescription, SceneError> {
-        self.attributes(e, &["width", "height", "aa", "raytrace5d", "samples", "threads", "depth", "jitter", "seed"])?;
+        self.attributes(e, &["width", "height", "aa", "raytrace5d", "samples", "sampler", "threads", "depth", "jitter", "seed"])?;
         let allowed = ["DepthOfField", "Camera", "Background", "SoftShadows", "BlurryReflection", "MotionBlur", "Accelerator"];
         self.children(e, &allowed)?;
         for n in allowed {
@@ -902,6 +904,13 @@ impl Parser<'_> {
         r.raytrace5d = self.flag(e, "raytrace5d", r.raytrace5d)?;
         r.raytrace5d_offset = Self::location(e, "raytrace5d");
         r.samples = self.count(e, "samples", r.samples)?;
+        if let Some(a) = Self::attribute(e, "sampler") {
+            use crate::sampling::Sampler5d;
+            r.sampler_5d = Sampler5d::from_name(a.value.trim()).ok_or_else(|| {
+                let names: Vec<&str> = Sampler5d::ALL.iter().map(|s| s.name()).collect();
+                self.invalid(e, a, &format!("expected {}", names.join(" or ")))
+            })?;
+        }
         r.threads = self.count(e, "threads", r.threads)?;
         r.depth = self.count(e, "depth", r.depth)?;
         r.jitter = self.flag(e, "jitter", r.jitter)?;

@@ -46,6 +46,8 @@ pub struct RenderSettings {
     /// lens point and time.
     pub raytrace5d: bool,
     pub samples_5d: u32,
+    /// How the uniform 5-D pixel places its samples.
+    pub sampler_5d: crate::sampling::Sampler5d,
     /// Lens rays per primary ray in nested mode (with depth of field).
     pub lens_samples: u32,
     /// `<SoftShadows>`: point lights become squares of this edge with this many shadow rays.
@@ -248,6 +250,7 @@ impl Scene {
                 accelerator: r.accelerator,
                 raytrace5d: r.raytrace5d,
                 samples_5d: r.samples.max(1),
+                sampler_5d: r.sampler_5d,
                 lens_samples: r.depth_of_field.map_or(1, |d| d.samples.max(1)),
                 soft_shadows,
                 shadow_probes: r.soft_shadows.map_or(0.0, |s| s.probes),

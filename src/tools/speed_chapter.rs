@@ -20,6 +20,7 @@ use crate::film::Film;
 use crate::integrator::RayCounts;
 use crate::light::LightShape;
 use crate::render::{render_backend, RenderStatistics};
+use crate::sampling::Sampler5d;
 use crate::scene::Scene;
 use crate::tools::reference_cache;
 
@@ -168,11 +169,19 @@ struct Setup {
     threads: usize,
     /// The image is the options' width divided by this.
     shrink: u32,
+    /// The 5-D sampler of its 5-D renders (and of the 5-D renders [`Setup::five_d`] makes
+    /// like it).
+    sampler: Sampler5d,
 }
 
 impl Setup {
     fn new(label: impl Into<String>, file: &'static str, threads: usize, adjust: impl Fn(&mut Scene) + 'static) -> Self {
-        Self { label: label.into(), file, adjust: Box::new(adjust), backing: KDTREE, threads, shrink: 1 }
+        Self { label: label.into(), file, adjust: Box::new(adjust), backing: KDTREE, threads, shrink: 1, sampler: Sampler5d::default() }
+    }
+
+    fn sampled(mut self, sampler: Sampler5d) -> Self {
+        self.sampler = sampler;
+        self
     }
 
     fn backed(mut self, backing: Backing) -> Self {
@@ -188,7 +197,10 @@ impl Setup {
     /// `like`'s scene file, size, backend and threads, in 5D with `samples` primary rays per
     /// pixel (`like`'s own adjustment left out), labelled `5D N`.
     fn five_d(like: &Setup, samples: u32) -> Self {
-        Setup::new(format!("5D {samples}"), like.file, like.threads, move |s| set_5d(s, samples)).backed(like.backing).shrunk(like.shrink)
+        Setup::new(format!("5D {samples}"), like.file, like.threads, move |s| set_5d(s, samples))
+            .backed(like.backing)
+            .shrunk(like.shrink)
+            .sampled(like.sampler)
     }
 }
 
@@ -299,6 +311,7 @@ impl Runner<'_, '_> {
         let width = (self.options.width / setup.shrink).max(2);
         let height = ((u64::from(width) * u64::from(scene.settings.height) / u64::from(scene.settings.width)) as u32).max(1);
         scene.set_resolution(width, height);
+        scene.settings.sampler_5d = setup.sampler;
         (setup.adjust)(&mut scene);
         Ok((scene, text))
     }
@@ -540,6 +553,20 @@ fn groups(options: &SpeedChapterOptions) -> Vec<Group> {
                 "3.75× faster (5D 128 rays)",
             )
             .with_target(Some(Target { speedup: 3.0, max_rmse_increase: None }))],
+        },
+        // The same with the thesis' 5D sampler (strata paired by permutations).
+        Group {
+            reference: Reference::Converged(
+                Setup::new(format!("5D {} rays", 512 * k4), dof, threads, move |s| set_5d(s, 512 * k4)).shrunk(2),
+            ),
+            setups: vec![Setup::new("nested 4×4 × 32", dof, threads, |_| {}).shrunk(2).sampled(Sampler5d::Permuted)],
+            equal_rmse_5d: Some(("nested 4×4 × 32", 2048)),
+            rows: vec![RowPlan::faster(
+                "AA 4×4 + DOF 32 nested (512 rays) → 5D permuted {samples} rays at equal RMSE (+ soft 9; half width)",
+                "nested 4×4 × 32",
+                "5D {samples}",
+                "",
+            )],
         },
         // Motion blur: the mask, with point lights and with soft shadows (6 rays).
         Group {
