@@ -2,33 +2,68 @@
 
 use std::path::{Path, PathBuf};
 
-/// An error in a scene file (or a file it refers to), located in the scene file.
-/// Displays as `file:line:column: message`.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("{}:{line}:{column}: {message}", file.display())]
+/// An error in a scene file (or a file it refers to), located in the scene file, or in a
+/// command-line override of it ([`crate::scene::overrides`]). Displays as
+/// `file:line:column: message`, or `--set KEY=VALUE: message` for an override.
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub struct SceneError {
     pub file: PathBuf,
-    /// 1-based line.
+    /// 1-based line (0 when the error is in `argument`).
     pub line: usize,
-    /// 1-based column, in characters.
+    /// 1-based column, in characters (0 when the error is in `argument`).
     pub column: usize,
     pub message: String,
+    /// The command-line argument the error is in (`--set KEY=VALUE`), when it is not in the
+    /// file.
+    pub argument: Option<String>,
 }
 
-/// Maps byte offsets of a source text to 1-based line and column numbers.
+impl std::fmt::Display for SceneError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match &self.argument {
+            Some(argument) => write!(f, "{argument}: {}", self.message),
+            None => write!(f, "{}:{}:{}: {}", self.file.display(), self.line, self.column, self.message),
+        }
+    }
+}
+
+impl std::error::Error for SceneError {}
+
+/// Maps byte offsets of a source text to 1-based line and column numbers, and the offsets
+/// [`SourceMap::argument_offset`] gives to what command-line arguments add to the text.
 #[derive(Debug, Clone)]
 pub struct SourceMap {
     file: PathBuf,
     text: String,
     line_starts: Vec<usize>,
+    /// The arguments (as shown in errors) that offsets from `ARGUMENT_OFFSETS` on stand for.
+    arguments: Vec<String>,
 }
+
+/// The offset of the first argument's: far past any text, so that no offset into the text
+/// is mistaken for an argument.
+const ARGUMENT_OFFSETS: usize = usize::MAX / 2;
 
 impl SourceMap {
     #[must_use]
     pub fn new(file: &Path, text: &str) -> Self {
         let mut line_starts = vec![0];
         line_starts.extend(text.match_indices('\n').map(|(i, _)| i + 1));
-        Self { file: file.to_path_buf(), text: text.to_owned(), line_starts }
+        Self { file: file.to_path_buf(), text: text.to_owned(), line_starts, arguments: Vec::new() }
+    }
+
+    /// This map with `arguments` (each as shown in errors, e.g. `--set Render.width=800`):
+    /// an error at [`SourceMap::argument_offset`]`(i)` names `arguments[i]` instead of a line.
+    #[must_use]
+    pub fn with_arguments(mut self, arguments: Vec<String>) -> Self {
+        self.arguments = arguments;
+        self
+    }
+
+    /// The offset that stands for argument `index` of [`SourceMap::with_arguments`].
+    #[must_use]
+    pub fn argument_offset(index: usize) -> usize {
+        ARGUMENT_OFFSETS + index
     }
 
     #[must_use]
@@ -53,10 +88,13 @@ impl SourceMap {
         (line + 1, self.text[start..end].chars().count() + 1)
     }
 
-    /// A located error at byte `offset`.
+    /// A located error at byte `offset`, or in the argument that `offset` stands for.
     #[must_use]
     pub fn error(&self, offset: usize, message: impl Into<String>) -> SceneError {
+        if let Some(argument) = offset.checked_sub(ARGUMENT_OFFSETS).and_then(|i| self.arguments.get(i)) {
+            return SceneError { file: self.file.clone(), line: 0, column: 0, message: message.into(), argument: Some(argument.clone()) };
+        }
         let (line, column) = self.line_column(offset);
-        SceneError { file: self.file.clone(), line, column, message: message.into() }
+        SceneError { file: self.file.clone(), line, column, message: message.into(), argument: None }
     }
 }

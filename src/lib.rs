@@ -21,5 +21,6 @@ pub mod math;
 pub mod render;
 pub mod sampling;
 pub mod scene;
+pub mod stats;
 pub mod testkit;
 pub mod tools;

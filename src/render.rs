@@ -1,6 +1,7 @@
 //! Rendering an image: 32 × 32 tiles on rayon's threads, each pixel a pure function of
 //! (seed, pixel, sample), so the thread count never changes the image.
 
+use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
@@ -36,6 +37,9 @@ pub struct RenderStatistics {
     pub tiles_total: usize,
     /// Indices into [`tiles`] of the finished tiles, in increasing order.
     pub finished_tiles: Vec<usize>,
+    /// Pixels of the finished tiles by the primary samples each took (one key without
+    /// adaptive sampling): the histogram of adaptive sampling.
+    pub pixels_by_samples: BTreeMap<u32, u64>,
 }
 
 impl RenderStatistics {
@@ -545,6 +549,7 @@ pub fn render_with<A: Accelerator>(
     let finished = Mutex::new(Vec::with_capacity(selected.len()));
     let total_counts = Mutex::new(RayCounts::default());
     let total_samples = AtomicU64::new(0);
+    let pixels_by_samples = Mutex::new(BTreeMap::new());
     pool.install(|| {
         selected.par_iter().for_each(|&index| {
             if cancel.load(Ordering::Relaxed) {
@@ -553,6 +558,7 @@ pub fn render_with<A: Accelerator>(
             let tile = all[index];
             let mut counts = RayCounts::default();
             let mut samples = 0u64;
+            let mut histogram = BTreeMap::<u32, u64>::new();
             let mut block = Vec::with_capacity(((tile.x1 - tile.x0) * (tile.y1 - tile.y0)) as usize);
             for y in tile.y0..tile.y1 {
                 for x in tile.x0..tile.x1 {
@@ -562,6 +568,7 @@ pub fn render_with<A: Accelerator>(
                     };
                     let estimate = render_pixel_estimate(&integrator, x, y, times, &mut counts);
                     samples += u64::from(estimate.count());
+                    *histogram.entry(estimate.count()).or_default() += 1;
                     block.push(estimate.mean());
                 }
             }
@@ -576,6 +583,11 @@ pub fn render_with<A: Accelerator>(
             finished.lock().expect("no panics while holding the list").push(index);
             total_counts.lock().expect("no panics while holding the counts").add(&counts);
             total_samples.fetch_add(samples, Ordering::Relaxed);
+            let mut all_pixels = pixels_by_samples.lock().expect("no panics while holding the histogram");
+            for (count, pixels) in histogram {
+                *all_pixels.entry(count).or_default() += pixels;
+            }
+            drop(all_pixels);
             let done = done.fetch_add(1, Ordering::Relaxed) + 1;
             if let Some(on_tile) = options.on_tile {
                 on_tile(&TileUpdate { index, tile, pixels: &block, done, total: selected.len() });
@@ -594,6 +606,7 @@ pub fn render_with<A: Accelerator>(
         tiles_done: done.load(Ordering::Relaxed),
         tiles_total: selected.len(),
         finished_tiles,
+        pixels_by_samples: pixels_by_samples.into_inner().expect("not poisoned"),
     };
     Ok((film.into_inner().expect("not poisoned"), statistics))
 }

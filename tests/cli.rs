@@ -277,3 +277,35 @@ fn render_tradeoff_and_bench_check_the_resolution_alike() {
     assert!(!run.status.success());
     assert!(String::from_utf8_lossy(&run.stderr).contains("--width/--height 0×1: expected 1 to 65536 pixels per side"));
 }
+
+/// `-t` beyond 1024 threads is refused before anything starts (the render's, `tradeoff`'s and
+/// `speed-chapter`'s), and so is a scene's `threads` (`tests/fixtures/bad/threads_too_many`).
+#[test]
+fn thread_counts_beyond_the_bound_are_refused() {
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/billiard.ray");
+    let runs: [&[&str]; 3] = [
+        &["-t", "100000", "-o", "/tmp/never.png"],
+        &["tradeoff", "--vary", "samples", "--values", "1", "--out", "/tmp/never", "-t", "1025"],
+        &["speed-chapter", "--threads", "4294967296"],
+    ];
+    for args in runs {
+        let (first, rest) = if args[0].starts_with('-') { (None, args) } else { (Some(args[0]), &args[1..]) };
+        let mut command = turboray();
+        command.args(first);
+        if first != Some("speed-chapter") {
+            command.arg(&scene);
+        }
+        let started = std::time::Instant::now();
+        let run = command.args(rest).output().unwrap();
+        assert_eq!(run.status.code(), Some(2), "{args:?}: clap's usage error");
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert!(stderr.contains("at most 1024 threads (0 = all cores)"), "{args:?}: {stderr}");
+        assert!(started.elapsed().as_secs() < 10, "{args:?} was refused at once");
+    }
+    // The bound itself is accepted.
+    let dir = tempfile::tempdir().unwrap();
+    let output = dir.path().join("ok.png");
+    let run =
+        turboray().arg(&scene).args(["-t", "1024", "--width", "8", "--accel", "list", "--quiet", "-o"]).arg(&output).output().unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+}

@@ -76,6 +76,11 @@ impl<A: Accelerator> WithMotion<A> {
         &self.static_part
     }
 
+    /// The backends of the moving objects, one each.
+    pub fn moving_parts(&self) -> impl Iterator<Item = &A> {
+        self.moving.iter().map(|m| &m.inner)
+    }
+
     /// Number of moving objects.
     #[must_use]
     pub fn moving_objects(&self) -> usize {

@@ -4,6 +4,7 @@ use std::path::PathBuf;
 
 use clap::{Parser, Subcommand};
 use turboray::accel::AcceleratorKind;
+use turboray::scene::format::MAX_THREADS;
 
 /// A distributed ray tracer for RAY scene files.
 #[derive(Parser, Debug)]
@@ -30,8 +31,8 @@ pub struct RenderArgs {
     // The help names every backend of `AcceleratorKind::ALL`.
     #[arg(long, value_name = "KIND", help = format!("Accelerator: {}. Overrides the scene's <Accelerator>", AcceleratorKind::names_sentence_with_notes()))]
     pub accel: Option<String>,
-    /// Render threads (0 = all cores). Overrides the scene's `threads`.
-    #[arg(short = 't', long, value_name = "N")]
+    #[arg(short = 't', long, value_name = "N", value_parser = thread_count,
+          help = format!("Render threads (0 = all cores, at most {MAX_THREADS}). Overrides the scene's `threads`"))]
     pub threads: Option<usize>,
     /// Seed of all random numbers. Overrides the scene's `seed`.
     #[arg(long, value_name = "S")]
@@ -58,6 +59,26 @@ pub struct RenderArgs {
     pub motion_mask: Option<PathBuf>,
     #[command(flatten)]
     pub adaptive: AdaptiveArgs,
+    /// Set an attribute of the scene's render settings or of a named material, as if the file
+    /// said it (repeatable): KEY is ELEMENT.attribute (Render.width, SoftShadows.samples,
+    /// Lens.fov, Accelerator.type) or Material[NAME].ELEMENT.attribute. --width, --seed,
+    /// --threads and --accel apply after it.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Print statistics after the render: time per phase, rays by kind, the accelerator's
+    /// shape and memory, peak memory, and the samples-per-pixel histogram (with --json: keys
+    /// of the summary object).
+    #[arg(long)]
+    pub stats: bool,
+}
+
+/// A thread count of the command line: 0 (all cores) to [`MAX_THREADS`].
+fn thread_count(text: &str) -> Result<usize, String> {
+    let n: u64 = text.trim().parse().map_err(|_| format!("expected a number of threads (0 = all cores, at most {MAX_THREADS})"))?;
+    if n > u64::from(MAX_THREADS) {
+        return Err(format!("at most {MAX_THREADS} threads (0 = all cores)"));
+    }
+    Ok(n as usize)
 }
 
 /// The render's adaptive sampling options.
@@ -168,7 +189,7 @@ pub struct TradeoffArgs {
     #[arg(long, value_name = "KIND", help = format!("Accelerator: {}", AcceleratorKind::names_sentence()))]
     pub accel: Option<String>,
     /// Render threads (0 = all cores).
-    #[arg(short = 't', long, value_name = "N")]
+    #[arg(short = 't', long, value_name = "N", value_parser = thread_count)]
     pub threads: Option<usize>,
     /// Image width in pixels (the height follows the scene's aspect unless --height is given).
     #[arg(long, value_name = "PIXELS")]
@@ -200,7 +221,7 @@ pub struct SpeedChapterArgs {
     #[arg(long, default_value_t = 16, value_name = "K")]
     pub reference_factor: u32,
     /// Render threads (0 = all cores); the threads row always compares 1 and 2.
-    #[arg(short = 't', long, default_value_t = 0, value_name = "N")]
+    #[arg(short = 't', long, default_value_t = 0, value_name = "N", value_parser = thread_count)]
     pub threads: usize,
     /// The directory holding speed/*.ray and bunny.ray.
     #[arg(long, default_value = "scenes", value_name = "DIR")]

@@ -1,12 +1,13 @@
 //! The `turboray` binary's parts: the arguments ([`args`]), one module per subcommand (the
-//! render, [`compare`], [`bench`], [`tradeoff`], [`speed_chapter`]), and what they share: the
-//! user's failure and the choice of backends. The library knows nothing of this module.
+//! render, [`compare`], [`bench`], [`tradeoff`], [`speed_chapter`]; the render's `--stats`
+//! block, [`stats`]), and what they share: the user's failure and the choice of backends. The library knows nothing of this module.
 
 pub mod args;
 pub mod bench;
 pub mod compare;
 pub mod render;
 pub mod speed_chapter;
+pub mod stats;
 pub mod tradeoff;
 
 use turboray::accel::AcceleratorKind;

@@ -3,15 +3,18 @@
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
+use std::time::Instant;
 
 use turboray::accel::backend::Backend;
 use turboray::accel::kdtree::KdTreeOptions;
 use turboray::accel::AcceleratorKind;
 use turboray::film::ImageFormat;
 use turboray::render::{render_backend, RenderStatistics};
-use turboray::scene::Scene;
+use turboray::scene::{Override, Scene};
+use turboray::stats::{AcceleratorStatistics, PhaseSeconds};
 
 use super::args::{AdaptiveArgs, RenderArgs};
+use super::stats::RunStatistics;
 use super::{choose_accelerator, Failure};
 
 /// `out.png` → `out.partial.png`: where an interrupted render's finished tiles go.
@@ -39,7 +42,10 @@ pub fn run(args: &RenderArgs, interrupted: &AtomicBool) -> Result<(), Failure> {
     if ImageFormat::from_path(&output).is_none() {
         return Err(Failure(format!("{}: unknown image format (expected a .png or .exr file name)", output.display())));
     }
-    let mut scene = Scene::load(scene_path)?;
+    let started = Instant::now();
+    let overrides = args.set.iter().map(|a| Override::parse(a)).collect::<Result<Vec<_>, _>>().map_err(Failure)?;
+    let mut scene = Scene::load_with(scene_path, &overrides)?;
+    let parse_seconds = started.elapsed().as_secs_f64();
     if scene.degenerate_triangles > 0 && !args.quiet {
         eprintln!("warning: skipped {} zero-area triangle(s): they can never be hit", scene.degenerate_triangles);
     }
@@ -68,8 +74,12 @@ pub fn run(args: &RenderArgs, interrupted: &AtomicBool) -> Result<(), Failure> {
     let threads = args.threads.unwrap_or(scene.settings.threads as usize);
     let kind = choose_accelerator(args.accel.as_deref(), &scene)?;
     // One monomorphised render per backend: no dynamic dispatch on the hot path.
+    let started = Instant::now();
     let backend = Backend::build(kind, &scene.geometry, &KdTreeOptions::default()).map_err(Failure)?;
+    let build_seconds = started.elapsed().as_secs_f64();
+    let started = Instant::now();
     let (film, statistics) = render_with(&scene, &backend, threads, args, interrupted)?;
+    let render_seconds = started.elapsed().as_secs_f64();
     if !statistics.is_complete() {
         let partial = partial_path(&output);
         film.write(&partial)?;
@@ -83,9 +93,17 @@ pub fn run(args: &RenderArgs, interrupted: &AtomicBool) -> Result<(), Failure> {
         );
         return Ok(());
     }
+    let started = Instant::now();
     film.write(&output)?;
+    let write_seconds = started.elapsed().as_secs_f64();
     let error = reference.as_ref().and_then(|r| film.error_against(r));
-    report(&scene, &statistics, &output, kind, error, args);
+    let run = args.stats.then(|| RunStatistics {
+        phases: PhaseSeconds { parse: parse_seconds, build: build_seconds, render: render_seconds, write: write_seconds },
+        render: &statistics,
+        accelerator: AcceleratorStatistics::of(&backend, &scene.geometry, build_seconds),
+        peak_memory_bytes: turboray::stats::peak_memory_bytes(),
+    });
+    report(&scene, &statistics, &output, kind, error, args, run.as_ref());
     Ok(())
 }
 
@@ -142,6 +160,7 @@ fn report(
     kind: AcceleratorKind,
     error: Option<turboray::film::ImageError>,
     args: &RenderArgs,
+    run: Option<&RunStatistics<'_>>,
 ) {
     let rays = s.rays;
     let rate = rays.total() as f64 / s.seconds.max(1e-9);
@@ -184,7 +203,12 @@ fn report(
             json["rmse"] = serde_json::json!(e.rmse);
             json["relative_mse"] = serde_json::json!(e.relative_mse);
         }
+        if let Some(run) = run {
+            run.add_to_json(&mut json);
+        }
         println!("{json}");
+    } else if let Some(run) = run {
+        print!("{}", run.block());
     }
 }
 

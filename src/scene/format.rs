@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 
 use glam::{Vec2, Vec3};
 
+use super::overrides::{self, Override};
 use super::xml::{self, XmlAttribute, XmlElement};
 use crate::accel::AcceleratorKind;
 use crate::camera::{focal_from_fov, fov_from_focal};
@@ -16,6 +17,12 @@ use crate::math::RigidTransform;
 pub const MAX_IMAGE_SIDE: u32 = 65_536;
 /// The largest accepted image, in pixels (2^27: a 1.5 GiB film).
 pub const MAX_IMAGE_PIXELS: u64 = 1 << 27;
+/// The most render threads accepted, in the file's `threads` and on the command line. A fixed
+/// number, not one that depends on the machine, so that a scene file valid on one machine is
+/// valid on every other: above any machine's hardware threads today (a two-socket server of
+/// 2 × 192 cores with SMT has 768), and small enough to start quickly (1,000 threads take
+/// 1.6 s; 100,000 were still starting after two minutes).
+pub const MAX_THREADS: u32 = 1024;
 
 /// A parsed scene file: what it says, not yet loaded (OBJ files and bitmaps are read when
 /// the scene is built).
@@ -331,18 +338,28 @@ impl Default for RenderDescription {
 /// `file:1:1` errors when the file cannot be read; located errors for anything that breaks
 /// the format.
 pub fn parse_file(path: &Path) -> Result<SceneDescription, SceneError> {
+    parse_file_with(path, &[])
+}
+
+/// [`parse_file`] with command-line `overrides` applied to the file's XML before it is
+/// checked ([`super::overrides`]).
+///
+/// # Errors
+/// As [`parse_file`]; errors in an override name it instead of a line.
+pub fn parse_file_with(path: &Path, overrides: &[Override]) -> Result<SceneDescription, SceneError> {
     let bytes = std::fs::read(path).map_err(|e| SceneError {
         file: path.to_path_buf(),
         line: 1,
         column: 1,
         message: format!("cannot read the scene file: {}", io_reason(&e)),
+        argument: None,
     })?;
     let text = String::from_utf8(bytes).map_err(|e| {
         let valid = e.utf8_error().valid_up_to();
         let prefix = String::from_utf8_lossy(&e.as_bytes()[..valid]).into_owned();
         SourceMap::new(path, &prefix).error(valid, "the file is not valid UTF-8 text")
     })?;
-    parse_str(&text, path)
+    parse_str_with(&text, path, overrides)
 }
 
 /// The reason of an I/O error, without Rust's "(os error N)" suffix.
@@ -363,8 +380,18 @@ pub fn io_reason(e: &std::io::Error) -> String {
 /// # Errors
 /// Located errors for anything that breaks the format.
 pub fn parse_str(text: &str, path: &Path) -> Result<SceneDescription, SceneError> {
-    let source = SourceMap::new(path, text);
-    let root = xml::parse(text, &source)?;
+    parse_str_with(text, path, &[])
+}
+
+/// [`parse_str`] with command-line `overrides` applied to the XML before it is checked: every
+/// value an override sets is checked, and defaults, as if the file said it.
+///
+/// # Errors
+/// As [`parse_str`]; errors in an override name it instead of a line.
+pub fn parse_str_with(text: &str, path: &Path, overrides: &[Override]) -> Result<SceneDescription, SceneError> {
+    let source = SourceMap::new(path, text).with_arguments(overrides.iter().map(Override::shown).collect());
+    let mut root = xml::parse(text, &source)?;
+    overrides::apply(&mut root, overrides, &source)?;
     let parser = Parser { source: &source };
     let directory = path.parent().map(Path::to_path_buf).unwrap_or_default();
     parser.document(&root, directory)
@@ -373,6 +400,14 @@ pub fn parse_str(text: &str, path: &Path) -> Result<SceneDescription, SceneError
 struct Parser<'s> {
     source: &'s SourceMap,
 }
+
+/// The children a `<Render>` may have.
+pub(super) const RENDER_CHILDREN: &[&str] =
+    &["DepthOfField", "Camera", "Background", "SoftShadows", "BlurryReflection", "MotionBlur", "Accelerator"];
+/// The children a `<Camera>` may have.
+pub(super) const CAMERA_CHILDREN: &[&str] = &["Position", "LookAt", "Up", "Lens"];
+/// The children a `<Material>` may have.
+pub(super) const MATERIAL_CHILDREN: &[&str] = &["Ambient", "Diffuse", "Specular", "Reflection", "Refraction", "Checker", "Bitmap"];
 
 const COLOR: &[&str] = &["r", "g", "b"];
 const XYZ: &[&str] = &["x", "y", "z"];
@@ -620,9 +655,8 @@ impl Parser<'_> {
     fn material(&self, e: &XmlElement) -> Result<MaterialDescription, SceneError> {
         self.attributes(e, &["name"])?;
         let name = self.string(e, "name")?.value.trim().to_owned();
-        let allowed = ["Ambient", "Diffuse", "Specular", "Reflection", "Refraction", "Checker", "Bitmap"];
-        self.children(e, &allowed)?;
-        for n in allowed {
+        self.children(e, MATERIAL_CHILDREN)?;
+        for &n in MATERIAL_CHILDREN {
             self.single(e, n)?;
         }
         let defaults = MaterialDescription::default();
@@ -879,9 +913,8 @@ impl Parser<'_> {
 
     fn render(&self, e: &XmlElement) -> Result<RenderDescription, SceneError> {
         self.attributes(e, &["width", "height", "aa", "raytrace5d", "samples", "threads", "depth", "jitter", "seed"])?;
-        let allowed = ["DepthOfField", "Camera", "Background", "SoftShadows", "BlurryReflection", "MotionBlur", "Accelerator"];
-        self.children(e, &allowed)?;
-        for n in allowed {
+        self.children(e, RENDER_CHILDREN)?;
+        for &n in RENDER_CHILDREN {
             self.single(e, n)?;
         }
         let mut r = RenderDescription { offset: e.offset, ..RenderDescription::default() };
@@ -902,7 +935,14 @@ impl Parser<'_> {
         r.raytrace5d = self.flag(e, "raytrace5d", r.raytrace5d)?;
         r.raytrace5d_offset = Self::location(e, "raytrace5d");
         r.samples = self.count(e, "samples", r.samples)?;
-        r.threads = self.count(e, "threads", r.threads)?;
+        let threads = self.integer(e, "threads", u64::from(r.threads), u64::MAX)?;
+        r.threads = match u32::try_from(threads) {
+            Ok(n) if n <= MAX_THREADS => n,
+            _ => {
+                let a = Self::attribute(e, "threads").expect("the default is within the bound");
+                return Err(self.invalid(e, a, &format!("at most {MAX_THREADS} threads (0 = all cores)")));
+            }
+        };
         r.depth = self.count(e, "depth", r.depth)?;
         r.jitter = self.flag(e, "jitter", r.jitter)?;
         r.seed = self.integer(e, "seed", r.seed, u64::MAX)?;
@@ -975,9 +1015,8 @@ impl Parser<'_> {
 
     fn camera(&self, e: &XmlElement) -> Result<CameraDescription, SceneError> {
         self.attributes(e, &[])?;
-        let allowed = ["Position", "LookAt", "Up", "Lens"];
-        self.children(e, &allowed)?;
-        for n in allowed {
+        self.children(e, CAMERA_CHILDREN)?;
+        for &n in CAMERA_CHILDREN {
             self.single(e, n)?;
         }
         let mut c = CameraDescription { offset: e.offset, ..CameraDescription::default() };

@@ -1,7 +1,9 @@
-//! RAY scene files: parsing ([`format`]), OBJ meshes ([`obj`]) and the built [`Scene`].
+//! RAY scene files: parsing ([`format`]), command-line overrides ([`overrides`]), OBJ meshes
+//! ([`obj`]) and the built [`Scene`].
 
 pub mod format;
 pub mod obj;
+pub mod overrides;
 mod xml;
 
 use std::path::Path;
@@ -11,6 +13,7 @@ use glam::Vec3;
 
 pub use format::SceneDescription;
 use format::{LightShape, Placement, ShapeDescription, TextureDescription};
+pub use overrides::Override;
 
 use crate::accel::AcceleratorKind;
 use crate::camera::Camera;
@@ -113,6 +116,14 @@ impl Scene {
     /// A located error for anything wrong in the file or the files it names.
     pub fn load(path: &Path) -> Result<Self, SceneError> {
         Self::build(&format::parse_file(path)?)
+    }
+
+    /// [`Scene::load`] with command-line `overrides` ([`overrides`]) applied to the file.
+    ///
+    /// # Errors
+    /// As [`Scene::load`]; errors in an override name it instead of a line.
+    pub fn load_with(path: &Path, overrides: &[Override]) -> Result<Self, SceneError> {
+        Self::build(&format::parse_file_with(path, overrides)?)
     }
 
     /// Parses and builds scene text; `path` names it in errors and anchors relative paths.
