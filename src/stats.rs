@@ -40,13 +40,14 @@ pub struct AcceleratorStatistics {
     pub primitives: usize,
     /// Moving objects, each with its own accelerator besides the static objects' one.
     pub moving_objects: usize,
-    /// Heap bytes of the accelerator's own structures (all its parts); `None` when the
-    /// backend does not say (Embree 3's and 4's APIs report no memory use of a scene).
+    /// Heap bytes of the accelerator's own structures (all its parts): the kd-tree's own
+    /// count, Embree's memory monitor on the device of all its parts (Embree 3); `None` when
+    /// the backend does not say (Embree 4: no monitor is installed).
     pub memory_bytes: Option<usize>,
     /// The kd-tree's shape over the static objects (the kd-tree backends only).
     pub kd_tree: Option<KdTreeStats>,
-    /// The running Embree's version, e.g. 31305 for 3.13.5 (the Embree backends only): its API
-    /// reports no tree shape, so this is all it says.
+    /// The running Embree's version, e.g. 31305 for 3.13.5 (the Embree backends only). Its API
+    /// reports no tree shape (nodes, depth, leaves): besides the memory, this is all it says.
     pub embree_version: Option<u32>,
 }
 
@@ -75,7 +76,9 @@ impl AcceleratorStatistics {
             #[cfg(any(feature = "embree", feature = "embree4"))]
             Backend::Embree(a) => {
                 statistics.moving_objects = a.moving_objects();
-                statistics.embree_version = Some(a.static_part().device().version());
+                let device = a.static_part().device();
+                statistics.embree_version = Some(device.version());
+                statistics.memory_bytes = device.allocated_bytes();
             }
         }
         statistics

@@ -127,7 +127,13 @@ fn each_backend_reports_what_it_knows() {
     if AcceleratorKind::Embree.is_built() {
         let e = json(&[path.to_str().unwrap(), "--width", "16", "--accel", "embree", "--stats", "--json"]);
         assert!(e["accel_embree_version"].as_u64().unwrap() >= 30000);
-        assert!(e["accel_memory_bytes"].is_null(), "Embree's API reports no memory");
+        // Embree 3's memory monitor counts what the scenes hold: more than the triangles' ids.
+        if cfg!(feature = "embree4") {
+            assert!(e["accel_memory_bytes"].is_null(), "no monitor with Embree 4");
+        } else {
+            let primitives = e["accel_primitives"].as_u64().unwrap();
+            assert!(e["accel_memory_bytes"].as_u64().unwrap() > 4 * primitives, "{e}");
+        }
         assert!(e.get("accel_nodes").is_none());
         assert_eq!(e["accel_moving_objects"], k["accel_moving_objects"]);
     }

@@ -74,7 +74,7 @@ impl RunStatistics<'_> {
         if let Some(version) = a.embree_version {
             let _ = writeln!(
                 out,
-                "    Embree {}.{}.{}: its API reports no tree shape or memory",
+                "    Embree {}.{}.{}: its API reports no tree shape (memory: its memory monitor's count)",
                 version / 10000,
                 version / 100 % 100,
                 version % 100

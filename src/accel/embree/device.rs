@@ -4,6 +4,7 @@
 
 use std::ffi::{CStr, CString};
 use std::os::raw::{c_char, c_void};
+use std::sync::atomic::{AtomicIsize, Ordering};
 use std::sync::{Arc, Mutex};
 
 use super::ffi;
@@ -133,9 +134,22 @@ unsafe extern "C" fn record_error(user: *mut c_void, code: u32, message: *const 
     slot.lock().unwrap_or_else(std::sync::PoisonError::into_inner).push((code, message));
 }
 
+/// Embree's memory monitor (Embree 3): adds each allocation's bytes (freed ones negative) to
+/// the device's count and allows it. Embree calls it from any thread; it never panics.
+#[cfg(not(feature = "embree4"))]
+unsafe extern "C" fn count_memory(user: *mut c_void, bytes: isize, _post: bool) -> bool {
+    // SAFETY: `user` is the counter registered in `Device::with_config`, which lives as long
+    // as the device (it is dropped only after `rtcReleaseDevice`).
+    let allocated = unsafe { &*(user as *const AtomicIsize) };
+    allocated.fetch_add(bytes, Ordering::Relaxed);
+    true
+}
+
 struct DeviceInner {
     raw: ffi::RTCDevice,
     errors: Box<ErrorSlot>,
+    /// Bytes Embree holds on this device, from its memory monitor (boxed: a stable address).
+    allocated: Box<AtomicIsize>,
 }
 
 // SAFETY: an Embree device handle may be used from any thread (Embree's API is thread-safe
@@ -200,7 +214,15 @@ impl Device {
         // SAFETY: `raw` is live; `user` points to the boxed slot, which lives as long as the
         // device (see `DeviceInner::drop`); `record_error` has the callback's ABI.
         unsafe { ffi::rtcSetDeviceErrorFunction(raw, ffi::error_function(record_error), user) };
-        Ok(Self { inner: Arc::new(DeviceInner { raw, errors }) })
+        let allocated: Box<AtomicIsize> = Box::default();
+        #[cfg(not(feature = "embree4"))]
+        {
+            let counter = std::ptr::from_ref::<AtomicIsize>(&allocated).cast_mut().cast::<c_void>();
+            // SAFETY: `raw` is live; `counter` points to the boxed counter, which lives as long
+            // as the device (see `DeviceInner::drop`); `count_memory` has the callback's ABI.
+            unsafe { ffi::rtcSetDeviceMemoryMonitorFunction(raw, Some(count_memory), counter) };
+        }
+        Ok(Self { inner: Arc::new(DeviceInner { raw, errors, allocated }) })
     }
 
     /// The Embree version that is running (e.g. 31305 for 3.13.5).
@@ -209,6 +231,17 @@ impl Device {
         // SAFETY: a live device and a property every version has.
         let version = unsafe { ffi::rtcGetDeviceProperty(self.inner.raw, ffi::RTCDeviceProperty::VERSION) };
         u32::try_from(version).unwrap_or(0)
+    }
+
+    /// The bytes Embree holds on this device now (its BVHs, and the geometry buffers it
+    /// allocated), counted by its memory monitor since the device was created; `None` with
+    /// Embree 4 (feature `embree4`), where turboray installs no monitor.
+    #[must_use]
+    pub fn allocated_bytes(&self) -> Option<usize> {
+        if cfg!(feature = "embree4") {
+            return None;
+        }
+        usize::try_from(self.inner.allocated.load(Ordering::Relaxed)).ok()
     }
 
     /// Takes the errors Embree reported since the last check: `Ok` if there were none,
