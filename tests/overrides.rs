@@ -150,7 +150,7 @@ fn unknown_keys_get_the_list_of_what_was_expected() {
     );
     assert_eq!(
         load_error(BASE, &["Render.size=2"]).to_string(),
-        "--set Render.size=2: <Render> has no attribute \"size\" (expected: width, height, aa, raytrace5d, samples, threads, depth, jitter, seed)"
+        "--set Render.size=2: <Render> has no attribute \"size\" (expected: width, height, aa, raytrace5d, samples, sampler, threads, depth, jitter, seed)"
     );
     assert_eq!(
         load_error(BASE, &["Material[velvet].Diffuse.r=1"]).to_string(),
