@@ -426,31 +426,6 @@ mod tests {
         assert!(checked > 50);
     }
 
-    /// SplitMix64 in [0, 1): test data without a dependency on `accel`.
-    struct Rng(u64);
-
-    impl Rng {
-        fn next(&mut self) -> f32 {
-            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = self.0;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            ((z ^ (z >> 31)) >> 40) as f32 / (1u64 << 24) as f32
-        }
-
-        fn range(&mut self, lo: f32, hi: f32) -> f32 {
-            lo + (hi - lo) * self.next()
-        }
-
-        fn point(&mut self, r: f32) -> Vec3 {
-            Vec3::new(self.range(-r, r), self.range(-r, r), self.range(-r, r))
-        }
-
-        fn below(&mut self, n: usize) -> usize {
-            ((self.next() * n as f32) as usize).min(n - 1)
-        }
-    }
-
     /// Asserts that every lane of `block` answers `ray` exactly as the scalar test does,
     /// through the dispatching test and the portable kernel; returns the lanes hit.
     fn assert_block_matches(ray: &Ray, block: &TriangleBlock) -> u32 {
@@ -472,7 +447,7 @@ mod tests {
 
     #[test]
     fn the_block_test_equals_the_scalar_test_bit_for_bit() {
-        let mut rng = Rng(12345);
+        let mut rng = crate::testkit::scenes::TestRng::new(12345);
         let mut hit_lanes = 0usize;
         let mut edge_lanes = 0usize;
         for round in 0..4000 {
@@ -482,12 +457,12 @@ mod tests {
             let mut tris: Vec<[Vec3; 3]> = Vec::new();
             let integer = round % 4 == 1;
             for i in 0..count {
-                let mut t = [rng.point(2.0), rng.point(2.0), rng.point(2.0)];
+                let mut t = [rng.point_in_cube(2.0), rng.point_in_cube(2.0), rng.point_in_cube(2.0)];
                 if integer {
                     t = t.map(|p| (p * 2.0).round());
                 }
                 match i % 4 {
-                    1 => t[2] = t[0] + (t[1] - t[0]) * 0.5 + rng.point(1e-3),
+                    1 => t[2] = t[0] + (t[1] - t[0]) * 0.5 + rng.point_in_cube(1e-3),
                     2 if i > 0 => t = [tris[i - 1][1], tris[i - 1][2], t[2]],
                     _ => {}
                 }
@@ -499,25 +474,25 @@ mod tests {
             let block = TriangleBlock::new(&tris);
             for _ in 0..8 {
                 let tri = tris[rng.below(count)];
-                let (b1, b2) = (rng.next(), rng.next());
+                let (b1, b2) = (rng.next_f32(), rng.next_f32());
                 let target = match rng.below(6) {
                     0 => tri[rng.below(3)],
                     1 => tri[0].lerp(tri[1], b1),
                     2 => tri[1].lerp(tri[2], b1),
                     3 => tri[2].lerp(tri[0], (b1 * 8.0).round() / 8.0),
                     4 => tri[0] + (tri[1] - tri[0]) * b1 * 0.5 + (tri[2] - tri[0]) * b2 * 0.5,
-                    _ => rng.point(2.5),
+                    _ => rng.point_in_cube(2.5),
                 };
-                let mut origin = if integer { rng.point(4.0).round() } else { rng.point(4.0) };
+                let mut origin = if integer { rng.point_in_cube(4.0).round() } else { rng.point_in_cube(4.0) };
                 let mut direction = target - origin;
                 match rng.below(5) {
                     // ±0 components, axis-parallel rays.
-                    0 => direction[rng.below(3)] = if rng.next() < 0.5 { 0.0 } else { -0.0 },
+                    0 => direction[rng.below(3)] = if rng.next_f32() < 0.5 { 0.0 } else { -0.0 },
                     1 => {
                         let keep = rng.below(3);
                         for axis in 0..3 {
                             if axis != keep {
-                                direction[axis] = if rng.next() < 0.5 { 0.0 } else { -0.0 };
+                                direction[axis] = if rng.next_f32() < 0.5 { 0.0 } else { -0.0 };
                             }
                         }
                         origin = target - direction;
