@@ -12,6 +12,7 @@
 pub mod accel;
 pub mod camera;
 pub mod error;
+pub mod farm;
 pub mod film;
 pub mod geometry;
 pub mod integrator;

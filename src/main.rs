@@ -34,6 +34,8 @@ fn main() -> ExitCode {
         Some(Command::Bench(args)) => cli::bench::run(args),
         Some(Command::Tradeoff(args)) => cli::tradeoff::run(args),
         Some(Command::SpeedChapter(args)) => cli::speed_chapter::run(args),
+        Some(Command::Merge(args)) => cli::merge::run(args),
+        Some(Command::Farm(command)) => cli::farm::run(command),
     };
     match result {
         Ok(()) if INTERRUPTED.load(Ordering::SeqCst) => ExitCode::from(EXIT_INTERRUPTED),

@@ -147,12 +147,13 @@ fn ctrl_c_writes_the_finished_tiles_as_a_partial_image_and_exits_130() {
     assert_eq!(run.status.code(), Some(130), "{stderr}");
     assert!(stderr.contains("interrupted:") && stderr.contains("tiles"), "{stderr}");
     assert!(!output.exists(), "no complete image after an interrupt");
-    let partial = dir.path().join("slow.partial.png");
-    let image = image::open(&partial).unwrap().into_rgb8();
-    assert_eq!((image.width(), image.height()), (640, 480));
-    // The first tile was finished, the last was never started.
-    assert!(image.get_pixel(16, 470).0 == [0, 0, 0] || image.get_pixel(630, 470).0 == [0, 0, 0]);
-    assert!(image.pixels().any(|p| p.0 != [0, 0, 0]));
+    let partial = turboray::farm::part::Part::read(&dir.path().join("slow.partial.exr")).unwrap();
+    let header = &partial.header;
+    assert_eq!((header.identity.width, header.identity.height), (640, 480));
+    // Some tiles were finished, not all (the last was never started).
+    let all = turboray::render::tiles(640, 480).len();
+    assert!(!header.tiles.is_empty() && header.tiles.len() < all, "{} of {all} tiles", header.tiles.len());
+    assert!(partial.blocks.iter().any(|p| *p != glam::Vec3::ZERO));
     // Nothing else is left in the directory (no temporary file).
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
 }

@@ -58,6 +58,36 @@ pub struct RenderArgs {
     pub motion_mask: Option<PathBuf>,
     #[command(flatten)]
     pub adaptive: AdaptiveArgs,
+    #[command(flatten)]
+    pub parts: PartArgs,
+}
+
+/// The render's split into parts and crops, its frames, and resuming it (docs/farm.md).
+#[derive(clap::Args, Debug, Clone)]
+pub struct PartArgs {
+    /// Render only part I (0-based) of N of the tiles (every N-th tile, scattered, so parts
+    /// take about equally long) and write it as a part file (.exr) for `turboray merge`.
+    #[arg(long, value_name = "I/N")]
+    pub part: Option<String>,
+    /// Render only this window (pixels, half-open, like pbrt's crop window) and write it as
+    /// a part file (.exr) for `turboray merge`; with --part, part I of N of the window.
+    #[arg(long, value_name = "X0,Y0,X1,Y1")]
+    pub crop: Option<String>,
+    /// Render frame K of an animation: the shutter opens at K·1000/F ms (F: --fps). A %04d
+    /// (or %d) in the output name becomes the frame number.
+    #[arg(long, value_name = "K", conflicts_with = "frames")]
+    pub frame: Option<u32>,
+    /// Render the frames A to B (both included) in one process (the scene and accelerator
+    /// are built once); the output name needs a %04d (or %d) for the frame number.
+    #[arg(long, value_name = "A..B")]
+    pub frames: Option<String>,
+    /// Frames per second of --frame and --frames.
+    #[arg(long, value_name = "F", default_value_t = 24.0)]
+    pub fps: f64,
+    /// Continue an interrupted render: keep the tiles of NAME.partial.exr (after checking
+    /// that it is of this scene and these settings) and render only the missing ones.
+    #[arg(long = "continue")]
+    pub resume: bool,
 }
 
 /// The render's adaptive sampling options.
@@ -101,6 +131,67 @@ pub enum Command {
     /// Each row renders two settings of a scene of SCENES/speed (or the bunny), interleaved,
     /// best of R: the time ratio, the rays and the RMSE against a converged reference.
     SpeedChapter(SpeedChapterArgs),
+    /// Assemble the parts of a split render (`--part`, `--crop`) into the image.
+    ///
+    /// Refuses, naming the files, parts of different renders (scene files, settings, seed,
+    /// size, version), missing parts (listing their indices), parts given twice or
+    /// overlapping, and partial renders. The image is bit for bit the one-process render's.
+    Merge(MergeArgs),
+    /// Render on a cluster through its batch scheduler (docs/farm.md).
+    #[command(subcommand)]
+    Farm(FarmCommand),
+}
+
+// The arguments of `turboray merge`; its help text is the doc comment of its `Command` variant.
+#[derive(clap::Args, Debug)]
+pub struct MergeArgs {
+    /// The part files (.exr) written by `turboray SCENE --part I/N` or `--crop`.
+    #[arg(required = true)]
+    pub parts: Vec<PathBuf>,
+    /// The image (.png or .exr).
+    #[arg(short, long, value_name = "IMAGE")]
+    pub output: PathBuf,
+    /// No summary line.
+    #[arg(short, long)]
+    pub quiet: bool,
+}
+
+/// `turboray farm SCHEDULER ...`.
+#[derive(Subcommand, Debug)]
+pub enum FarmCommand {
+    /// Submit the render to Slurm as a job array (deploy/slurm/render.sbatch, one task per
+    /// part or frame) and, for parts, the merge job (deploy/slurm/merge.sbatch, afterok),
+    /// then wait for them.
+    Slurm(SlurmArgs),
+}
+
+// The arguments of `turboray farm slurm`; its help text is the doc comment of its variant.
+#[derive(clap::Args, Debug)]
+pub struct SlurmArgs {
+    /// The scene file (.ray).
+    pub scene: PathBuf,
+    /// Split the image into N parts, one array task each, merged by the merge job.
+    #[arg(long, value_name = "N", conflicts_with = "frames", required_unless_present = "frames")]
+    pub parts: Option<u32>,
+    /// Render the frames A to B (both included), one array task per frame (no merge).
+    #[arg(long, value_name = "A..B")]
+    pub frames: Option<String>,
+    /// Frames per second of --frames.
+    #[arg(long, value_name = "F", default_value_t = 24.0)]
+    pub fps: f64,
+    /// The image (.png or .exr); with --frames a pattern such as frames/shot_%04d.png.
+    /// With --parts the parts go to IMAGE.parts/ beside it.
+    #[arg(short, long, value_name = "IMAGE")]
+    pub output: PathBuf,
+    /// An option for both sbatch calls (repeatable), e.g. --sbatch=--partition=render.
+    #[arg(long, value_name = "OPTION", allow_hyphen_values = true)]
+    pub sbatch: Vec<String>,
+    /// Submit and print the job ids without waiting for the jobs.
+    #[arg(long)]
+    pub no_wait: bool,
+    /// Options for every render task (after --), e.g. -- --seed 3 --width 1920.
+    #[arg(last = true, value_name = "RENDER OPTIONS")]
+    pub render_options: Vec<String>,
 }
 
 // The arguments of `turboray compare`; its help text is the doc comment of its `Command` variant.

@@ -1,10 +1,14 @@
 //! The `turboray` binary's parts: the arguments ([`args`]), one module per subcommand (the
-//! render, [`compare`], [`bench`], [`tradeoff`], [`speed_chapter`]), and what they share: the
+//! render with its [`parts`], [`compare`], [`bench`], [`tradeoff`], [`speed_chapter`],
+//! [`merge`], [`farm`]), and what they share: the
 //! user's failure and the choice of backends. The library knows nothing of this module.
 
 pub mod args;
 pub mod bench;
 pub mod compare;
+pub mod farm;
+pub mod merge;
+pub mod parts;
 pub mod render;
 pub mod speed_chapter;
 pub mod tradeoff;

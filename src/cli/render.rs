@@ -8,18 +8,11 @@ use turboray::accel::backend::Backend;
 use turboray::accel::kdtree::KdTreeOptions;
 use turboray::accel::AcceleratorKind;
 use turboray::film::ImageFormat;
-use turboray::render::{render_backend, RenderStatistics};
+use turboray::render::{render_backend_with, RenderOptions, RenderStatistics, TileUpdate};
 use turboray::scene::Scene;
 
 use super::args::{AdaptiveArgs, RenderArgs};
 use super::{choose_accelerator, Failure};
-
-/// `out.png` → `out.partial.png`: where an interrupted render's finished tiles go.
-fn partial_path(output: &Path) -> PathBuf {
-    let stem = output.file_stem().map_or_else(|| "out".into(), |s| s.to_string_lossy().into_owned());
-    let extension = output.extension().map_or_else(String::new, |e| e.to_string_lossy().into_owned());
-    output.with_file_name(format!("{stem}.partial.{extension}"))
-}
 
 /// Without an output on the command line: the scene's stem + `.png`, in the current directory.
 fn default_output(scene_path: &Path) -> PathBuf {
@@ -67,25 +60,31 @@ pub fn run(args: &RenderArgs, interrupted: &AtomicBool) -> Result<(), Failure> {
     apply_adaptive(&args.adaptive, &mut scene)?;
     let threads = args.threads.unwrap_or(scene.settings.threads as usize);
     let kind = choose_accelerator(args.accel.as_deref(), &scene)?;
+    // Parts, crops, frames and --continue (cli/parts.rs); before the accelerator, which
+    // bounds moving objects over every frame's shutter.
+    let plan = super::parts::Plan::new(&args.parts, &output, &mut scene)?;
     // One monomorphised render per backend: no dynamic dispatch on the hot path.
     let backend = Backend::build(kind, &scene.geometry, &KdTreeOptions::default()).map_err(Failure)?;
-    let (film, statistics) = render_with(&scene, &backend, threads, args, interrupted)?;
-    if !statistics.is_complete() {
-        let partial = partial_path(&output);
-        film.write(&partial)?;
-        eprintln!(
-            "interrupted: {} of {} tiles ({:.0} %) rendered in {:.2} s; the finished tiles are in {} (the rest is black)",
-            statistics.tiles_done,
-            statistics.tiles_total,
-            100.0 * statistics.tiles_done as f64 / statistics.tiles_total.max(1) as f64,
-            statistics.seconds,
-            partial.display()
-        );
-        return Ok(());
+    for frame in plan.frames() {
+        plan.set_frame(&mut scene.settings, frame);
+        let job = plan.job(frame, scene_path, &scene, kind)?;
+        let (film, statistics) = render_with(&scene, &backend, threads, args, interrupted, &job.tiles)?;
+        let complete = statistics.is_complete();
+        let error = if complete && !job.writes_part { reference.as_ref().and_then(|r| film.error_against(r)) } else { None };
+        if !job.finish(film, &statistics)? {
+            let done = job.resumed_tiles() + statistics.tiles_done;
+            eprintln!(
+                "interrupted: {done} of {} tiles ({:.0} %) rendered, {} of them in {:.2} s; the finished tiles are in {} (turboray … --continue renders the rest)",
+                job.total_tiles(),
+                100.0 * done as f64 / job.total_tiles().max(1) as f64,
+                statistics.tiles_done,
+                statistics.seconds,
+                job.partial.display()
+            );
+            return Ok(());
+        }
+        report(&scene, &statistics, &job.output, kind, error, args);
     }
-    film.write(&output)?;
-    let error = reference.as_ref().and_then(|r| film.error_against(r));
-    report(&scene, &statistics, &output, kind, error, args);
     Ok(())
 }
 
@@ -95,6 +94,7 @@ fn render_with(
     threads: usize,
     args: &RenderArgs,
     interrupted: &AtomicBool,
+    tiles: &[usize],
 ) -> Result<(turboray::film::Film, RenderStatistics), Failure> {
     let show_progress = !args.quiet && std::io::stderr().is_terminal();
     let bar = if show_progress {
@@ -128,7 +128,9 @@ fn render_with(
         }
         film.write(path)?;
     }
-    let result = render_backend(scene, accelerator, threads, &progress, interrupted)?;
+    let on_tile = |update: &TileUpdate<'_>| progress(update.done, update.total);
+    let options = RenderOptions { threads, tiles: Some(tiles), cancel: Some(interrupted), on_tile: Some(&on_tile) };
+    let result = render_backend_with(scene, accelerator, &options)?;
     if let Some(bar) = bar {
         bar.finish_and_clear();
     }

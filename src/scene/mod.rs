@@ -104,6 +104,10 @@ pub struct Scene {
     pub settings: RenderSettings,
     /// Zero-area triangles dropped while loading (they can never be hit).
     pub degenerate_triangles: usize,
+    /// The files the scene file named and building it read (bitmaps in material order, then
+    /// OBJ meshes in object order), as resolved against the scene's directory: with the
+    /// scene file, what the render depends on ([`crate::farm::identity`] hashes them).
+    pub loaded_files: Vec<std::path::PathBuf>,
 }
 
 impl Scene {
@@ -132,13 +136,16 @@ impl Scene {
         check_supported(description)?;
         let source = &description.source;
         let mut materials = Vec::with_capacity(description.materials.len());
+        let mut loaded_files = Vec::new();
         for m in &description.materials {
             let texture = match &m.texture {
                 None => None,
                 Some(TextureDescription::Checker { scale, colors }) => Some(Texture::Checker { scale: *scale, colors: *colors }),
                 Some(TextureDescription::Bitmap { file, offset }) => {
                     let path = if file.is_absolute() { file.clone() } else { description.directory.join(file) };
-                    Some(Texture::Bitmap(Arc::new(load_bitmap(&path).map_err(|e| source.error(*offset, e))?)))
+                    let bitmap = load_bitmap(&path).map_err(|e| source.error(*offset, e))?;
+                    loaded_files.push(path);
+                    Some(Texture::Bitmap(Arc::new(bitmap)))
                 }
             };
             let diffuse = m.diffuse.unwrap_or(if texture.is_some() { Vec3::ONE } else { Vec3::ZERO });
@@ -192,6 +199,7 @@ impl Scene {
                 }
                 ShapeDescription::Model { file } => {
                     let (mut mesh, degenerate) = obj::load_obj(file).map_err(|e| source.error(o.offset, e))?;
+                    loaded_files.push(file.clone());
                     degenerate_triangles += degenerate;
                     place_mesh(&mut mesh, &world_from_object);
                     Shape::Mesh(mesh)
@@ -260,6 +268,7 @@ impl Scene {
                 adaptive: None,
             },
             degenerate_triangles,
+            loaded_files,
         })
     }
 
