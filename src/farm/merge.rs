@@ -30,9 +30,13 @@ pub fn merge(parts: &[(&Path, Part)]) -> Result<(Film, PartHeader), String> {
     let Some((first_path, first)) = parts.first() else { return Err("merge: no parts given".into()) };
     let first = &first.header;
     let name = |p: &Path| p.display().to_string();
+    // One file given twice: the same path, or the same file through links.
+    let canonical: Vec<Option<PathBuf>> = parts.iter().map(|(p, _)| p.canonicalize().ok()).collect();
     for (i, (a, _)) in parts.iter().enumerate() {
-        if let Some((b, _)) = parts[..i].iter().find(|(b, _)| same_file(a, b)) {
-            return Err(if a == b {
+        let same = |j: usize| parts[j].0 == *a || (canonical[i].is_some() && canonical[j] == canonical[i]);
+        if let Some(j) = (0..i).find(|&j| same(j)) {
+            let b = parts[j].0;
+            return Err(if *a == b {
                 format!("{} is given twice", name(a))
             } else {
                 format!("{} and {} are the same file, given twice", name(b), name(a))
@@ -123,9 +127,4 @@ pub fn merge(parts: &[(&Path, Part)]) -> Result<(Film, PartHeader), String> {
         part.paste_into(&mut film, (window.x0, window.y0));
     }
     Ok((film, first.clone()))
-}
-
-/// Whether two paths name one file (the same path, or the same file through links).
-fn same_file(a: &Path, b: &Path) -> bool {
-    a == b || matches!((a.canonicalize(), b.canonicalize()), (Ok(x), Ok(y)) if x == y)
 }

@@ -3,11 +3,11 @@
 //!
 //! Which tiles: the render covers a window of the image (`--crop X0,Y0,X1,Y1`, pixels,
 //! half-open like pbrt's crop window; the whole image by default). The tiles of
-//! [`crate::render::tiles`] that meet the window are put in a fixed scrambled order and dealt
-//! round robin, so part I of N ([`PartSpec`]) gets every N-th of them: the parts hold the same
-//! number of tiles (±1) spread over the whole window, so they take about equally long. A
-//! crop is part 0 of 1 of its window; an interrupted render's partial file is a part that
-//! holds the tiles it finished.
+//! [`crate::render::tiles`] that meet the window are dealt round robin, row by row, each
+//! row shifted by a golden-ratio step ([`part_tiles`]): part I of N ([`PartSpec`]) gets one
+//! tile of every run of N neighbours of a row, so about the same share of every region of the
+//! window, and the parts take about equally long. A crop is part 0 of 1 of its window; an
+//! interrupted render's partial file is a part that holds the tiles it finished.
 //!
 //! The file: an RGB float (f32, uncompressed) EXR, [`TILE_SIZE`] pixels wide, with one
 //! [`TILE_SIZE`]² block per held tile in the order of `tiles`, stacked top to bottom; a
@@ -131,24 +131,28 @@ pub fn window_tiles(width: u32, height: u32, window: Window) -> Vec<usize> {
     tiles(width, height).into_iter().enumerate().filter(|(_, t)| window.clip(*t).is_some()).map(|(i, _)| i).collect()
 }
 
-/// The tiles of part `spec` of `window`, in increasing order: [`window_tiles`] in the order
-/// of a fixed scramble of their indices (SplitMix64), every `count`-th from the `index`-th.
+/// The tiles of part `spec` of `window`, in increasing order. The [`window_tiles`], row by
+/// row, are dealt round robin (the k-th to part k mod N, so each part gets one tile of every
+/// run of N neighbours, and neighbouring tiles cost about the same), each row of tiles
+/// starting ⌊r·φ·N⌋ parts further on (r the row, φ = 0.618…, the golden ratio's fraction) so
+/// that a part's tiles never line up in columns, as plain round robin does when the row's
+/// tile count is a multiple of N. In every row of tiles the parts hold the same number (±1).
 #[must_use]
 pub fn part_tiles(width: u32, height: u32, window: Window, spec: PartSpec) -> Vec<usize> {
-    let mut order = window_tiles(width, height, window);
-    order.sort_by_key(|&i| (scramble(i as u64), i));
-    let mut mine: Vec<usize> = order.into_iter().skip(spec.index as usize).step_by(spec.count as usize).collect();
-    mine.sort_unstable();
-    mine
-}
-
-/// SplitMix64's finaliser: a fixed bijection of 64-bit numbers that scatters neighbours.
-#[must_use]
-fn scramble(x: u64) -> u64 {
-    let mut z = x.wrapping_add(0x9e37_79b9_7f4a_7c15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
+    let count = u64::from(spec.count);
+    let all = tiles(width, height);
+    let first_row = window.y0 / TILE_SIZE;
+    window_tiles(width, height, window)
+        .into_iter()
+        .enumerate()
+        .filter(|&(k, tile)| {
+            let row = u64::from(all[tile].y0 / TILE_SIZE - first_row);
+            // ⌊row · N · φ⌋ with φ in 32-bit fixed point (exact integer arithmetic).
+            let shift = (row * count * 2_654_435_769) >> 32;
+            (k as u64 + shift) % count == u64::from(spec.index)
+        })
+        .map(|(_, tile)| tile)
+        .collect()
 }
 
 /// What a part's header says.
@@ -370,17 +374,28 @@ mod tests {
         let window = Window { x0: 10, y0: 5, x1: 300, y1: 200 };
         let all = window_tiles(320, 240, window);
         assert_eq!(all.len(), 10 * 7);
-        for count in [1, 2, 3, 7, 64, 100] {
+        let row = |t: usize| tiles(320, 240)[t].y0;
+        for count in [1, 2, 3, 7, 10, 64, 100] {
             let mut union = Vec::new();
             for index in 0..count {
                 let mine = part_tiles(320, 240, window, PartSpec { index, count });
-                let expected = all.len() / count as usize;
-                assert!(mine.len() == expected || mine.len() == expected + 1, "{count} parts: {} tiles", mine.len());
+                for y0 in (0..224).step_by(32) {
+                    let in_row = mine.iter().filter(|&&t| row(t) == y0).count();
+                    assert!(
+                        in_row == 10 / count as usize || in_row == 10usize.div_ceil(count as usize),
+                        "{count} parts: {in_row} in a row"
+                    );
+                }
                 union.extend(mine);
             }
             union.sort_unstable();
             assert_eq!(union, all, "{count} parts cover the window exactly once");
         }
+        // Ten tiles a row, five parts: plain round robin would give part 0 the same two
+        // columns in every row; the shifted rows do not.
+        let columns: std::collections::BTreeSet<u32> =
+            part_tiles(320, 240, window, PartSpec { index: 0, count: 5 }).iter().map(|&t| tiles(320, 240)[t].x0).collect();
+        assert!(columns.len() > 2, "{columns:?}");
     }
 
     #[test]
