@@ -21,22 +21,23 @@ pub fn run(command: &FarmCommand) -> Result<(), Failure> {
     }
 }
 
-/// `path` made absolute (the jobs may start elsewhere); its directory must exist.
+/// `path` made absolute (the jobs may start elsewhere); its directory is created.
 fn absolute(path: &Path) -> Result<PathBuf, Failure> {
     let directory = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
     };
+    std::fs::create_dir_all(directory).map_err(|e| Failure(format!("cannot create {}: {e}", directory.display())))?;
     let directory = directory.canonicalize().map_err(|e| Failure(format!("{}: {e}", directory.display())))?;
     let name = path.file_name().ok_or_else(|| Failure(format!("{}: names no file", path.display())))?;
     Ok(directory.join(name))
 }
 
 fn slurm(args: &SlurmArgs) -> Result<(), Failure> {
-    let scene = absolute(&args.scene)?;
-    if !scene.is_file() {
+    if !args.scene.is_file() {
         return Err(Failure(format!("{}: no such scene file", args.scene.display())));
     }
+    let scene = absolute(&args.scene)?;
     let output = absolute(&args.output)?;
     let turboray = std::env::current_exe().map_err(|e| Failure(format!("cannot find this program's path: {e}")))?;
     let stem = output.file_name().map_or_else(String::new, |n| n.to_string_lossy().into_owned());
