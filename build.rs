@@ -9,6 +9,12 @@
 //!   Debian packages to install; nothing here panics on a user's machine state.
 //! * With feature `embree4` the crate `embree4-sys` provides bindings and linking, and this
 //!   script does nothing. Without either feature it does nothing either.
+//!
+//! With feature `denoise`: the `oidn` crate's build script links `libOpenImageDenoise` from
+//! `$OIDN_DIR/lib` (`.cargo/config.toml` sets it to `.deps/oidn`, which `scripts/install-deps`
+//! fills); this script puts that directory on the run-time search path of this package's
+//! binaries, tests and benches (rpath), so they run without `LD_LIBRARY_PATH`, and stops the
+//! build with one sentence when the library is not there.
 
 fn main() {
     println!("cargo:rerun-if-changed=build.rs");
@@ -19,6 +25,33 @@ fn main() {
         #[cfg(feature = "embree")]
         embree3::generate();
     }
+    if std::env::var_os("CARGO_FEATURE_DENOISE").is_some() {
+        open_image_denoise_rpath();
+    }
+}
+
+/// The rpath to `$OIDN_DIR/lib`, after checking that the library is there.
+fn open_image_denoise_rpath() {
+    println!("cargo:rerun-if-env-changed=OIDN_DIR");
+    let Some(prefix) = std::env::var_os("OIDN_DIR").filter(|p| !p.is_empty()).map(std::path::PathBuf::from) else {
+        println!("cargo:warning=turboray's `denoise` feature: OIDN_DIR is not set (.cargo/config.toml sets it); the oidn crate falls back to pkg-config");
+        return;
+    };
+    let lib_dir = prefix.join("lib");
+    let library = lib_dir.join("libOpenImageDenoise.so");
+    println!("cargo:rerun-if-changed={}", library.display());
+    if !library.exists() {
+        let sentence = format!(
+            "turboray's `denoise` feature needs Open Image Denoise, but {} does not exist: run `scripts/install-deps` \
+             (it fetches OIDN 2.5.1 into .deps/oidn), or point OIDN_DIR at an OIDN 2 prefix, or build without it \
+             using `--no-default-features --features embree`",
+            library.display()
+        );
+        println!("cargo:warning={sentence}");
+        eprintln!("error: {sentence}");
+        std::process::exit(1);
+    }
+    println!("cargo:rustc-link-arg=-Wl,-rpath,{}", lib_dir.display());
 }
 
 #[cfg(feature = "embree")]

@@ -104,6 +104,43 @@ impl Film {
         Ok(bytes.into_inner())
     }
 
+    /// Writes the image to `path` as a linear 32-bit float OpenEXR whose one layer holds `R`,
+    /// `G`, `B` and the `extra` channels (name, then one value per pixel row by row), such as
+    /// `depth.Z` or `normal.X`: the `LAYER.CHANNEL` names compositing tools group into layers.
+    /// Atomic like [`Self::write`].
+    ///
+    /// # Errors
+    /// A path without the `.exr` extension, an extra channel of the wrong length or with the
+    /// name of another channel, or an I/O failure.
+    pub fn write_exr_with_channels(&self, path: &Path, extra: &[(String, Vec<f32>)]) -> Result<(), WriteError> {
+        use exr::prelude::*;
+        let io = |e: &dyn std::fmt::Display| WriteError::Io { path: path.to_path_buf(), message: e.to_string() };
+        if ImageFormat::from_path(path) != Some(ImageFormat::Exr) {
+            return Err(io(&"extra channels need an .exr file"));
+        }
+        let pixel_count = self.pixels.len();
+        let mut channels: Vec<AnyChannel<FlatSamples>> =
+            (0..3).map(|c| AnyChannel::new(["R", "G", "B"][c], FlatSamples::F32(self.pixels.iter().map(|p| p[c]).collect()))).collect();
+        for (name, values) in extra {
+            if values.len() != pixel_count {
+                return Err(io(&format!("channel {name} has {} values for {pixel_count} pixels", values.len())));
+            }
+            if channels.iter().any(|c| c.name.to_string() == *name) {
+                return Err(io(&format!("channel {name} is given twice")));
+            }
+            channels.push(AnyChannel::new(name.as_str(), FlatSamples::F32(values.clone())));
+        }
+        let layer = Layer::new(
+            (self.width as usize, self.height as usize),
+            LayerAttributes::default(),
+            Encoding::FAST_LOSSLESS,
+            AnyChannels::sort(channels.into_iter().collect()),
+        );
+        let mut bytes = std::io::Cursor::new(Vec::new());
+        Image::from_layer(layer).write().non_parallel().to_buffered(&mut bytes).map_err(|e| io(&e))?;
+        write_atomically(path, &bytes.into_inner())
+    }
+
     /// The error of this image against `reference` (same size): the root mean square error
     /// over all pixels and channels, and the relative mean square error
     /// `mean((x − r)² / (r² + 0.01))` (which weighs dark pixels fairly). `None` when the sizes
@@ -142,6 +179,27 @@ impl Film {
         .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
         Ok(image.layer_data.channel_data.pixels)
     }
+}
+
+/// Every channel of the first layer of an OpenEXR file, by name (sorted), each as `f32` values
+/// row by row; with the image's width and height. For tests and tools that read AOV layers.
+///
+/// # Errors
+/// When the file cannot be read.
+pub fn read_exr_channels(path: &Path) -> Result<(u32, u32, Vec<(String, Vec<f32>)>), String> {
+    use exr::prelude::*;
+    let image = read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .all_channels()
+        .first_valid_layer()
+        .all_attributes()
+        .from_file(path)
+        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let size = image.layer_data.size;
+    let channels =
+        image.layer_data.channel_data.list.iter().map(|c| (c.name.to_string(), c.sample_data.values_as_f32().collect())).collect();
+    Ok((size.width() as u32, size.height() as u32, channels))
 }
 
 /// Writes `bytes` to `path` so that the file appears whole or not at all: they go to a

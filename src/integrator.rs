@@ -4,6 +4,7 @@ use arrayvec::ArrayVec;
 use glam::{Vec2, Vec3};
 
 use crate::accel::Accelerator;
+use crate::aov::AovAccumulator;
 use crate::geometry::SurfacePoint;
 use crate::material::Material;
 use crate::math::{spawn_ray, spawn_ray_to, Ray, ShadowRayOrigins};
@@ -207,6 +208,23 @@ impl<'a, A: Accelerator> Integrator<'a, A> {
             None => self.scene.settings.background,
             Some(hit) => {
                 let surface = self.scene.geometry.surface(ray, &hit);
+                self.shade(ray, &surface, 0, 1.0, key, counts)
+            }
+        }
+    }
+
+    /// [`Self::trace_primary`] that also adds what the ray first meets to `aov` (the same
+    /// radiance: the AOVs only read the first hit).
+    pub fn trace_primary_recording(&self, ray: &Ray, key: &SampleKey, counts: &mut RayCounts, aov: &mut AovAccumulator) -> Vec3 {
+        counts.primary += 1;
+        match self.accelerator.intersect(ray) {
+            None => {
+                aov.add_miss(self.scene.settings.background);
+                self.scene.settings.background
+            }
+            Some(hit) => {
+                let surface = self.scene.geometry.surface(ray, &hit);
+                aov.add_hit(self.scene, ray, &hit, &surface);
                 self.shade(ray, &surface, 0, 1.0, key, counts)
             }
         }

@@ -10,7 +10,9 @@
 #![deny(unsafe_code)]
 
 pub mod accel;
+pub mod aov;
 pub mod camera;
+pub mod denoise;
 pub mod error;
 pub mod film;
 pub mod geometry;

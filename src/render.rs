@@ -9,8 +9,10 @@ use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 
 use crate::accel::Accelerator;
+use crate::aov::{AovAccumulator, AovImages, AovPixel};
 use crate::film::Film;
 use crate::integrator::{Integrator, RayCounts};
+use crate::math::Ray;
 use crate::sampling::dimensions::{
     LENS, LENS_PERMUTATION, PIXEL_JITTER, PIXEL_KEY_SAMPLE, SHUTTER_REJECTION, SOBOL_LENS, SOBOL_PIXEL, SOBOL_TIME, STREAM_PRIMARY, TIME,
     TIME_PERMUTATION,
@@ -108,7 +110,7 @@ fn sample_uniform<A: Accelerator>(
     y: u32,
     times: u32,
     counts: &mut RayCounts,
-    estimate: &mut PixelEstimate,
+    estimate: &mut impl PrimarySink,
 ) {
     let settings = &integrator.scene.settings;
     if settings.raytrace5d {
@@ -192,6 +194,45 @@ impl PixelEstimate {
     }
 }
 
+/// Where a pixel's primary samples go: its [`PixelEstimate`] alone, or with the AOVs
+/// ([`AovSamples`]). The sampling code is generic over it, so a render without AOVs runs
+/// exactly the code it ran before they existed.
+pub trait PrimarySink: Default {
+    /// Traces the primary ray `ray` (random numbers from `key`) and adds its sample.
+    fn trace<A: Accelerator>(&mut self, integrator: &Integrator<'_, A>, ray: &Ray, key: &SampleKey, counts: &mut RayCounts);
+    /// The colour statistics of the samples so far.
+    fn estimate(&self) -> &PixelEstimate;
+}
+
+impl PrimarySink for PixelEstimate {
+    #[inline]
+    fn trace<A: Accelerator>(&mut self, integrator: &Integrator<'_, A>, ray: &Ray, key: &SampleKey, counts: &mut RayCounts) {
+        self.add(integrator.trace_primary(ray, key, counts));
+    }
+
+    fn estimate(&self) -> &PixelEstimate {
+        self
+    }
+}
+
+/// A pixel's colour statistics and its AOVs' running sums, from the same samples.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct AovSamples {
+    pub estimate: PixelEstimate,
+    pub aov: AovAccumulator,
+}
+
+impl PrimarySink for AovSamples {
+    #[inline]
+    fn trace<A: Accelerator>(&mut self, integrator: &Integrator<'_, A>, ray: &Ray, key: &SampleKey, counts: &mut RayCounts) {
+        self.estimate.add(integrator.trace_primary_recording(ray, key, counts, &mut self.aov));
+    }
+
+    fn estimate(&self) -> &PixelEstimate {
+        &self.estimate
+    }
+}
+
 /// Rec. 709 luminance of a linear RGB colour.
 #[must_use]
 #[inline]
@@ -208,7 +249,7 @@ fn sample_batch_5d<A: Accelerator>(
     y: u32,
     n: u32,
     counts: &mut RayCounts,
-    estimate: &mut PixelEstimate,
+    estimate: &mut impl PrimarySink,
 ) {
     let settings = &integrator.scene.settings;
     let pixel_key = SampleKey::new(settings.seed, x, y, PIXEL_KEY_SAMPLE);
@@ -235,7 +276,7 @@ fn sample_batch_5d_progressive<A: Accelerator>(
     n: u32,
     batch: u32,
     counts: &mut RayCounts,
-    estimate: &mut PixelEstimate,
+    estimate: &mut impl PrimarySink,
 ) {
     let settings = &integrator.scene.settings;
     let pixel_key = SampleKey::new(settings.seed, x, y, PIXEL_KEY_SAMPLE);
@@ -260,13 +301,13 @@ fn trace_5d<A: Accelerator>(
     u: f32,
     key: &SampleKey,
     counts: &mut RayCounts,
-    estimate: &mut PixelEstimate,
+    estimate: &mut impl PrimarySink,
 ) {
     let scene = integrator.scene;
     let lens = if scene.camera.has_lens() { uv[1] } else { Vec2::ZERO };
     let time = scene.settings.motion_blur.map_or(0.0, |(_, shutter)| shutter.sample_inverse(u));
     let ray = scene.camera.lens_ray(x as f32 + uv[0].x, y as f32 + uv[0].y, lens).at_time(time);
-    estimate.add(integrator.trace_primary(&ray, &key.child(STREAM_PRIMARY, 0), counts));
+    estimate.trace(integrator, &ray, &key.child(STREAM_PRIMARY, 0), counts);
 }
 
 /// Bundle `bundle` of a pixel in nested mode: the whole antialiasing bundle with, for each of
@@ -280,7 +321,7 @@ fn sample_bundle_nested<A: Accelerator>(
     times: u32,
     bundle: u32,
     counts: &mut RayCounts,
-    estimate: &mut PixelEstimate,
+    estimate: &mut impl PrimarySink,
 ) {
     let scene = integrator.scene;
     let settings = &scene.settings;
@@ -320,14 +361,14 @@ fn sample_bundle_nested<A: Accelerator>(
                 } else {
                     camera.primary_ray(fx, fy)
                 };
-                estimate.add(integrator.trace_primary(&ray.at_time(time), &key.child(STREAM_PRIMARY, 0), counts));
+                estimate.trace(integrator, &ray.at_time(time), &key.child(STREAM_PRIMARY, 0), counts);
             }
         }
     }
 }
 
-/// Renders batch `b` of a pixel into the estimate.
-type Batch<'f> = &'f dyn Fn(u32, &mut RayCounts, &mut PixelEstimate);
+/// Renders batch `b` of a pixel into the sink.
+type Batch<'f, S> = &'f dyn Fn(u32, &mut RayCounts, &mut S);
 
 /// The samples of pixel (`x`, `y`) as the scene's settings ask: uniform ([`render_pixel`]'s
 /// samples) or, with [`RenderSettings::adaptive`](crate::scene::RenderSettings::adaptive),
@@ -352,14 +393,26 @@ pub fn render_pixel_estimate<A: Accelerator>(
     times: u32,
     counts: &mut RayCounts,
 ) -> PixelEstimate {
+    render_pixel_samples(integrator, x, y, times, counts)
+}
+
+/// [`render_pixel_estimate`] into any [`PrimarySink`]: the same samples, in the same order
+/// (the adaptive stop reads the sink's [`PrimarySink::estimate`]).
+pub fn render_pixel_samples<A: Accelerator, S: PrimarySink>(
+    integrator: &Integrator<'_, A>,
+    x: u32,
+    y: u32,
+    times: u32,
+    counts: &mut RayCounts,
+) -> S {
     let settings = &integrator.scene.settings;
-    let mut estimate = PixelEstimate::default();
+    let mut estimate = S::default();
     let Some(adaptive) = settings.adaptive else {
         sample_uniform(integrator, x, y, times, counts, &mut estimate);
         return estimate;
     };
     let max_samples = adaptive.max_samples.max(1);
-    let (batch_size, run): (u32, Batch<'_>) = if settings.raytrace5d {
+    let (batch_size, run): (u32, Batch<'_, S>) = if settings.raytrace5d {
         let n = ADAPTIVE_BATCH_5D.min(max_samples);
         (n, &move |batch, counts, estimate| sample_batch_5d_progressive(integrator, x, y, n, batch, counts, estimate))
     } else {
@@ -371,7 +424,7 @@ pub fn render_pixel_estimate<A: Accelerator>(
     let first_batches = ADAPTIVE_FIRST_SAMPLES.div_ceil(batch_size).clamp(1, max_batches);
     for batch in 0..max_batches {
         run(batch, counts, &mut estimate);
-        if batch + 1 >= first_batches && estimate.meets(adaptive.noise_target) {
+        if batch + 1 >= first_batches && estimate.estimate().meets(adaptive.noise_target) {
             break;
         }
     }
@@ -517,6 +570,31 @@ pub fn render_with<A: Accelerator>(
     accelerator: &A,
     options: &RenderOptions<'_>,
 ) -> Result<(Film, RenderStatistics), rayon::ThreadPoolBuildError> {
+    render_tiles(scene, accelerator, options, false).map(|(film, _, statistics)| (film, statistics))
+}
+
+/// [`render_with`] that also gathers the AOVs ([`crate::aov`]) of every rendered pixel (the
+/// others keep [`AovPixel::default`]). The colour is bit for bit that of [`render_with`]: the
+/// same samples, only their first hits are also recorded.
+///
+/// # Errors
+/// When the thread pool cannot be created.
+pub fn render_with_aovs<A: Accelerator>(
+    scene: &Scene,
+    accelerator: &A,
+    options: &RenderOptions<'_>,
+) -> Result<(Film, AovImages, RenderStatistics), rayon::ThreadPoolBuildError> {
+    let (film, aovs, statistics) = render_tiles(scene, accelerator, options, true)?;
+    Ok((film, aovs.expect("asked for the AOVs"), statistics))
+}
+
+/// The render of [`render_with`], with the AOVs when `aovs` (checked once per pixel).
+fn render_tiles<A: Accelerator>(
+    scene: &Scene,
+    accelerator: &A,
+    options: &RenderOptions<'_>,
+    aovs: bool,
+) -> Result<(Film, Option<AovImages>, RenderStatistics), rayon::ThreadPoolBuildError> {
     let started = Instant::now();
     let pool = rayon::ThreadPoolBuilder::new().num_threads(options.threads).build()?;
     let (width, height) = (scene.settings.width, scene.settings.height);
@@ -542,6 +620,7 @@ pub fn render_with<A: Accelerator>(
     let cancel = options.cancel.unwrap_or(&never);
     let done = AtomicUsize::new(0);
     let film = Mutex::new(Film::new(width, height));
+    let aov_images = aovs.then(|| Mutex::new(AovImages::new(width, height)));
     let finished = Mutex::new(Vec::with_capacity(selected.len()));
     let total_counts = Mutex::new(RayCounts::default());
     let total_samples = AtomicU64::new(0);
@@ -554,13 +633,20 @@ pub fn render_with<A: Accelerator>(
             let mut counts = RayCounts::default();
             let mut samples = 0u64;
             let mut block = Vec::with_capacity(((tile.x1 - tile.x0) * (tile.y1 - tile.y0)) as usize);
+            let mut aov_block: Vec<AovPixel> = Vec::with_capacity(if aovs { block.capacity() } else { 0 });
             for y in tile.y0..tile.y1 {
                 for x in tile.x0..tile.x1 {
                     let times = match &mask {
                         Some(mask) if !mask[y as usize * width as usize + x as usize] => 1,
                         _ => full_times,
                     };
-                    let estimate = render_pixel_estimate(&integrator, x, y, times, &mut counts);
+                    let estimate = if aovs {
+                        let samples: AovSamples = render_pixel_samples(&integrator, x, y, times, &mut counts);
+                        aov_block.push(samples.aov.finish(&samples.estimate));
+                        samples.estimate
+                    } else {
+                        render_pixel_estimate(&integrator, x, y, times, &mut counts)
+                    };
                     samples += u64::from(estimate.count());
                     block.push(estimate.mean());
                 }
@@ -571,6 +657,14 @@ pub fn render_with<A: Accelerator>(
                 for (row, y) in (tile.y0..tile.y1).enumerate() {
                     let start = y as usize * width as usize + tile.x0 as usize;
                     film.pixels[start..start + w].copy_from_slice(&block[row * w..(row + 1) * w]);
+                }
+            }
+            if let Some(images) = &aov_images {
+                let mut images = images.lock().expect("no panics while holding the AOVs");
+                let w = (tile.x1 - tile.x0) as usize;
+                for (row, y) in (tile.y0..tile.y1).enumerate() {
+                    let start = y as usize * width as usize + tile.x0 as usize;
+                    images.pixels[start..start + w].copy_from_slice(&aov_block[row * w..(row + 1) * w]);
                 }
             }
             finished.lock().expect("no panics while holding the list").push(index);
@@ -595,7 +689,8 @@ pub fn render_with<A: Accelerator>(
         tiles_total: selected.len(),
         finished_tiles,
     };
-    Ok((film.into_inner().expect("not poisoned"), statistics))
+    let aov_images = aov_images.map(|images| images.into_inner().expect("not poisoned"));
+    Ok((film.into_inner().expect("not poisoned"), aov_images, statistics))
 }
 
 /// [`render_until`] on any built backend, each kind through its own monomorphised renderer
@@ -612,6 +707,24 @@ pub fn render_backend(
 ) -> Result<(Film, RenderStatistics), rayon::ThreadPoolBuildError> {
     let on_tile = |update: &TileUpdate<'_>| progress(update.done, update.total);
     render_backend_with(scene, backend, &RenderOptions { threads, tiles: None, cancel: Some(cancel), on_tile: Some(&on_tile) })
+}
+
+/// [`render_with_aovs`] on any built backend, each kind through its own monomorphised renderer.
+///
+/// # Errors
+/// When the thread pool cannot be created.
+pub fn render_backend_with_aovs(
+    scene: &Scene,
+    backend: &crate::accel::backend::Backend<'_>,
+    options: &RenderOptions<'_>,
+) -> Result<(Film, AovImages, RenderStatistics), rayon::ThreadPoolBuildError> {
+    use crate::accel::backend::Backend;
+    match backend {
+        Backend::List(a) => render_with_aovs(scene, a, options),
+        Backend::KdTree(a) => render_with_aovs(scene, a, options),
+        #[cfg(any(feature = "embree", feature = "embree4"))]
+        Backend::Embree(a) => render_with_aovs(scene, a, options),
+    }
 }
 
 /// [`render_with`] on any built backend, each kind through its own monomorphised renderer.

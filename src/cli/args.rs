@@ -58,6 +58,22 @@ pub struct RenderArgs {
     pub motion_mask: Option<PathBuf>,
     #[command(flatten)]
     pub adaptive: AdaptiveArgs,
+    #[command(flatten)]
+    pub aov_denoise: AovDenoiseArgs,
+}
+
+/// The render's extra outputs: AOV layers and the denoiser.
+#[derive(clap::Args, Debug, Clone)]
+pub struct AovDenoiseArgs {
+    /// Also write these AOVs, comma-separated (depth, normal, albedo, position, samples,
+    /// variance, motion): layers of the same EXR (depth.Z, normal.X/Y/Z, albedo.R/G/B, …), or
+    /// with a .png output one PNG each beside it (OUT.depth.png, …).
+    #[arg(long, value_name = "A,B,...")]
+    pub aov: Option<String>,
+    /// Denoise the finished image with Intel Open Image Denoise 2, guided by the albedo and
+    /// normal AOVs.
+    #[arg(long)]
+    pub denoise: bool,
 }
 
 /// The render's adaptive sampling options.

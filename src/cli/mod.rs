@@ -2,6 +2,7 @@
 //! render, [`compare`], [`bench`], [`tradeoff`], [`speed_chapter`]), and what they share: the
 //! user's failure and the choice of backends. The library knows nothing of this module.
 
+pub mod aov;
 pub mod args;
 pub mod bench;
 pub mod compare;

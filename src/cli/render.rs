@@ -39,6 +39,7 @@ pub fn run(args: &RenderArgs, interrupted: &AtomicBool) -> Result<(), Failure> {
     if ImageFormat::from_path(&output).is_none() {
         return Err(Failure(format!("{}: unknown image format (expected a .png or .exr file name)", output.display())));
     }
+    let extra = super::aov::ExtraOutputs::from_args(&args.aov_denoise)?;
     let mut scene = Scene::load(scene_path)?;
     if scene.degenerate_triangles > 0 && !args.quiet {
         eprintln!("warning: skipped {} zero-area triangle(s): they can never be hit", scene.degenerate_triangles);
@@ -69,7 +70,7 @@ pub fn run(args: &RenderArgs, interrupted: &AtomicBool) -> Result<(), Failure> {
     let kind = choose_accelerator(args.accel.as_deref(), &scene)?;
     // One monomorphised render per backend: no dynamic dispatch on the hot path.
     let backend = Backend::build(kind, &scene.geometry, &KdTreeOptions::default()).map_err(Failure)?;
-    let (film, statistics) = render_with(&scene, &backend, threads, args, interrupted)?;
+    let (film, aovs, statistics) = render_with(&scene, &backend, threads, args, interrupted, extra.gathers_aovs())?;
     if !statistics.is_complete() {
         let partial = partial_path(&output);
         film.write(&partial)?;
@@ -83,7 +84,7 @@ pub fn run(args: &RenderArgs, interrupted: &AtomicBool) -> Result<(), Failure> {
         );
         return Ok(());
     }
-    film.write(&output)?;
+    let film = extra.write(&scene, film, aovs.as_ref(), &output, args.quiet || args.json)?;
     let error = reference.as_ref().and_then(|r| film.error_against(r));
     report(&scene, &statistics, &output, kind, error, args);
     Ok(())
@@ -95,7 +96,8 @@ fn render_with(
     threads: usize,
     args: &RenderArgs,
     interrupted: &AtomicBool,
-) -> Result<(turboray::film::Film, RenderStatistics), Failure> {
+    gather_aovs: bool,
+) -> Result<(turboray::film::Film, Option<turboray::aov::AovImages>, RenderStatistics), Failure> {
     let show_progress = !args.quiet && std::io::stderr().is_terminal();
     let bar = if show_progress {
         let bar = indicatif::ProgressBar::new(1);
@@ -128,7 +130,15 @@ fn render_with(
         }
         film.write(path)?;
     }
-    let result = render_backend(scene, accelerator, threads, &progress, interrupted)?;
+    let result = if gather_aovs {
+        let on_tile = |update: &turboray::render::TileUpdate<'_>| progress(update.done, update.total);
+        let options = turboray::render::RenderOptions { threads, tiles: None, cancel: Some(interrupted), on_tile: Some(&on_tile) };
+        let (film, aovs, statistics) = turboray::render::render_backend_with_aovs(scene, accelerator, &options)?;
+        (film, Some(aovs), statistics)
+    } else {
+        let (film, statistics) = render_backend(scene, accelerator, threads, &progress, interrupted)?;
+        (film, None, statistics)
+    };
     if let Some(bar) = bar {
         bar.finish_and_clear();
     }
