@@ -34,7 +34,7 @@ fn setup() -> (tempfile::TempDir, PathBuf) {
 fn rows(csv: &Path) -> Vec<Vec<String>> {
     let text = std::fs::read_to_string(csv).unwrap();
     let mut lines = text.lines();
-    assert_eq!(lines.next().unwrap(), "setting,value,seconds,rays,rmse,relative_mse,samples_per_pixel");
+    assert_eq!(lines.next().unwrap(), "setting,value,seconds,rays,rmse,relative_mse,samples_per_pixel,denoise_seconds");
     lines.map(|l| l.split(',').map(str::to_owned).collect()).collect()
 }
 
@@ -98,22 +98,72 @@ fn one_row_per_value_error_falls_with_samples_and_the_reference_is_reused() {
 }
 
 #[test]
-fn the_outputs_default_to_the_scene_directory_and_a_second_series_shares_the_reference() {
+fn the_outputs_default_to_the_current_directory_and_a_second_series_shares_the_reference() {
     let (dir, scene) = setup();
+    let work = dir.path().join("work");
+    std::fs::create_dir(&work).unwrap();
     let run = turboray()
+        .current_dir(&work)
         .arg("tradeoff")
         .arg(&scene)
         .args(["--vary", "noise-target", "--values", "0.2,0.05", "--compare-with", "samples=4,16", "--accel", "list", "-q"])
         .output()
         .unwrap();
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
-    let table = rows(&dir.path().join("tiny.tradeoff.csv"));
+    assert!(!dir.path().join("tiny.tradeoff.csv").exists(), "not beside the scene");
+    let table = rows(&work.join("tiny.tradeoff.csv"));
     let series: Vec<(&str, &str)> = table.iter().map(|r| (r[0].as_str(), r[1].as_str())).collect();
     assert_eq!(series, [("noise-target", "0.2"), ("noise-target", "0.05"), ("samples", "4"), ("samples", "16")]);
     let spp: Vec<f64> = table.iter().map(|r| r[6].parse().unwrap()).collect();
     assert_eq!(&spp[2..], [4.0, 16.0], "uniform antialiasing bundles of 4 and 16 rays");
     assert!(spp[0] >= 16.0 && spp[1] > spp[0], "a lower target takes more samples: {spp:?}");
-    assert!(dir.path().join("tiny.tradeoff.png").exists() && dir.path().join("tiny.tradeoff.md").exists());
+    assert!(work.join("tiny.tradeoff.png").exists() && work.join("tiny.tradeoff.md").exists());
+    assert!(std::fs::read_dir(&work).unwrap().any(|e| e.unwrap().file_name().to_string_lossy().contains("tradeoff-reference-")));
+}
+
+#[test]
+fn dash_o_chooses_the_prefix_of_the_outputs() {
+    let (dir, scene) = setup();
+    let prefix = dir.path().join("results").join("shadows");
+    let run = turboray()
+        .arg("tradeoff")
+        .arg(&scene)
+        .args(["--vary", "shadow-samples", "--values", "1,4", "--accel", "list", "-q", "-o"])
+        .arg(&prefix)
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    for extension in ["csv", "md", "png"] {
+        assert!(dir.path().join("results").join(format!("shadows.{extension}")).is_file(), "{extension}");
+    }
+    assert_eq!(rows(&dir.path().join("results").join("shadows.csv")).len(), 2);
+}
+
+#[cfg(feature = "denoise")]
+#[test]
+fn compare_with_denoise_adds_the_denoised_series_with_the_denoisers_time() {
+    let (dir, scene) = setup();
+    let run = turboray()
+        .current_dir(dir.path())
+        .arg("tradeoff")
+        .arg(&scene)
+        .args(["--vary", "shadow-samples", "--values", "1,4", "--compare-with", "denoise", "--accel", "list", "-q"])
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let table = rows(&dir.path().join("tiny.tradeoff.csv"));
+    let series: Vec<(&str, &str)> = table.iter().map(|r| (r[0].as_str(), r[1].as_str())).collect();
+    assert_eq!(
+        series,
+        [("shadow-samples", "1"), ("shadow-samples", "4"), ("shadow-samples+denoise", "1"), ("shadow-samples+denoise", "4")]
+    );
+    for (noisy, denoised) in table[..2].iter().zip(&table[2..]) {
+        assert_eq!(noisy[7], "", "the noisy render has no denoiser time");
+        let denoise_seconds: f64 = denoised[7].parse().unwrap();
+        let seconds: f64 = denoised[2].parse().unwrap();
+        assert!(denoise_seconds > 0.0 && seconds > denoise_seconds, "{denoised:?}");
+        assert_eq!(noisy[3], denoised[3], "the same rays");
+    }
 }
 
 #[test]

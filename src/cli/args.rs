@@ -105,7 +105,7 @@ pub enum Command {
     Bench(BenchArgs),
     /// Render the scene at each value of one sampling setting and measure time and error
     /// against a converged reference: writes NAME.tradeoff.csv, .md and .png (RMSE against
-    /// seconds, log-log).
+    /// seconds, log-log) in the current directory, or PREFIX.csv, .md and .png with -o PREFIX.
     ///
     /// Settings: samples (5D samples or the nested antialiasing bundle), shadow-samples,
     /// shadow-probes, reflection-samples, translucency-samples, lens-samples, time-samples,
@@ -171,13 +171,20 @@ pub struct TradeoffArgs {
     /// Its values, comma-separated.
     #[arg(long, value_name = "A,B,...", value_delimiter = ',', required = true)]
     pub values: Vec<String>,
-    /// A second series on the same plot and against the same reference, e.g. samples=16,32,64.
-    #[arg(long, value_name = "SETTING=A,B,...")]
+    /// A second series on the same plot and against the same reference, e.g. samples=16,32,64;
+    /// or `denoise`: every value of --vary again, denoised with Open Image Denoise (its time
+    /// added to the render's).
+    #[arg(long, value_name = "SETTING=A,B,...|denoise")]
     pub compare_with: Option<String>,
     /// K of the reference: the raised setting's value (default: 16 × the largest value; see README).
     #[arg(long, value_name = "K")]
     pub reference_samples: Option<u32>,
-    /// Directory for the outputs and the cached reference (default: the scene's directory).
+    /// The outputs' path without extension: PREFIX.csv, PREFIX.md, PREFIX.png; the cached
+    /// reference goes into PREFIX's directory (default: NAME.tradeoff in the current directory).
+    #[arg(short = 'o', long = "output", value_name = "PREFIX", conflicts_with = "out")]
+    pub output: Option<PathBuf>,
+    /// Directory for the outputs (NAME.tradeoff.*) and the cached reference, instead of the
+    /// current directory.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     // The help names every backend of `AcceleratorKind::ALL`.

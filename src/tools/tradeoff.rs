@@ -13,7 +13,7 @@ use crate::accel::backend::Backend;
 use crate::accel::kdtree::KdTreeOptions;
 use crate::accel::AcceleratorKind;
 use crate::film::{encode_png_rgb8, write_atomically};
-use crate::render::render_backend;
+use crate::render::{render_backend, render_backend_with_aovs, RenderOptions};
 use crate::scene::{AdaptiveSampling, Scene, MAX_BUNDLE_SAMPLES, MAX_PRIMARY_SAMPLES_PER_PIXEL};
 use crate::tools::plot::{log_log_plot, PlotPoint, PlotSeries};
 use crate::tools::reference_cache;
@@ -317,6 +317,10 @@ pub struct TradeoffOptions {
     pub scene_identity: Vec<u8>,
     /// The scene's file stem, for file names.
     pub stem: String,
+    /// Also render every value of the first series denoised (`--compare-with denoise`): the
+    /// same render with the AOVs, then Open Image Denoise ([`crate::denoise`]); its time is
+    /// the render's plus the denoiser's.
+    pub denoise: bool,
 }
 
 /// One render of the experiment.
@@ -330,6 +334,20 @@ pub struct TradeoffRow {
     pub samples_per_pixel: f64,
     pub rmse: f64,
     pub relative_mse: f64,
+    /// For the denoised series: the denoiser's own time, included in `seconds`.
+    pub denoise_seconds: Option<f64>,
+}
+
+impl TradeoffRow {
+    /// The series the row belongs to: the setting's name, `+denoise` for the denoised series.
+    #[must_use]
+    pub fn series_name(&self) -> String {
+        if self.denoise_seconds.is_some() {
+            format!("{}+denoise", self.setting.name())
+        } else {
+            self.setting.name().to_owned()
+        }
+    }
 }
 
 /// The reference image and how it was obtained.
@@ -434,31 +452,55 @@ pub fn run(scene: &Scene, series: &[Series], options: &TradeoffOptions, log: &dy
     }
     let reused = seconds.is_none();
     let mut rows = Vec::new();
-    for (setting, value, value_text, variant) in &scenes {
-        let (film, statistics) = render(variant)?;
-        let error = film.error_against(&reference).expect("same size");
-        let row = TradeoffRow {
-            setting: *setting,
-            value: *value,
-            value_text: value_text.clone(),
-            seconds: statistics.seconds,
-            rays: statistics.rays.total(),
-            samples_per_pixel: statistics.samples_per_pixel(width, height),
-            rmse: error.rmse,
-            relative_mse: error.relative_mse,
+    let row_of =
+        |setting: Setting, value: f64, value_text: &str, film: &crate::film::Film, statistics: &crate::render::RenderStatistics| {
+            let error = film.error_against(&reference).expect("same size");
+            TradeoffRow {
+                setting,
+                value,
+                value_text: value_text.to_owned(),
+                seconds: statistics.seconds,
+                rays: statistics.rays.total(),
+                samples_per_pixel: statistics.samples_per_pixel(width, height),
+                rmse: error.rmse,
+                relative_mse: error.relative_mse,
+                denoise_seconds: None,
+            }
         };
+    let log_row = |row: &TradeoffRow| {
+        let denoiser = row.denoise_seconds.map_or_else(String::new, |s| format!(" ({s:.3} s of it denoising)"));
         log(&format!(
-            "{}={}: {:.3} s, {} rays, {:.1} samples/pixel, RMSE {:.6}, relative MSE {:.3e}",
-            setting.name(),
-            value_text,
+            "{}={}: {:.3} s{denoiser}, {} rays, {:.1} samples/pixel, RMSE {:.6}, relative MSE {:.3e}",
+            row.series_name(),
+            row.value_text,
             row.seconds,
             row.rays,
             row.samples_per_pixel,
             row.rmse,
             row.relative_mse
         ));
+    };
+    let mut denoised_rows = Vec::new();
+    for (index, (setting, value, value_text, variant)) in scenes.iter().enumerate() {
+        let (film, statistics) = render(variant)?;
+        let row = row_of(*setting, *value, value_text, &film, &statistics);
+        log_row(&row);
         rows.push(row);
+        if options.denoise && index < series[0].values.len() {
+            let render_options = RenderOptions { threads: options.threads, ..RenderOptions::default() };
+            let (film, aovs, statistics) = render_backend_with_aovs(variant, &backend, &render_options).map_err(|e| e.to_string())?;
+            let started = std::time::Instant::now();
+            let clean = crate::denoise::auxiliary_images_are_clean(variant);
+            let denoised = crate::denoise::denoise(&film, &aovs, clean).map_err(|e| e.to_string())?;
+            let denoise_seconds = started.elapsed().as_secs_f64();
+            let mut row = row_of(*setting, *value, value_text, &denoised, &statistics);
+            row.seconds += denoise_seconds;
+            row.denoise_seconds = Some(denoise_seconds);
+            log_row(&row);
+            denoised_rows.push(row);
+        }
     }
+    rows.extend(denoised_rows);
     Ok(TradeoffResult {
         width,
         height,
@@ -472,21 +514,24 @@ pub fn run(scene: &Scene, series: &[Series], options: &TradeoffOptions, log: &dy
 
 impl TradeoffResult {
     /// The CSV: a header, then one line per render:
-    /// `setting,value,seconds,rays,rmse,relative_mse,samples_per_pixel`.
+    /// `setting,value,seconds,rays,rmse,relative_mse,samples_per_pixel,denoise_seconds`
+    /// (`setting` is [`TradeoffRow::series_name`]; `denoise_seconds` is empty for renders that
+    /// were not denoised).
     #[must_use]
     pub fn csv(&self) -> String {
-        let mut out = String::from("setting,value,seconds,rays,rmse,relative_mse,samples_per_pixel\n");
+        let mut out = String::from("setting,value,seconds,rays,rmse,relative_mse,samples_per_pixel,denoise_seconds\n");
         for r in &self.rows {
             let _ = writeln!(
                 out,
-                "{},{},{:.6},{},{:.8},{:.8e},{:.3}",
-                r.setting.name(),
+                "{},{},{:.6},{},{:.8},{:.8e},{:.3},{}",
+                r.series_name(),
                 r.value_text,
                 r.seconds,
                 r.rays,
                 r.rmse,
                 r.relative_mse,
-                r.samples_per_pixel
+                r.samples_per_pixel,
+                r.denoise_seconds.map_or_else(String::new, |s| format!("{s:.6}"))
             );
         }
         out
@@ -514,7 +559,7 @@ impl TradeoffResult {
             let _ = writeln!(
                 out,
                 "| {} | {} | {:.3} | {} | {:.1} | {:.6} | {:.3e} |",
-                r.setting.name(),
+                r.series_name(),
                 r.value_text,
                 r.seconds,
                 r.rays,
@@ -529,29 +574,36 @@ impl TradeoffResult {
     /// The plot: RMSE against seconds on log-log axes, one series per setting, each point
     /// labelled by its value ([`crate::tools::plot::PLOT_WIDTH`] ×
     /// [`crate::tools::plot::PLOT_HEIGHT`] RGB).
-    #[must_use]
-    pub fn plot(&self, scene_name: &str) -> Vec<u8> {
+    ///
+    /// # Errors
+    /// When the plot cannot be drawn.
+    pub fn plot(&self, scene_name: &str) -> Result<Vec<u8>, String> {
         let mut series: Vec<PlotSeries> = Vec::new();
         for r in &self.rows {
             let point = PlotPoint { x: r.seconds, y: r.rmse, label: r.value_text.clone() };
-            match series.iter_mut().find(|s| s.name == r.setting.name()) {
+            let name = r.series_name();
+            match series.iter_mut().find(|s| s.name == name) {
                 Some(s) => s.points.push(point),
-                None => series.push(PlotSeries { name: r.setting.name().to_owned(), points: vec![point] }),
+                None => series.push(PlotSeries { name, points: vec![point] }),
             }
         }
         log_log_plot(&format!("{scene_name}: RMSE against time"), "seconds", "RMSE", &series)
     }
 
-    /// Writes `STEM.tradeoff.csv`, `.md` and `.png` into `directory` (each atomically) and
-    /// returns their paths.
+    /// Writes `PREFIX.csv`, `PREFIX.md` and `PREFIX.png` (each atomically; `stem` names the
+    /// scene in the markdown and the plot) and returns their paths.
     ///
     /// # Errors
     /// A message when a file cannot be written.
-    pub fn write(&self, directory: &Path, stem: &str) -> Result<[PathBuf; 3], String> {
-        let paths = ["csv", "md", "png"].map(|e| directory.join(format!("{stem}.tradeoff.{e}")));
+    pub fn write(&self, prefix: &Path, stem: &str) -> Result<[PathBuf; 3], String> {
+        let paths = ["csv", "md", "png"].map(|e| {
+            let mut name = prefix.as_os_str().to_owned();
+            name.push(format!(".{e}"));
+            PathBuf::from(name)
+        });
         write_atomically(&paths[0], self.csv().as_bytes()).map_err(|e| e.to_string())?;
         write_atomically(&paths[1], self.markdown(stem).as_bytes()).map_err(|e| e.to_string())?;
-        let png = encode_png_rgb8(&self.plot(stem), crate::tools::plot::PLOT_WIDTH, crate::tools::plot::PLOT_HEIGHT)
+        let png = encode_png_rgb8(&self.plot(stem)?, crate::tools::plot::PLOT_WIDTH, crate::tools::plot::PLOT_HEIGHT)
             .map_err(|e| format!("cannot encode the plot: {e}"))?;
         write_atomically(&paths[2], &png).map_err(|e| e.to_string())?;
         Ok(paths)
