@@ -67,8 +67,26 @@ pub fn denoise(film: &Film, aovs: &AovImages, clean_aux: bool) -> Result<Film, D
 fn run_oidn(width: usize, height: usize, color: &[f32], albedo: &[f32], normal: &[f32], clean_aux: bool) -> Result<Vec<f32>, DenoiseError> {
     let failed = |e: oidn::Error| DenoiseError::Oidn(e.to_string());
     let device = oidn::Device::cpu().map_err(failed)?;
+    // Noisy auxiliary images are denoised first, each on its own as an LDR image (normals mapped
+    // to [0, 1] and back), then given to the colour's filter as clean: OIDN's own advice for
+    // noisy auxiliary images is to prefilter them (the crate has no call for its auxiliary-only
+    // prefilter mode, so the LDR colour filter does it). Otherwise a noisy albedo, such as the
+    // streak of a motion-blurred ball, makes its noise look like texture and keeps it.
+    let prefilter = |image: &[f32]| -> Result<Vec<f32>, oidn::Error> {
+        let mut filter = oidn::RayTracing::try_new(&device)?;
+        filter.srgb(false).hdr(false).image_dimensions(width, height);
+        let mut output = vec![0.0f32; image.len()];
+        filter.filter(image, &mut output)?;
+        Ok(output)
+    };
+    let (albedo, normal) = if clean_aux {
+        (albedo.to_vec(), normal.to_vec())
+    } else {
+        let normal01: Vec<f32> = normal.iter().map(|n| 0.5 * (n + 1.0)).collect();
+        (prefilter(albedo).map_err(failed)?, prefilter(&normal01).map_err(failed)?.iter().map(|n| 2.0 * n - 1.0).collect())
+    };
     let mut filter = oidn::RayTracing::try_new(&device).map_err(failed)?;
-    filter.srgb(false).hdr(true).image_dimensions(width, height).albedo_normal(albedo, normal).clean_aux(clean_aux);
+    filter.srgb(false).hdr(true).image_dimensions(width, height).albedo_normal(&albedo, &normal).clean_aux(true);
     let mut output = vec![0.0f32; color.len()];
     filter.filter(color, &mut output).map_err(failed)?;
     device.get_error().map_err(failed)?;

@@ -181,12 +181,15 @@ impl Film {
     }
 }
 
+/// Image channels by name, each one value per pixel row by row.
+pub type NamedChannels = Vec<(String, Vec<f32>)>;
+
 /// Every channel of the first layer of an OpenEXR file, by name (sorted), each as `f32` values
 /// row by row; with the image's width and height. For tests and tools that read AOV layers.
 ///
 /// # Errors
 /// When the file cannot be read.
-pub fn read_exr_channels(path: &Path) -> Result<(u32, u32, Vec<(String, Vec<f32>)>), String> {
+pub fn read_exr_channels(path: &Path) -> Result<(u32, u32, NamedChannels), String> {
     use exr::prelude::*;
     let image = read()
         .no_deep_data()

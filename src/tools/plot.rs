@@ -157,7 +157,18 @@ fn draw(rgb: &mut [u8], title: &str, x_label: &str, y_label: &str, series: &[Plo
         .x_label_area_size(56)
         .y_label_area_size(84)
         .build_cartesian_2d(x_range.clone().log_scale(), y_range.clone().log_scale())?;
-    chart.configure_mesh().disable_mesh().x_labels(0).y_labels(0).x_desc(x_label).y_desc(y_label).axis_desc_style(text(17.0)).draw()?;
+    // plotters' own log-axis labels are not drawn (they may crowd): ours follow.
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_labels(0)
+        .y_labels(0)
+        .x_label_formatter(&|_| String::new())
+        .y_label_formatter(&|_| String::new())
+        .x_desc(x_label)
+        .y_desc(y_label)
+        .axis_desc_style(text(17.0))
+        .draw()?;
     let tick_style = text(15.0);
     // Grid lines and labels of our own ticks (plotters' log ticks may crowd a short range).
     let x_ticks = x_axis.ticks();

@@ -568,6 +568,33 @@ impl TradeoffResult {
                 r.relative_mse
             );
         }
+        let denoised: Vec<&TradeoffRow> = self.rows.iter().filter(|r| r.denoise_seconds.is_some()).collect();
+        if !denoised.is_empty() {
+            let noisy: Vec<(f64, f64)> = self
+                .rows
+                .iter()
+                .filter(|r| r.denoise_seconds.is_none() && r.setting == denoised[0].setting)
+                .map(|r| (r.seconds, r.rmse))
+                .collect();
+            out.push_str(
+                "\nDenoised against noisy at equal time (the noisy RMSE interpolated on log-log axes at the denoised render's \
+                 seconds, denoiser included; — outside the noisy series' times):\n\n\
+                 | value | seconds | of which denoising | denoised RMSE | noisy RMSE at equal time | noisy ÷ denoised |\n|---|---|---|---|---|---|\n",
+            );
+            for r in denoised {
+                let at_equal_time = equal_time_rmse(&noisy, r.seconds);
+                let _ = writeln!(
+                    out,
+                    "| {} | {:.3} | {:.3} | {:.6} | {} | {} |",
+                    r.value_text,
+                    r.seconds,
+                    r.denoise_seconds.unwrap_or(0.0),
+                    r.rmse,
+                    at_equal_time.map_or_else(|| "—".to_owned(), |e| format!("{e:.6}")),
+                    at_equal_time.map_or_else(|| "—".to_owned(), |e| format!("{:.2}", e / r.rmse))
+                );
+            }
+        }
         out
     }
 
@@ -610,9 +637,38 @@ impl TradeoffResult {
     }
 }
 
+/// The RMSE of the series `points` (seconds, RMSE) at `seconds`: linear on log-log axes
+/// between the two points of nearest times around it (the points are sorted by time first);
+/// `None` outside their times or for non-positive values.
+#[must_use]
+pub fn equal_time_rmse(points: &[(f64, f64)], seconds: f64) -> Option<f64> {
+    let mut sorted: Vec<(f64, f64)> = points.iter().copied().filter(|&(t, e)| t > 0.0 && e > 0.0).collect();
+    sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
+    if seconds <= 0.0 {
+        return None;
+    }
+    sorted.windows(2).find(|w| w[0].0 <= seconds && seconds <= w[1].0).map(|w| {
+        let ((t0, e0), (t1, e1)) = (w[0], w[1]);
+        if t1 == t0 {
+            return e0.min(e1);
+        }
+        let f = (seconds.ln() - t0.ln()) / (t1.ln() - t0.ln());
+        (e0.ln() + f * (e1.ln() - e0.ln())).exp()
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn equal_time_rmse_interpolates_on_log_log_axes() {
+        let points = [(4.0, 0.01), (1.0, 0.04)];
+        assert!((equal_time_rmse(&points, 2.0).unwrap() - 0.02).abs() < 1e-12);
+        assert_eq!(equal_time_rmse(&points, 1.0), Some(0.04));
+        assert_eq!(equal_time_rmse(&points, 0.5), None);
+        assert_eq!(equal_time_rmse(&points, 5.0), None);
+    }
 
     #[test]
     fn names_round_trip_and_unknown_names_list_the_choices() {
