@@ -41,8 +41,9 @@ pub enum DenoiseError {
     Oidn(String),
 }
 
-/// The denoised image of `film` (linear HDR RGB), guided by the albedo and normal of `aovs`,
-/// which OIDN takes as noise-free when `clean_aux` (see [`auxiliary_images_are_clean`]).
+/// The denoised image of `film` (linear HDR RGB), guided by the albedo and normal of `aovs`:
+/// as they are when `clean_aux` (see [`auxiliary_images_are_clean`]), otherwise each denoised
+/// first; OIDN takes them as noise-free (`cleanAux`) either way.
 /// Non-finite input values are passed to OIDN as 0, albedos clamped to [0, 1].
 ///
 /// # Errors

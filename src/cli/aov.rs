@@ -60,7 +60,7 @@ impl ExtraOutputs {
                         film.width,
                         film.height,
                         started.elapsed().as_secs_f64(),
-                        if clean { "as clean auxiliary images" } else { "as noisy auxiliary images: depth of field or motion blur" }
+                        if clean { "as clean auxiliary images" } else { "denoised first: depth of field or motion blur makes them noisy" }
                     );
                 }
                 denoised
