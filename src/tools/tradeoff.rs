@@ -665,7 +665,7 @@ mod tests {
     fn equal_time_rmse_interpolates_on_log_log_axes() {
         let points = [(4.0, 0.01), (1.0, 0.04)];
         assert!((equal_time_rmse(&points, 2.0).unwrap() - 0.02).abs() < 1e-12);
-        assert_eq!(equal_time_rmse(&points, 1.0), Some(0.04));
+        assert!((equal_time_rmse(&points, 1.0).unwrap() - 0.04).abs() < 1e-12, "an end point");
         assert_eq!(equal_time_rmse(&points, 0.5), None);
         assert_eq!(equal_time_rmse(&points, 5.0), None);
     }
