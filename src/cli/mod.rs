@@ -3,6 +3,7 @@
 //! [`tradeoff`], [`speed_chapter`], [`merge`], [`farm`]), and what they share: the user's
 //! failure and the choice of backends. The library knows nothing of this module.
 
+pub mod aov;
 pub mod args;
 pub mod bench;
 pub mod compare;

@@ -35,6 +35,7 @@ pub fn run(args: &RenderArgs, interrupted: &AtomicBool) -> Result<(), Failure> {
     if ImageFormat::from_path(&output).is_none() {
         return Err(Failure(format!("{}: unknown image format (expected a .png or .exr file name)", output.display())));
     }
+    let extra = super::aov::ExtraOutputs::from_args(&args.aov_denoise)?;
     let started = Instant::now();
     let overrides = args.set.iter().map(|a| Override::parse(a)).collect::<Result<Vec<_>, _>>().map_err(Failure)?;
     let mut scene = Scene::load_with(scene_path, &overrides)?;
@@ -76,13 +77,28 @@ pub fn run(args: &RenderArgs, interrupted: &AtomicBool) -> Result<(), Failure> {
     for frame in plan.frames() {
         plan.set_frame(&mut scene.settings, frame);
         let job = plan.job(frame, scene_path, &scene, kind)?;
+        if extra.gathers_aovs() && (job.writes_part || job.resumed_tiles() > 0) {
+            return Err(Failure(
+                "--aov and --denoise need the whole image in one render: they cannot be combined with --part, --crop or --continue".into(),
+            ));
+        }
         let started = Instant::now();
-        let (film, statistics) = render_with(&scene, &backend, threads, args, interrupted, &job.tiles)?;
+        let (film, aovs, statistics) = render_with(&scene, &backend, threads, args, interrupted, &job.tiles, extra.gathers_aovs())?;
         let render_seconds = started.elapsed().as_secs_f64();
         let complete = statistics.is_complete();
-        let error = if complete && !job.writes_part { reference.as_ref().and_then(|r| film.error_against(r)) } else { None };
         let started = Instant::now();
-        if !job.finish(film, &statistics)? {
+        // The error is of what was written: with --denoise, the denoised image.
+        let (complete, error) = match aovs {
+            Some(aovs) if complete => {
+                let written = extra.write(&scene, film, Some(&aovs), &job.output, args.quiet || args.json)?;
+                (true, reference.as_ref().and_then(|r| written.error_against(r)))
+            }
+            _ => {
+                let error = if complete && !job.writes_part { reference.as_ref().and_then(|r| film.error_against(r)) } else { None };
+                (job.finish(film, &statistics)?, error)
+            }
+        };
+        if !complete {
             let done = job.resumed_tiles() + statistics.tiles_done;
             eprintln!(
                 "interrupted: {done} of {} tiles ({:.0} %) rendered, {} of them in {:.2} s; the finished tiles are in {} (turboray … --continue renders the rest)",
@@ -113,7 +129,8 @@ fn render_with(
     args: &RenderArgs,
     interrupted: &AtomicBool,
     tiles: &[usize],
-) -> Result<(turboray::film::Film, RenderStatistics), Failure> {
+    gather_aovs: bool,
+) -> Result<(turboray::film::Film, Option<turboray::aov::AovImages>, RenderStatistics), Failure> {
     let show_progress = !args.quiet && std::io::stderr().is_terminal();
     let bar = if show_progress {
         let bar = indicatif::ProgressBar::new(1);
@@ -148,7 +165,13 @@ fn render_with(
     }
     let on_tile = |update: &TileUpdate<'_>| progress(update.done, update.total);
     let options = RenderOptions { threads, tiles: Some(tiles), cancel: Some(interrupted), on_tile: Some(&on_tile) };
-    let result = render_backend_with(scene, accelerator, &options)?;
+    let result = if gather_aovs {
+        let (film, aovs, statistics) = turboray::render::render_backend_with_aovs(scene, accelerator, &options)?;
+        (film, Some(aovs), statistics)
+    } else {
+        let (film, statistics) = render_backend_with(scene, accelerator, &options)?;
+        (film, None, statistics)
+    };
     if let Some(bar) = bar {
         bar.finish_and_clear();
     }
