@@ -468,8 +468,8 @@ fn groups(options: &SpeedChapterOptions) -> Vec<Group> {
     let k = options.reference_factor.max(1);
     // The two expensive rows' references: a quarter of the factor.
     let k4 = (k / 4).max(1);
-    let (shadows, glossy, glass, dof, motion, bunny) =
-        ("speed/shadows.ray", "speed/glossy.ray", "speed/glass.ray", "speed/dof.ray", "speed/motion.ray", "bunny.ray");
+    let (shadows, glossy, glass, motion, bunny) =
+        ("speed/shadows.ray", "speed/glossy.ray", "speed/glass.ray", "speed/motion.ray", "bunny.ray");
     let soft_shadows_reference =
         || Setup::new(format!("2 lights × {} rays", 48 * k), shadows, threads, move |s| set_light_samples(s, 48 * k));
     let probes = |p: u32| move |s: &mut Scene| s.settings.shadow_probes = p as f32 / 48.0;
@@ -539,53 +539,32 @@ fn groups(options: &SpeedChapterOptions) -> Vec<Group> {
             rows: vec![RowPlan::slower("clear → 32 translucent rays (dispersion 0.3)", "clear", "32 translucent rays", "≈ 32× slower")],
         },
         // Antialiasing + depth of field: nested (16 × 32 = 512 primary rays) against 5D at the
-        // same RMSE, at half the width.
-        Group {
-            reference: Reference::Converged(
-                Setup::new(format!("5D {} rays", 512 * k4), dof, threads, move |s| set_5d(s, 512 * k4)).shrunk(2),
-            ),
-            setups: vec![Setup::new("nested 4×4 × 32", dof, threads, |_| {}).shrunk(2)],
-            equal_rmse_5d: Some(("nested 4×4 × 32", 2048)),
-            rows: vec![RowPlan::faster(
-                "AA 4×4 + DOF 32 nested (512 rays) → 5D {samples} rays at equal RMSE (+ soft 9; half width)",
-                "nested 4×4 × 32",
-                "5D {samples}",
-                "3.75× faster (5D 128 rays)",
-            )
-            .with_target(Some(Target { speedup: 3.0, max_rmse_increase: None }))],
-        },
-        // The same with the thesis' 5D sampler (strata paired by permutations).
-        Group {
-            reference: Reference::Converged(
-                Setup::new(format!("5D {} rays", 512 * k4), dof, threads, move |s| set_5d(s, 512 * k4)).shrunk(2),
-            ),
-            setups: vec![Setup::new("nested 4×4 × 32", dof, threads, |_| {}).shrunk(2).sampled(Sampler5d::Permuted)],
-            equal_rmse_5d: Some(("nested 4×4 × 32", 2048)),
-            rows: vec![RowPlan::faster(
-                "AA 4×4 + DOF 32 nested (512 rays) → 5D permuted {samples} rays at equal RMSE (+ soft 9; half width)",
-                "nested 4×4 × 32",
-                "5D {samples}",
-                "",
-            )],
-        },
+        // same RMSE, at half the width; with the default sampler, then the thesis' (strata
+        // paired by permutations).
+        dof_5d_group(
+            Sampler5d::Sobol,
+            "AA 4×4 + DOF 32 nested (512 rays) → 5D {samples} rays at equal RMSE (+ soft 9; half width)",
+            "3.75× faster (5D 128 rays)",
+            Some(Target { speedup: 3.0, max_rmse_increase: None }),
+            threads,
+            k4,
+        ),
+        dof_5d_group(
+            Sampler5d::Permuted,
+            "AA 4×4 + DOF 32 nested (512 rays) → 5D permuted {samples} rays at equal RMSE (+ soft 9; half width)",
+            "",
+            None,
+            threads,
+            k4,
+        ),
         // Motion blur: the mask, with point lights and with soft shadows (6 rays).
-        Group {
-            reference: Reference::Converged(Setup::new(format!("{} time rays, point lights", 64 * k), motion, threads, move |s| {
-                make_lights_points(s);
-                motion_mask_off(s);
-                set_time_samples(s, 64 * k);
-            })),
-            setups: vec![
-                Setup::new("64 time rays", motion, threads, |s| {
-                    make_lights_points(s);
-                    motion_mask_off(s);
-                }),
-                Setup::new("64 time rays, mask", motion, threads, make_lights_points),
-            ],
-            equal_rmse_5d: None,
-            rows: vec![RowPlan::faster("motion blur 64 → with mask (point lights)", "64 time rays", "64 time rays, mask", "")
-                .with_target(Some(Target { speedup: 2.0, max_rmse_increase: Some(0.10) }))],
-        },
+        point_light_mask_group(
+            motion,
+            "motion blur 64 → with mask (point lights)",
+            Target { speedup: 2.0, max_rmse_increase: Some(0.10) },
+            threads,
+            k,
+        ),
         Group {
             reference: Reference::Converged(Setup::new(format!("{} time rays", 64 * k4), motion, threads, move |s| {
                 motion_mask_off(s);
@@ -606,23 +585,11 @@ fn groups(options: &SpeedChapterOptions) -> Vec<Group> {
     ];
     // The mask on movers of other kinds (point lights: the mask's own error, without the
     // soft shadows' noise it also trades).
-    chapter.extend(MOVERS.iter().map(|&(file, row)| Group {
-        reference: Reference::Converged(Setup::new(format!("{} time rays, point lights", 64 * k), file, threads, move |s| {
-            make_lights_points(s);
-            motion_mask_off(s);
-            set_time_samples(s, 64 * k);
-        })),
-        setups: vec![
-            Setup::new("64 time rays", file, threads, |s| {
-                make_lights_points(s);
-                motion_mask_off(s);
-            }),
-            Setup::new("64 time rays, mask", file, threads, make_lights_points),
-        ],
-        equal_rmse_5d: None,
-        rows: vec![RowPlan::faster(row, "64 time rays", "64 time rays, mask", "")
-            .with_target(Some(Target { speedup: 1.0, max_rmse_increase: Some(0.10) }))],
-    }));
+    chapter.extend(
+        MOVERS
+            .iter()
+            .map(|&(file, row)| point_light_mask_group(file, row, Target { speedup: 1.0, max_rmse_increase: Some(0.10) }, threads, k)),
+    );
     chapter.extend(vec![
         // Accelerators: the bunny, one ray per pixel; the RMSE is against the list's image. The
         // list, about a thousand times slower, renders a quarter of the width (beside the
@@ -670,6 +637,39 @@ fn groups(options: &SpeedChapterOptions) -> Vec<Group> {
         },
     ]);
     chapter
+}
+
+/// Nested AA 4×4 × DOF 32 on `speed/dof.ray` at half width against 5D by `sampler` at the same
+/// RMSE (found by the equal-RMSE search), with the converged 5D reference of `512 · k4` rays.
+fn dof_5d_group(sampler: Sampler5d, row: &'static str, thesis: &'static str, target: Option<Target>, threads: usize, k4: u32) -> Group {
+    let dof = "speed/dof.ray";
+    Group {
+        reference: Reference::Converged(Setup::new(format!("5D {} rays", 512 * k4), dof, threads, move |s| set_5d(s, 512 * k4)).shrunk(2)),
+        setups: vec![Setup::new("nested 4×4 × 32", dof, threads, |_| {}).shrunk(2).sampled(sampler)],
+        equal_rmse_5d: Some(("nested 4×4 × 32", 2048)),
+        rows: vec![RowPlan::faster(row, "nested 4×4 × 32", "5D {samples}", thesis).with_target(target)],
+    }
+}
+
+/// 64 time rays on `file` with the lights made points, without and with the motion mask,
+/// against `64 · k` time rays.
+fn point_light_mask_group(file: &'static str, row: &'static str, target: Target, threads: usize, k: u32) -> Group {
+    Group {
+        reference: Reference::Converged(Setup::new(format!("{} time rays, point lights", 64 * k), file, threads, move |s| {
+            make_lights_points(s);
+            motion_mask_off(s);
+            set_time_samples(s, 64 * k);
+        })),
+        setups: vec![
+            Setup::new("64 time rays", file, threads, |s| {
+                make_lights_points(s);
+                motion_mask_off(s);
+            }),
+            Setup::new("64 time rays, mask", file, threads, make_lights_points),
+        ],
+        equal_rmse_5d: None,
+        rows: vec![RowPlan::faster(row, "64 time rays", "64 time rays, mask", "").with_target(Some(target))],
+    }
 }
 
 /// Scenes whose movers the motion mask must follow, and their rows.
