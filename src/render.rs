@@ -24,7 +24,7 @@ use crate::sampling::{SampleKey, Sampler5d};
 use crate::scene::Scene;
 
 mod motion_mask;
-pub use motion_mask::{motion_mask, MAX_SWEEP_PIECES};
+pub use motion_mask::{motion_mask, motion_mask_of, MAX_SWEEP_PIECES};
 
 /// Edge of a render tile, pixels.
 pub const TILE_SIZE: u32 = 32;
@@ -573,7 +573,17 @@ fn render_tiles<A: Accelerator>(
     };
     let mut mask_counts = RayCounts::default();
     let mask = if scene.settings.motion_mask && !scene.settings.raytrace5d && !selected.is_empty() {
-        Some(pool.install(|| motion_mask(scene, accelerator, &mut mask_counts)))
+        // Only the selected tiles' pixels (a part of a split render probes its own).
+        let needed = (selected.len() < all.len()).then(|| {
+            let mut needed = vec![false; width as usize * height as usize];
+            for tile in selected.iter().map(|&i| all[i]) {
+                for y in tile.y0..tile.y1 {
+                    needed[(y * width + tile.x0) as usize..(y * width + tile.x1) as usize].fill(true);
+                }
+            }
+            needed
+        });
+        Some(pool.install(|| motion_mask_of(scene, accelerator, needed.as_deref(), &mut mask_counts)))
     } else {
         None
     };

@@ -86,3 +86,29 @@ fn both_5d_samplers_give_the_same_image_on_one_and_two_threads_and_differ_from_e
     }
     assert_ne!(images[0], images[1], "the samplers place their samples differently");
 }
+
+#[test]
+fn a_subset_of_tiles_with_the_motion_mask_renders_those_tiles_bit_for_bit() {
+    use turboray::accel::list::ListAccelerator;
+    use turboray::render::{render_with, tiles, RenderOptions};
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/motion_blur.ray");
+    let text = std::fs::read_to_string(&path).unwrap().replace(r#"ramp="0.1"/>"#, r#"ramp="0.1" mask="1"/>"#);
+    let mut scene = Scene::from_text(&text, &path).unwrap();
+    scene.set_resolution(80, 60);
+    assert!(scene.settings.motion_mask);
+    let (full, _) = common::render_list(&scene, 2);
+    let accelerator = ListAccelerator::new(&scene.geometry);
+    let all = tiles(scene.settings.width, scene.settings.height);
+    let chosen = [1, 3, 4];
+    let (part, _) =
+        render_with(&scene, &accelerator, &RenderOptions { threads: 2, tiles: Some(&chosen), ..RenderOptions::default() }).unwrap();
+    for &index in &chosen {
+        let tile = all[index];
+        for y in tile.y0..tile.y1 {
+            for x in tile.x0..tile.x1 {
+                let at = (y * scene.settings.width + x) as usize;
+                assert_eq!(part.pixels[at].to_array().map(f32::to_bits), full.pixels[at].to_array().map(f32::to_bits), "({x}, {y})");
+            }
+        }
+    }
+}

@@ -154,3 +154,20 @@ fn under_depth_of_field_the_blurred_mover_is_marked() {
     );
     assert_conservative("depth of field", &s, 0.03);
 }
+
+#[test]
+fn the_mask_of_some_pixels_is_the_whole_mask_there_and_traces_fewer_probes() {
+    use turboray::render::motion_mask_of;
+    let s = scene(&ball(5.0, [-20.0, 5.0, -2.0], [20.0, 5.0, -2.0]), POINT_LIGHT, "", &shutter());
+    let accelerator = ListAccelerator::new(&s.geometry);
+    let mut all_counts = RayCounts::default();
+    let whole = motion_mask(&s, &accelerator, &mut all_counts);
+    // A band of rows and a scattered set of pixels.
+    let needed: Vec<bool> = (0..WIDTH * HEIGHT).map(|i| (10..20).contains(&(i / WIDTH)) || i % 7 == 3).collect();
+    let mut counts = RayCounts::default();
+    let some = motion_mask_of(&s, &accelerator, Some(&needed), &mut counts);
+    for i in 0..(WIDTH * HEIGHT) as usize {
+        assert_eq!(some[i], needed[i] && whole[i], "pixel {i}");
+    }
+    assert!(some.iter().any(|&m| m) && counts.primary < all_counts.primary, "{} probes of {}", counts.primary, all_counts.primary);
+}

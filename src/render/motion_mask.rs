@@ -255,6 +255,12 @@ fn shadow_may_move(scene: &Scene, sweeps: &[Sweep], point: Vec3, spread: f32, ti
 /// The motion mask: `true` for the pixels whose time bundle may see motion (see the module's
 /// documentation). All `false` without motion blur; all `true` when a light moves.
 pub fn motion_mask<A: Accelerator>(scene: &Scene, accelerator: &A, counts: &mut RayCounts) -> Vec<bool> {
+    motion_mask_of(scene, accelerator, None, counts)
+}
+
+/// [`motion_mask`] of the pixels `needed` marks (row by row; `None`: all); the others stay
+/// `false`, and no probe ray is traced for them.
+pub fn motion_mask_of<A: Accelerator>(scene: &Scene, accelerator: &A, needed: Option<&[bool]>, counts: &mut RayCounts) -> Vec<bool> {
     let (width, height) = (scene.settings.width as usize, scene.settings.height as usize);
     let Some((_, shutter)) = scene.settings.motion_blur else { return vec![false; width * height] };
     if scene.lights.iter().any(|l| l.motion.is_some()) {
@@ -277,27 +283,33 @@ pub fn motion_mask<A: Accelerator>(scene: &Scene, accelerator: &A, counts: &mut 
     // Probes at the pixels' corners ((width + 1) × (height + 1)) and centres.
     let camera = &scene.camera;
     let time = t0;
-    let corners: Vec<Probe> = (0..(width + 1) * (height + 1))
+    let is_needed = |x: usize, y: usize| needed.is_none_or(|n| n[y * width + x]);
+    // A corner is probed when one of the (up to four) pixels around it is needed.
+    let corner_needed = |cx: usize, cy: usize| {
+        (cy.saturating_sub(1)..=cy.min(height - 1)).any(|y| (cx.saturating_sub(1)..=cx.min(width - 1)).any(|x| is_needed(x, y)))
+    };
+    let corners: Vec<Option<Probe>> = (0..(width + 1) * (height + 1))
         .into_par_iter()
-        .map(|i| probe(scene, accelerator, &camera.primary_ray((i % (width + 1)) as f32, (i / (width + 1)) as f32).at_time(time)))
+        .map(|i| {
+            let (cx, cy) = (i % (width + 1), i / (width + 1));
+            corner_needed(cx, cy).then(|| probe(scene, accelerator, &camera.primary_ray(cx as f32, cy as f32).at_time(time)))
+        })
         .collect();
-    counts.primary += corners.len() as u64;
+    counts.primary += corners.iter().filter(|c| c.is_some()).count() as u64;
     let lens = camera.lens.filter(|l| l.radius > 0.0);
+    let corner = |x: usize, y: usize| corners[y * (width + 1) + x].expect("the corners of needed pixels are probed");
     let shadows: Vec<bool> = (0..width * height)
         .into_par_iter()
         .map(|i| {
+            let (x, y) = (i % width, i / width);
+            if !is_needed(x, y) {
+                return false;
+            }
             if mask[i] {
                 return true;
             }
-            let (x, y) = (i % width, i / width);
             let centre = probe(scene, accelerator, &camera.primary_ray(x as f32 + 0.5, y as f32 + 0.5).at_time(time));
-            let probes = [
-                centre,
-                corners[y * (width + 1) + x],
-                corners[y * (width + 1) + x + 1],
-                corners[(y + 1) * (width + 1) + x],
-                corners[(y + 1) * (width + 1) + x + 1],
-            ];
+            let probes = [centre, corner(x, y), corner(x + 1, y), corner(x, y + 1), corner(x + 1, y + 1)];
             probes.iter().any(|p| {
                 let Probe::Surface { point, object, depth, marks } = *p else { return false };
                 if marks {
@@ -317,6 +329,6 @@ pub fn motion_mask<A: Accelerator>(scene: &Scene, accelerator: &A, counts: &mut 
             })
         })
         .collect();
-    counts.primary += (width * height) as u64;
+    counts.primary += (0..width * height).filter(|&i| is_needed(i % width, i / width)).count() as u64;
     shadows
 }
