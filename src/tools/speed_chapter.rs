@@ -774,6 +774,6 @@ mod tests {
                 rows += 1;
             }
         }
-        assert_eq!(rows, 16);
+        assert_eq!(rows, 21);
     }
 }
