@@ -753,8 +753,9 @@ impl SpeedChapter {
 mod tests {
     use super::*;
 
-    /// Every row names two setups of its group (the 5D one of an equal-RMSE search under its
-    /// placeholder), labels are unique within a group, and the search names a setup.
+    /// Every row names two setups of its group (the 5D setup an equal-RMSE search adds is
+    /// named `5D {samples}`, filled in once the count is found), labels are unique within a
+    /// group, and the search names a setup.
     #[test]
     fn every_row_names_setups_of_its_group() {
         let groups = groups(&SpeedChapterOptions::new(PathBuf::from("scenes"), None));

@@ -726,20 +726,6 @@ impl Accelerator for KdTree {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::Mesh;
-    use crate::math::RigidTransform;
-
-    fn mesh_geometry(positions: Vec<Vec3>, triangles: Vec<[u32; 3]>) -> Geometry {
-        Geometry {
-            objects: vec![Object {
-                shape: Shape::Mesh(Mesh { positions, normals: None, uvs: None, triangles }),
-                material: 0,
-                object_from_world: RigidTransform::IDENTITY,
-                motion: None,
-            }],
-            ..Geometry::default()
-        }
-    }
 
     #[test]
     fn empty_geometry_misses_everything() {
@@ -762,21 +748,7 @@ mod tests {
     #[test]
     fn a_grid_of_triangles_is_hit_where_expected() {
         let n = 16u32;
-        let mut positions = Vec::new();
-        for j in 0..=n {
-            for i in 0..=n {
-                positions.push(Vec3::new(i as f32, j as f32, 0.0));
-            }
-        }
-        let mut triangles = Vec::new();
-        for j in 0..n {
-            for i in 0..n {
-                let a = j * (n + 1) + i;
-                triangles.push([a, a + 1, a + n + 2]);
-                triangles.push([a, a + n + 2, a + n + 1]);
-            }
-        }
-        let g = mesh_geometry(positions, triangles);
+        let g = crate::testkit::scenes::flat_grid(n, 0.0);
         for split in [SplitMethod::Sah, SplitMethod::SpatialMedian] {
             for triangle_test in [TriangleTest::Watertight, TriangleTest::Projection] {
                 let tree = KdTree::build(&g, &KdTreeOptions { split, triangle_test, ..KdTreeOptions::default() });
