@@ -3,9 +3,10 @@
 use arrayvec::ArrayVec;
 use glam::{Vec2, Vec3};
 
-use crate::accel::Accelerator;
+use crate::accel::{Accelerator, Prediction};
 use crate::aov::AovAccumulator;
 use crate::geometry::SurfacePoint;
+use crate::light::LightSampler;
 use crate::material::Material;
 use crate::math::{spawn_ray, spawn_ray_to, Ray, ShadowRayOrigins};
 use crate::sampling::dimensions::{BUNDLE_POINT, BUNDLE_REDRAW, STREAM_REFLECTION, STREAM_REFRACTION, STREAM_SHADOW};
@@ -164,6 +165,201 @@ impl<'o> ShadowBatch<'o> {
     }
 }
 
+/// What every shadow ray of a surface point shares: the point, its normal, the direction to
+/// the viewer and the material's terms.
+struct Shading<'m> {
+    point: Vec3,
+    normal: Vec3,
+    view: Vec3,
+    /// The material's diffuse colour times its texture.
+    diffuse: Vec3,
+    material: &'m Material,
+}
+
+impl Shading<'_> {
+    /// The light's diffuse and specular terms toward `target`, before visibility; `None` when
+    /// the target is behind the surface (no shadow ray is needed). [`SampleBlock::evaluate`]
+    /// computes the same values for a whole block of targets.
+    #[inline]
+    fn unshadowed(&self, target: Vec3) -> Option<Vec3> {
+        let l = (target - self.point).normalize_or_zero();
+        let n_dot_l = self.normal.dot(l);
+        if n_dot_l <= 0.0 {
+            return None;
+        }
+        let mut c = self.diffuse * n_dot_l;
+        let material = self.material;
+        if material.specular != Vec3::ZERO {
+            // max(0, R·V)^e is 0 for R·V ≤ 0 when e > 0: no powf needed.
+            let r_dot_v = reflect(-l, self.normal).dot(self.view);
+            if r_dot_v > 0.0 || material.exponent <= 0.0 {
+                c += material.specular * r_dot_v.max(0.0).powf(material.exponent);
+            }
+        }
+        Some(c)
+    }
+}
+
+/// One shadow bundle toward one area light: where its samples' random numbers come from, its
+/// grid of strata, the light as seen from the point, and the point's shading.
+struct Bundle<'b> {
+    key: &'b SampleKey,
+    stream: u32,
+    grid: JitteredGrid,
+    sampler: &'b LightSampler,
+    shading: &'b Shading<'b>,
+}
+
+/// Up to [`ShadowBatch::CHUNK`] samples of one shadow bundle as structure-of-arrays lanes: for
+/// each lane the sample's index and stratum, then ([`SampleBlock::evaluate`]) its point on the
+/// light, whether that point is in front of the surface and its unshadowed terms. The lanes are
+/// computed pass by pass (random numbers, strata, light points, terms), each pass a loop
+/// without calls or branches over the lanes that the compiler vectorises; only the specular
+/// power stays a scalar call, for the lanes that need it.
+struct SampleBlock {
+    len: usize,
+    index: [u32; ShadowBatch::CHUNK],
+    row: [u32; ShadowBatch::CHUNK],
+    column: [u32; ShadowBatch::CHUNK],
+    /// The sample in [0, 1)², then its point in the light's square of parameters.
+    u_x: [f32; ShadowBatch::CHUNK],
+    u_y: [f32; ShadowBatch::CHUNK],
+    /// The point on the light.
+    x: [f32; ShadowBatch::CHUNK],
+    y: [f32; ShadowBatch::CHUNK],
+    z: [f32; ShadowBatch::CHUNK],
+    /// R·V, for the specular term.
+    r_dot_v: [f32; ShadowBatch::CHUNK],
+    /// [`Shading::unshadowed`] is `Some(term)` exactly when `visible`, `term` the lanes' `term_r`,
+    /// `term_g`, `term_b`.
+    visible: [bool; ShadowBatch::CHUNK],
+    term_r: [f32; ShadowBatch::CHUNK],
+    term_g: [f32; ShadowBatch::CHUNK],
+    term_b: [f32; ShadowBatch::CHUNK],
+}
+
+impl SampleBlock {
+    fn new() -> Self {
+        const N: usize = ShadowBatch::CHUNK;
+        Self {
+            len: 0,
+            index: [0; N],
+            row: [0; N],
+            column: [0; N],
+            u_x: [0.0; N],
+            u_y: [0.0; N],
+            x: [0.0; N],
+            y: [0.0; N],
+            z: [0.0; N],
+            r_dot_v: [0.0; N],
+            visible: [false; N],
+            term_r: [0.0; N],
+            term_g: [0.0; N],
+            term_b: [0.0; N],
+        }
+    }
+
+    fn clear(&mut self) {
+        self.len = 0;
+    }
+
+    fn is_full(&self) -> bool {
+        self.len == ShadowBatch::CHUNK
+    }
+
+    /// Adds sample `index` of stratum (`row`, `column`).
+    ///
+    /// # Panics
+    /// When the block is full.
+    #[inline]
+    fn push(&mut self, index: u32, row: u32, column: u32) {
+        let lane = self.len;
+        (self.index[lane], self.row[lane], self.column[lane]) = (index, row, column);
+        self.len += 1;
+    }
+
+    /// The point on the light of `lane`.
+    #[inline]
+    fn target(&self, lane: usize) -> Vec3 {
+        Vec3::new(self.x[lane], self.y[lane], self.z[lane])
+    }
+
+    /// Computes every lane's point on the light, `visible` and `term`: bit for bit what the
+    /// one-sample code computes (the same operations in the same order, lane by lane), the
+    /// sample point of stratum (row, column) from the sample's own random numbers and the
+    /// terms of [`Shading::unshadowed`].
+    fn evaluate(&mut self, bundle: &Bundle<'_>) {
+        let len = self.len;
+        for lane in 0..len {
+            let k = bundle.key.child(bundle.stream, self.index[lane]);
+            (self.u_x[lane], self.u_y[lane]) = (k.get(BUNDLE_POINT), k.get(BUNDLE_POINT + 1));
+        }
+        for lane in 0..len {
+            let u = bundle.grid.sample_in(self.row[lane], self.column[lane], Vec2::new(self.u_x[lane], self.u_y[lane]));
+            (self.u_x[lane], self.u_y[lane]) = (u.x, u.y);
+        }
+        bundle.sampler.points(&self.u_x[..len], &self.u_y[..len], &mut self.x[..len], &mut self.y[..len], &mut self.z[..len]);
+        let Shading { point, normal, view, diffuse, material } = *bundle.shading;
+        // `Shading::unshadowed` component by component, in glam's order of operations
+        // (`normalize_or_zero`: × 1/√(x·x + y·y + z·z) when that is finite and positive, else
+        // zero; `dot`: (x·x′ + y·y′) + z·z′; `reflect`).
+        for lane in 0..len {
+            let (dx, dy, dz) = (self.x[lane] - point.x, self.y[lane] - point.y, self.z[lane] - point.z);
+            let reciprocal = 1.0 / (dx * dx + dy * dy + dz * dz).sqrt();
+            let (lx, ly, lz) = if reciprocal.is_finite() && reciprocal > 0.0 {
+                (dx * reciprocal, dy * reciprocal, dz * reciprocal)
+            } else {
+                (0.0, 0.0, 0.0)
+            };
+            let n_dot_l = normal.x * lx + normal.y * ly + normal.z * lz;
+            // `!(≤)`, not `>`: a NaN counts as in front, as in `Shading::unshadowed`.
+            self.visible[lane] = !(n_dot_l <= 0.0);
+            (self.term_r[lane], self.term_g[lane], self.term_b[lane]) = (diffuse.x * n_dot_l, diffuse.y * n_dot_l, diffuse.z * n_dot_l);
+            // reflect(−l, n) · v.
+            let twice = 2.0 * (-lx * normal.x + -ly * normal.y + -lz * normal.z);
+            let (rx, ry, rz) = (-lx - twice * normal.x, -ly - twice * normal.y, -lz - twice * normal.z);
+            self.r_dot_v[lane] = rx * view.x + ry * view.y + rz * view.z;
+        }
+        if material.specular != Vec3::ZERO {
+            let specular = material.specular;
+            for lane in 0..len {
+                let r_dot_v = self.r_dot_v[lane];
+                if self.visible[lane] && (r_dot_v > 0.0 || material.exponent <= 0.0) {
+                    let power = r_dot_v.max(0.0).powf(material.exponent);
+                    self.term_r[lane] += specular.x * power;
+                    self.term_g[lane] += specular.y * power;
+                    self.term_b[lane] += specular.z * power;
+                }
+            }
+        }
+    }
+
+    /// The unshadowed terms of `lane` ([`Shading::unshadowed`]'s `Some` when `visible`).
+    #[inline]
+    fn term(&self, lane: usize) -> Vec3 {
+        Vec3::new(self.term_r[lane], self.term_g[lane], self.term_b[lane])
+    }
+
+    /// Calls `consume` with the evaluated block of each run of up to [`ShadowBatch::CHUNK`]
+    /// consecutive samples that [`for_each_stratum`] visits (probes or not), in order.
+    fn for_each_evaluated(&mut self, bundle: &Bundle<'_>, n: u32, probe_count: u32, probes: bool, consume: &mut impl FnMut(&SampleBlock)) {
+        self.clear();
+        for_each_stratum(bundle.grid, n, probe_count, probes, |i, row, column| {
+            self.push(i, row, column);
+            if self.is_full() {
+                self.evaluate(bundle);
+                consume(self);
+                self.clear();
+            }
+        });
+        if self.len > 0 {
+            self.evaluate(bundle);
+            consume(self);
+            self.clear();
+        }
+    }
+}
+
 /// Calls `body(i, row, column)` for each sample `i` of an `n`-sample bundle on `grid`, in
 /// order, that is a probe (`probes`) or is not one (`!probes`), with its stratum. With
 /// `probe_count == n` every sample is a probe. Otherwise the strata are renumbered with each
@@ -244,31 +440,14 @@ impl<'a, A: Accelerator> Integrator<'a, A> {
         key: &SampleKey,
         counts: &mut RayCounts,
     ) -> Vec3 {
-        let has_specular = material.specular != Vec3::ZERO;
+        let shading = Shading { point: s.point, normal, view, diffuse, material };
         let mut color = Vec3::ZERO;
         let probes = self.scene.settings.shadow_probes;
+        let mut block = SampleBlock::new();
         for (j, light) in self.scene.lights.iter().enumerate() {
-            // The light's diffuse and specular terms toward `target`, before visibility;
-            // `None` when the target is behind the surface (no shadow ray is needed).
-            let unshadowed = |target: Vec3| -> Option<Vec3> {
-                let l = (target - s.point).normalize_or_zero();
-                let n_dot_l = normal.dot(l);
-                if n_dot_l <= 0.0 {
-                    return None;
-                }
-                let mut c = diffuse * n_dot_l;
-                if has_specular {
-                    // max(0, R·V)^e is 0 for R·V ≤ 0 when e > 0: no powf needed.
-                    let r_dot_v = reflect(-l, normal).dot(view);
-                    if r_dot_v > 0.0 || material.exponent <= 0.0 {
-                        c += material.specular * r_dot_v.max(0.0).powf(material.exponent);
-                    }
-                }
-                Some(c)
-            };
             if !light.is_area() {
                 let target = light.center(time);
-                if let Some(c) = unshadowed(target) {
+                if let Some(c) = shading.unshadowed(target) {
                     counts.shadow += 1;
                     let ray = spawn_ray_to(s.point, geometric_normal, s.magnitude, target, time);
                     if !self.accelerator.occluded(&ray) {
@@ -281,49 +460,116 @@ impl<'a, A: Accelerator> Integrator<'a, A> {
             // The light's axes, the grid's shape and the rays' origins, once per bundle.
             let (sampler, grid) = (light.sampler(s.point, time), JitteredGrid::new(n));
             let origins = ShadowRayOrigins::new(s.point, geometric_normal, s.magnitude, time);
-            let target = |i: u32, row: u32, column: u32| {
-                let k = key.child(STREAM_SHADOW + j as u32, i);
-                sampler.point(grid.sample_in(row, column, Vec2::new(k.get(BUNDLE_POINT), k.get(BUNDLE_POINT + 1))))
-            };
+            let bundle = Bundle { key, stream: STREAM_SHADOW + j as u32, grid, sampler: &sampler, shading: &shading };
             // Shadow prediction: a fraction of the bundle, spread evenly over the strata, goes
             // first; if those that could be blocked all agree, the rest is not traced.
             let probe_count = if probes > 0.0 { ((probes * n as f32).round() as u32).clamp(1, n) } else { n };
-            let mut batch = ShadowBatch::new(&origins, sampler.bounding_ball());
-            for_each_stratum(grid, n, probe_count, true, |i, row, column| {
-                let t = target(i, row, column);
-                if let Some(c) = unshadowed(t) {
-                    batch.push(t, c, counts, self.accelerator);
-                }
-            });
-            batch.flush(counts, self.accelerator);
-            if probe_count < n {
-                if batch.blocked == 0 && batch.lit > 0 {
-                    // Lit: every other sample point counts as visible, untraced (its terms are
-                    // still averaged: only visibility is predicted).
-                    for_each_stratum(grid, n, probe_count, false, |i, row, column| {
-                        if let Some(c) = unshadowed(target(i, row, column)) {
-                            batch.sum += c;
-                        }
-                    });
-                    color += light.color * batch.sum / n as f32;
-                    continue;
-                }
-                if batch.lit == 0 && batch.blocked > 0 {
-                    // In shadow.
-                    continue;
-                }
-                for_each_stratum(grid, n, probe_count, false, |i, row, column| {
-                    let t = target(i, row, column);
-                    if let Some(c) = unshadowed(t) {
-                        batch.push(t, c, counts, self.accelerator);
-                    }
-                });
-                batch.flush(counts, self.accelerator);
-            }
-            let sum = batch.sum;
+            let sum = if n as usize <= ShadowBatch::CHUNK {
+                self.bundle_at_once(&bundle, &origins, n, probe_count, &mut block, counts)
+            } else {
+                self.bundle_in_chunks(&bundle, &origins, n, probe_count, &mut block, counts)
+            };
             color += light.color * sum / n as f32;
         }
         color
+    }
+
+    /// The sum of the visible samples' unshadowed terms of a bundle of `n ≤`
+    /// [`ShadowBatch::CHUNK`] samples: every sample is evaluated in one [`SampleBlock`], probes
+    /// first, and the rays of those in front of the surface go to
+    /// [`Accelerator::occluded_bundle_predicted`] together (one walk of the kd-tree for the
+    /// probes and, when they disagree, the others). Summed in the order probes then others,
+    /// each in sample order, as [`Self::bundle_in_chunks`] does.
+    fn bundle_at_once(
+        &self,
+        bundle: &Bundle<'_>,
+        origins: &ShadowRayOrigins,
+        n: u32,
+        probe_count: u32,
+        block: &mut SampleBlock,
+        counts: &mut RayCounts,
+    ) -> Vec3 {
+        block.clear();
+        for_each_stratum(bundle.grid, n, probe_count, true, |i, row, column| block.push(i, row, column));
+        let probe_lanes = block.len;
+        if probe_count < n {
+            for_each_stratum(bundle.grid, n, probe_count, false, |i, row, column| block.push(i, row, column));
+        }
+        block.evaluate(bundle);
+        let mut rays: ArrayVec<Ray, { ShadowBatch::CHUNK }> = ArrayVec::new();
+        let mut terms: ArrayVec<Vec3, { ShadowBatch::CHUNK }> = ArrayVec::new();
+        let mut probe_rays = 0;
+        for lane in 0..block.len {
+            if block.visible[lane] {
+                rays.push(origins.ray_to(block.target(lane)));
+                terms.push(block.term(lane));
+                probe_rays += usize::from(lane < probe_lanes);
+            }
+        }
+        let mut occluded = [false; ShadowBatch::CHUNK];
+        match self.accelerator.occluded_bundle_predicted(&rays, probe_rays, bundle.sampler.bounding_ball(), &mut occluded) {
+            Prediction::Shadowed => {
+                counts.shadow += probe_rays as u64;
+                Vec3::ZERO
+            }
+            Prediction::Lit => {
+                // Every other sample point counts as visible, untraced (its terms are still
+                // averaged: only visibility is predicted).
+                counts.shadow += probe_rays as u64;
+                terms.iter().fold(Vec3::ZERO, |sum, &term| sum + term)
+            }
+            Prediction::Traced => {
+                counts.shadow += rays.len() as u64;
+                terms.iter().zip(&occluded).filter(|(_, &blocked)| !blocked).fold(Vec3::ZERO, |sum, (&term, _)| sum + term)
+            }
+        }
+    }
+
+    /// [`Self::bundle_at_once`] for bundles of more than [`ShadowBatch::CHUNK`] samples: the
+    /// samples are evaluated block by block and their rays traced chunk by chunk
+    /// ([`ShadowBatch`]), the probes first; the prediction is made once every probe is traced.
+    fn bundle_in_chunks(
+        &self,
+        bundle: &Bundle<'_>,
+        origins: &ShadowRayOrigins,
+        n: u32,
+        probe_count: u32,
+        block: &mut SampleBlock,
+        counts: &mut RayCounts,
+    ) -> Vec3 {
+        let mut batch = ShadowBatch::new(origins, bundle.sampler.bounding_ball());
+        let mut trace = |block: &SampleBlock| {
+            for lane in (0..block.len).filter(|&lane| block.visible[lane]) {
+                batch.push(block.target(lane), block.term(lane), counts, self.accelerator);
+            }
+        };
+        block.for_each_evaluated(bundle, n, probe_count, true, &mut trace);
+        if probe_count == n {
+            batch.flush(counts, self.accelerator);
+            return batch.sum;
+        }
+        batch.flush(counts, self.accelerator);
+        if batch.blocked == 0 && batch.lit > 0 {
+            // Lit: the other samples' terms count, untraced.
+            block.for_each_evaluated(bundle, n, probe_count, false, &mut |block: &SampleBlock| {
+                for lane in (0..block.len).filter(|&lane| block.visible[lane]) {
+                    batch.sum += block.term(lane);
+                }
+            });
+            return batch.sum;
+        }
+        if batch.lit == 0 && batch.blocked > 0 {
+            // In shadow.
+            return Vec3::ZERO;
+        }
+        let mut trace = |block: &SampleBlock| {
+            for lane in (0..block.len).filter(|&lane| block.visible[lane]) {
+                batch.push(block.target(lane), block.term(lane), counts, self.accelerator);
+            }
+        };
+        block.for_each_evaluated(bundle, n, probe_count, false, &mut trace);
+        batch.flush(counts, self.accelerator);
+        batch.sum
     }
 
     #[allow(clippy::too_many_lines)]

@@ -125,12 +125,55 @@ impl LightSampler {
         let (center, (lx, ly)) = (self.center, self.axes);
         match self.shape {
             LightShape::Point => center,
-            LightShape::Sphere { radius } => {
-                let d = uniform_disc(u);
-                center + radius * (d.x * lx + d.y * ly)
-            }
-            LightShape::Square { size } => center + size * ((u.x - 0.5) * lx + (u.y - 0.5) * ly),
-            LightShape::Rectangle { corner, edge_x, edge_y } => corner + u.x * edge_x + u.y * edge_y,
+            LightShape::Sphere { radius } => sphere_point(center, lx, ly, radius, u),
+            LightShape::Square { size } => square_point(center, lx, ly, size, u),
+            LightShape::Rectangle { corner, edge_x, edge_y } => rectangle_point(corner, edge_x, edge_y, u),
         }
     }
+
+    /// [`LightSampler::point`] for every sample `(u_x[i], u_y[i])`, into `(x[i], y[i], z[i])`
+    /// (the same values bit for bit), as structure-of-arrays lanes: the shape is matched once
+    /// and each shape's loop has no branch, so the compiler vectorises it over samples.
+    ///
+    /// # Panics
+    /// When the slices differ in length.
+    pub fn points(&self, u_x: &[f32], u_y: &[f32], x: &mut [f32], y: &mut [f32], z: &mut [f32]) {
+        let n = u_x.len();
+        assert!(u_y.len() == n && x.len() == n && y.len() == n && z.len() == n, "points: lanes of different lengths");
+        let (center, (lx, ly)) = (self.center, self.axes);
+        match self.shape {
+            LightShape::Point => fill(u_x, u_y, x, y, z, |_| center),
+            LightShape::Sphere { radius } => fill(u_x, u_y, x, y, z, |u| sphere_point(center, lx, ly, radius, u)),
+            LightShape::Square { size } => fill(u_x, u_y, x, y, z, |u| square_point(center, lx, ly, size, u)),
+            LightShape::Rectangle { corner, edge_x, edge_y } => fill(u_x, u_y, x, y, z, |u| rectangle_point(corner, edge_x, edge_y, u)),
+        }
+    }
+}
+
+/// `(x[i], y[i], z[i]) = point((u_x[i], u_y[i]))` for every lane (all of equal length).
+#[inline(always)]
+fn fill(u_x: &[f32], u_y: &[f32], x: &mut [f32], y: &mut [f32], z: &mut [f32], point: impl Fn(Vec2) -> Vec3) {
+    for ((((&ux, &uy), x), y), z) in u_x.iter().zip(u_y).zip(x.iter_mut()).zip(y.iter_mut()).zip(z.iter_mut()) {
+        let p = point(Vec2::new(ux, uy));
+        (*x, *y, *z) = (p.x, p.y, p.z);
+    }
+}
+
+/// A sphere light's point: `center + radius·(x·lx + y·ly)` for (x, y) the disc point of `u`.
+#[inline(always)]
+fn sphere_point(center: Vec3, lx: Vec3, ly: Vec3, radius: f32, u: Vec2) -> Vec3 {
+    let d = uniform_disc(u);
+    center + radius * (d.x * lx + d.y * ly)
+}
+
+/// A square light's point: `center + size·((u.x − ½)·lx + (u.y − ½)·ly)`.
+#[inline(always)]
+fn square_point(center: Vec3, lx: Vec3, ly: Vec3, size: f32, u: Vec2) -> Vec3 {
+    center + size * ((u.x - 0.5) * lx + (u.y - 0.5) * ly)
+}
+
+/// A rectangle light's point: `corner + u.x·edge_x + u.y·edge_y`.
+#[inline(always)]
+fn rectangle_point(corner: Vec3, edge_x: Vec3, edge_y: Vec3, u: Vec2) -> Vec3 {
+    corner + u.x * edge_x + u.y * edge_y
 }

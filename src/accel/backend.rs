@@ -4,7 +4,7 @@
 use crate::accel::kdtree::{KdTree, KdTreeOptions};
 use crate::accel::list::ListAccelerator;
 use crate::accel::with_motion::WithMotion;
-use crate::accel::{Accelerator, AcceleratorKind};
+use crate::accel::{Accelerator, AcceleratorKind, Prediction};
 use crate::geometry::{Geometry, Hit};
 use crate::math::{Ray, Vec3};
 
@@ -93,6 +93,15 @@ impl Accelerator for Backend<'_> {
             Backend::KdTree(a) => a.occluded_bundle(rays, light, occluded),
             #[cfg(any(feature = "embree", feature = "embree4"))]
             Backend::Embree(a) => a.occluded_bundle(rays, light, occluded),
+        }
+    }
+
+    fn occluded_bundle_predicted(&self, rays: &[Ray], probes: usize, light: (Vec3, f32), occluded: &mut [bool]) -> Prediction {
+        match self {
+            Backend::List(a) => a.occluded_bundle_predicted(rays, probes, light, occluded),
+            Backend::KdTree(a) => a.occluded_bundle_predicted(rays, probes, light, occluded),
+            #[cfg(any(feature = "embree", feature = "embree4"))]
+            Backend::Embree(a) => a.occluded_bundle_predicted(rays, probes, light, occluded),
         }
     }
 }

@@ -40,6 +40,58 @@ pub trait Accelerator: Send + Sync {
             *out = self.occluded(ray);
         }
     }
+
+    /// Shadow prediction over one bundle (the same kind of bundle as
+    /// [`Accelerator::occluded_bundle`]'s): `rays[..probes]` are the probes, traced first, into
+    /// `occluded[..probes]`. When the probes agree (at least one probe, every one occluded or
+    /// none) the other rays are not traced, `occluded[probes..]` is left as it was, and the
+    /// common answer is returned ([`Prediction::Shadowed`] or [`Prediction::Lit`]); otherwise
+    /// (they disagree, or there is no probe) every other ray is traced too, into
+    /// `occluded[probes..]`, and [`Prediction::Traced`] is returned, as it is when every ray is
+    /// a probe (`probes == rays.len()`). Each answer traced is
+    /// [`Accelerator::occluded_bundle`]'s for the whole bundle. The default traces the probes
+    /// and then, if needed, the others with two calls of [`Accelerator::occluded_bundle`]; the
+    /// kd-tree finds the primitives of the whole bundle's hull once and tests both groups
+    /// against them.
+    ///
+    /// # Panics
+    /// When `occluded` is shorter than `rays` or `probes` exceeds `rays.len()`.
+    fn occluded_bundle_predicted(&self, rays: &[Ray], probes: usize, light: (Vec3, f32), occluded: &mut [bool]) -> Prediction {
+        let (probe_rays, others) = rays.split_at(probes);
+        let (probe_answers, other_answers) = occluded[..rays.len()].split_at_mut(probes);
+        self.occluded_bundle(probe_rays, light, probe_answers);
+        if let Some(agreed) = Prediction::agreement(probe_answers, others.len()) {
+            return agreed;
+        }
+        self.occluded_bundle(others, light, other_answers);
+        Prediction::Traced
+    }
+}
+
+/// What [`Accelerator::occluded_bundle_predicted`] did with a bundle's rays after its probes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Prediction {
+    /// Every probe was occluded: the others were not traced.
+    Shadowed,
+    /// No probe was occluded: the others were not traced.
+    Lit,
+    /// Every ray was traced.
+    Traced,
+}
+
+impl Prediction {
+    /// The prediction from the probes' answers when `others` rays are left: `Shadowed` or
+    /// `Lit` when there are others and at least one probe and the probes agree, else `None`
+    /// (the others must be traced).
+    #[must_use]
+    #[inline]
+    pub fn agreement(probes: &[bool], others: usize) -> Option<Prediction> {
+        let first = *probes.first()?;
+        if others == 0 || probes.iter().any(|&p| p != first) {
+            return None;
+        }
+        Some(if first { Prediction::Shadowed } else { Prediction::Lit })
+    }
 }
 
 /// The backends the program knows, by their command-line names.

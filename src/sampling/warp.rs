@@ -90,18 +90,19 @@ pub fn sin_cos_turns(x: f32) -> (f32, f32) {
     debug_assert!((0.0..=1.0).contains(&x), "sin_cos_turns takes x in [0, 1], got {x}");
     let quarters = 4.0 * x;
     // Nearest quarter: truncation of a non-negative value is its floor.
-    let quarter = (quarters + 0.5) as u32;
+    // (`i32`, not `u32`: the same value here, and a conversion processors have in vector form.)
+    let quarter = (quarters + 0.5) as i32;
     // Exact: `quarters` and `quarter` are within ½ of each other and below 5.
     let r = (quarters - quarter as f32) * std::f32::consts::FRAC_PI_2;
     let r2 = r * r;
     let sin = r * (1.0 + r2 * (-1.0 / 6.0 + r2 * (1.0 / 120.0 + r2 * (-1.0 / 5040.0 + r2 * (1.0 / 362_880.0)))));
     let cos = 1.0 + r2 * (-0.5 + r2 * (1.0 / 24.0 + r2 * (-1.0 / 720.0 + r2 * (1.0 / 40_320.0 + r2 * (-1.0 / 3_628_800.0)))));
-    match quarter & 3 {
-        0 => (sin, cos),
-        1 => (cos, -sin),
-        2 => (-sin, -cos),
-        _ => (-cos, sin),
-    }
+    // By quarter 0, 1, 2, 3: (sin, cos), (cos, −sin), (−sin, −cos), (−cos, sin); without a
+    // branch (a swap on bit 0, sign flips on bit 1 of the quarter and of the next one), so that
+    // loops over samples vectorise.
+    let (first, second) = if quarter & 1 == 0 { (sin, cos) } else { (cos, sin) };
+    let flip = |value: f32, bit: i32| f32::from_bits(value.to_bits() ^ (((bit & 2) as u32) << 30));
+    (flip(first, quarter), flip(second, quarter + 1))
 }
 
 /// The square [−0.5, 0.5)² from [0, 1)².

@@ -20,6 +20,7 @@ use arrayvec::ArrayVec;
 use glam::{DVec3, Vec3};
 
 use super::{KdTree, MovingRayCache, TriangleTest, MAX_DEPTH};
+use crate::accel::Prediction;
 use crate::geometry::triangle::{self, WatertightRay};
 use crate::math::{Aabb, Ray};
 
@@ -79,6 +80,10 @@ struct Hull {
     margin: f64,
     /// Absolute margin of the cull by a plane.
     endpoint_margin: f64,
+    /// The box of both balls, which holds the hull: a ball farther from it than the margin
+    /// is farther from the hull too, found without a square root.
+    box_min: DVec3,
+    box_max: DVec3,
 }
 
 impl Hull {
@@ -102,6 +107,8 @@ impl Hull {
             secant: 1.0 / (1.0 - slope * slope).sqrt(),
             margin: MARGIN * scale,
             endpoint_margin: ENDPOINT_MARGIN * scale,
+            box_min: (a - DVec3::splat(radius_a)).min(b - DVec3::splat(radius_b)),
+            box_max: (a + DVec3::splat(radius_a)).max(b + DVec3::splat(radius_b)),
         })
     }
 
@@ -112,12 +119,18 @@ impl Hull {
     /// coordinates of `center`), is convex; its minimum over [0, length] is at the clamped
     /// stationary point `x = s + slope·h / √(1 − slope²)`.
     fn may_touch_ball(&self, center: DVec3, radius: f64) -> bool {
+        let reach = radius + self.margin * (1.0 + radius / self.length);
+        // First the box of the hull: the distance to it is at most the distance to the hull.
+        let outside = (self.box_min - center).max(center - self.box_max).max(DVec3::ZERO);
+        if outside.length_squared() > reach * reach {
+            return false;
+        }
         let v = center - self.a;
         let s = v.dot(self.axis);
         let h = (v.length_squared() - s * s).max(0.0).sqrt();
         let x = (s + self.slope * h * self.secant).clamp(0.0, self.length);
         let distance = (h * h + (x - s) * (x - s)).sqrt() - self.radius_a - self.slope * x;
-        distance <= radius + self.margin * (1.0 + radius / self.length)
+        distance <= reach
     }
 
     /// Whether the triangle may meet the hull: its bounding ball comes within the margin of
@@ -241,26 +254,60 @@ impl KdTree {
         })
     }
 
-    /// [`Accelerator::occluded_bundle`](crate::accel::Accelerator::occluded_bundle) for the
-    /// kd-tree: see the module documentation.
-    pub(super) fn occluded_bundle_impl(&self, rays: &[Ray], light: (Vec3, f32), occluded: &mut [bool]) {
-        let occluded = &mut occluded[..rays.len()];
-        let trace_each = |occluded: &mut [bool]| {
-            for (ray, out) in rays.iter().zip(occluded.iter_mut()) {
-                *out = crate::accel::Accelerator::occluded(self, ray);
-            }
-        };
+    /// The candidates of the hull of `rays` (their origins' ball and `light`), or `None` when
+    /// the bundle is to be traced ray by ray: fewer than [`MINIMUM_RAYS`] rays, no narrow
+    /// hull, or too many candidates or nodes.
+    fn candidates_of(&self, rays: &[Ray], light: (Vec3, f32)) -> Option<ArrayVec<(u32, Plane), MAXIMUM_CANDIDATES>> {
         if rays.len() < MINIMUM_RAYS {
-            return trace_each(occluded);
+            return None;
         }
         let origin = rays[0].origin;
         let spread = rays.iter().map(|r| (r.origin - origin).length()).fold(0.0f32, f32::max);
-        let candidates = Hull::new(origin, spread, light.0, light.1).and_then(|hull| self.bundle_candidates(&hull));
-        let Some(candidates) = candidates else {
-            return trace_each(occluded);
-        };
-        for (ray, out) in rays.iter().zip(occluded.iter_mut()) {
-            *out = !candidates.is_empty() && self.occluded_among(ray, &candidates);
+        Hull::new(origin, spread, light.0, light.1).and_then(|hull| self.bundle_candidates(&hull))
+    }
+
+    /// Whether `ray` is occluded, among `candidates` when the bundle has them, else by
+    /// [`KdTree::occluded`](crate::accel::Accelerator::occluded).
+    #[inline]
+    fn bundle_answer(&self, ray: &Ray, candidates: Option<&[(u32, Plane)]>) -> bool {
+        match candidates {
+            Some(candidates) => !candidates.is_empty() && self.occluded_among(ray, candidates),
+            None => crate::accel::Accelerator::occluded(self, ray),
         }
+    }
+
+    /// [`Accelerator::occluded_bundle`](crate::accel::Accelerator::occluded_bundle) for the
+    /// kd-tree: see the module documentation.
+    pub(super) fn occluded_bundle_impl(&self, rays: &[Ray], light: (Vec3, f32), occluded: &mut [bool]) {
+        let candidates = self.candidates_of(rays, light);
+        for (ray, out) in rays.iter().zip(&mut occluded[..rays.len()]) {
+            *out = self.bundle_answer(ray, candidates.as_deref());
+        }
+    }
+
+    /// [`Accelerator::occluded_bundle_predicted`](crate::accel::Accelerator::occluded_bundle_predicted)
+    /// for the kd-tree: one walk finds the candidates of the whole bundle's hull; the probes
+    /// are tested against them, and the other rays against the same candidates only when the
+    /// probes disagree. Each answer is [`KdTree::occluded_bundle_impl`]'s for the whole bundle.
+    pub(super) fn occluded_bundle_predicted_impl(
+        &self,
+        rays: &[Ray],
+        probes: usize,
+        light: (Vec3, f32),
+        occluded: &mut [bool],
+    ) -> Prediction {
+        let (probe_rays, others) = rays.split_at(probes);
+        let (probe_answers, other_answers) = occluded[..rays.len()].split_at_mut(probes);
+        let candidates = self.candidates_of(rays, light);
+        for (ray, out) in probe_rays.iter().zip(probe_answers.iter_mut()) {
+            *out = self.bundle_answer(ray, candidates.as_deref());
+        }
+        if let Some(agreed) = Prediction::agreement(probe_answers, others.len()) {
+            return agreed;
+        }
+        for (ray, out) in others.iter().zip(other_answers.iter_mut()) {
+            *out = self.bundle_answer(ray, candidates.as_deref());
+        }
+        Prediction::Traced
     }
 }

@@ -721,6 +721,16 @@ impl Accelerator for KdTree {
     fn occluded_bundle(&self, rays: &[Ray], light: (Vec3, f32), occluded: &mut [bool]) {
         self.occluded_bundle_impl(rays, light, occluded);
     }
+
+    fn occluded_bundle_predicted(
+        &self,
+        rays: &[Ray],
+        probes: usize,
+        light: (Vec3, f32),
+        occluded: &mut [bool],
+    ) -> crate::accel::Prediction {
+        self.occluded_bundle_predicted_impl(rays, probes, light, occluded)
+    }
 }
 
 #[cfg(test)]
