@@ -369,24 +369,49 @@ impl SampleBlock {
 /// columns (half the strata make a checkerboard; an eighth, a diagonal). Without it the
 /// probes of every row would share columns, which the disc's polar warp maps to the same
 /// sectors of the light.
+///
+/// `(k · probe_count) mod n` is kept up to date as `k` steps along a row (one addition and at
+/// most one subtraction), with two divisions per row: at the row's start and where its rotated
+/// columns wrap around.
 #[inline]
 fn for_each_stratum(grid: JitteredGrid, n: u32, probe_count: u32, probes: bool, mut body: impl FnMut(u32, u32, u32)) {
     debug_assert!(probe_count >= 1 && probe_count <= n);
-    let columns = grid.columns();
-    let (mut row, mut column) = (0u32, 0u32);
-    for i in 0..n {
-        let is_probe = probe_count == n || {
-            // `row < rows ≤ columns`, so one subtraction reduces `column + row`.
-            let rotated = if column + row >= columns { column + row - columns } else { column + row };
-            (u64::from(row * columns + rotated) * u64::from(probe_count) % u64::from(n)) < u64::from(probe_count)
-        };
-        if is_probe == probes {
-            body(i, row, column);
+    if probe_count == n {
+        if probes {
+            let columns = grid.columns();
+            let mut i = 0;
+            for row in 0..n / columns {
+                for column in 0..columns {
+                    body(i, row, column);
+                    i += 1;
+                }
+            }
         }
-        column += 1;
-        if column == columns {
-            column = 0;
-            row += 1;
+        return;
+    }
+    let columns = grid.columns();
+    let (n64, p64) = (u64::from(n), u64::from(probe_count));
+    let residue = |k: u32| u64::from(k) * p64 % n64;
+    let mut i = 0;
+    for row in 0..n / columns {
+        // `row < rows ≤ columns`: the row starts at rotated column `row`.
+        let mut rotated = row;
+        let mut m = residue(row * columns + rotated);
+        for column in 0..columns {
+            if (m < p64) == probes {
+                body(i, row, column);
+            }
+            i += 1;
+            rotated += 1;
+            if rotated == columns {
+                rotated = 0;
+                m = residue(row * columns);
+            } else {
+                m += p64;
+                if m >= n64 {
+                    m -= n64;
+                }
+            }
         }
     }
 }
@@ -704,6 +729,9 @@ mod tests {
                 let mut probe_columns = vec![0u32; columns as usize];
                 for_each_stratum(grid, n, probe_count, true, |i, row, column| {
                     assert_eq!(i, row * columns + column);
+                    // The closed form of the documentation.
+                    let k = row * columns + (column + row) % columns;
+                    assert!(probe_count == n || u64::from(k) * u64::from(probe_count) % u64::from(n) < u64::from(probe_count));
                     seen[i as usize] += 1;
                     probe_rows[row as usize] += 1;
                     probe_columns[column as usize] += 1;

@@ -1,4 +1,5 @@
-//! `Accelerator::occluded_bundle` answers exactly what `occluded` answers ray by ray, for
+//! `Accelerator::occluded_bundle` (and `occluded_bundle_predicted`, for the rays it traces)
+//! answers exactly what `occluded` answers ray by ray, for
 //! every backend: shadow bundles leave real surface points (found by tracing) toward lights
 //! placed at every distance and angle, grazing the surface included, over scenes at tiny
 //! and huge scales and far from the origin. The kd-tree answers a bundle from the few
@@ -9,7 +10,7 @@ use std::path::Path;
 
 use turboray::accel::backend::Backend;
 use turboray::accel::kdtree::{KdTreeOptions, TriangleTest};
-use turboray::accel::{Accelerator, AcceleratorKind};
+use turboray::accel::{Accelerator, AcceleratorKind, Prediction};
 use turboray::geometry::{Geometry, Shape, Sphere};
 use turboray::math::{Ray, RigidTransform, ShadowRayOrigins, Vec3};
 use turboray::testkit::conformance::random_rays;
@@ -107,6 +108,47 @@ fn check(
             blocked += usize::from(answer);
         }
         compared += rays.len();
+        // Prediction over the same bundle, with probes first: the probes' answers, and the
+        // others' when the probes disagree, are those of the ray alone (up to the same
+        // refusals); when they agree the others are left as they were.
+        let probes = rng.below(rays.len() + 1);
+        let untouched = |i: usize| i % 3 == 0;
+        let mut predicted: Vec<bool> = (0..rays.len()).map(untouched).collect();
+        let prediction = backend.occluded_bundle_predicted(&rays, probes, (center, radius), &mut predicted);
+        let traced = match prediction {
+            Prediction::Traced => rays.len(),
+            agreed => {
+                let expected = agreed == Prediction::Shadowed;
+                assert!(
+                    probes > 0 && probes < rays.len(),
+                    "{name} on {}: {agreed:?} with {probes} of {} probes",
+                    backend.kind(),
+                    rays.len()
+                );
+                assert!(predicted[..probes].iter().all(|&p| p == expected), "{name} on {}: {agreed:?} but {predicted:?}", backend.kind());
+                assert!(
+                    (probes..rays.len()).all(|i| predicted[i] == untouched(i)),
+                    "{name} on {}: the others were written",
+                    backend.kind()
+                );
+                probes
+            }
+        };
+        if prediction == Prediction::Traced && probes > 0 && probes < rays.len() {
+            assert!(
+                predicted[..probes].iter().any(|&p| p != predicted[0]),
+                "{name} on {}: traced although the probes agree",
+                backend.kind()
+            );
+        }
+        for (ray, &answer) in rays.iter().zip(&predicted).take(traced) {
+            let single = backend.occluded(ray);
+            assert!(
+                answer == single || (!answer && only_hits_across_no_plane(geometry, reference, ray)),
+                "{name} on {}: predicted bundle says {answer}, the ray alone {single}: {ray:?}",
+                backend.kind()
+            );
+        }
     }
     (compared, blocked)
 }

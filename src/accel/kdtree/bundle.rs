@@ -28,6 +28,9 @@ use crate::math::{Aabb, Ray};
 const MINIMUM_RAYS: usize = 4;
 /// At most this many candidate primitives; a bundle that meets more is traced ray by ray.
 const MAXIMUM_CANDIDATES: usize = 12;
+/// At most this many rejected primitives remembered by the walk, so as not to test them again
+/// in the next leaf that holds them.
+const MAXIMUM_REJECTED: usize = 16;
 /// At most this many nodes visited by the walk before giving up on the bundle.
 const MAXIMUM_NODES: usize = 96;
 /// Relative margin of the culls by distance.
@@ -182,6 +185,7 @@ impl KdTree {
         stack.push((0, self.bounds));
         let mut visited = 0usize;
         let triangle_count = self.corners.len();
+        let mut rejected: ArrayVec<u32, MAXIMUM_REJECTED> = ArrayVec::new();
         while let Some((index, cell)) = stack.pop() {
             visited += 1;
             if visited > MAXIMUM_NODES {
@@ -202,7 +206,7 @@ impl KdTree {
             }
             let offset = node.primitive_offset();
             for &slot in &self.references[offset..offset + node.primitive_count()] {
-                if candidates.iter().any(|&(c, _)| c == slot) {
+                if candidates.iter().any(|&(c, _)| c == slot) || rejected.contains(&slot) {
                     continue;
                 }
                 let s = slot as usize;
@@ -216,9 +220,16 @@ impl KdTree {
                     let (_, _, bounds) = self.moving[s - triangle_count - self.spheres.len()];
                     hull.may_touch_box(&bounds).then_some(Plane::NONE)
                 };
-                if let Some(plane) = candidate {
-                    if candidates.try_push((slot, plane)).is_err() {
-                        return None;
+                match candidate {
+                    Some(plane) => {
+                        if candidates.try_push((slot, plane)).is_err() {
+                            return None;
+                        }
+                    }
+                    // A primitive in many leaves (a floor under the bundle) is tested once;
+                    // past the list's capacity a rejected one may be tested again.
+                    None => {
+                        let _ = rejected.try_push(slot);
                     }
                 }
             }
