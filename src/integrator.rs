@@ -312,8 +312,8 @@ impl SampleBlock {
                 (0.0, 0.0, 0.0)
             };
             let n_dot_l = normal.x * lx + normal.y * ly + normal.z * lz;
-            // `!(≤)`, not `>`: a NaN counts as in front, as in `Shading::unshadowed`.
-            self.visible[lane] = !(n_dot_l <= 0.0);
+            // Not `> 0`: a NaN counts as in front, as in `Shading::unshadowed`.
+            self.visible[lane] = n_dot_l > 0.0 || n_dot_l.is_nan();
             (self.term_r[lane], self.term_g[lane], self.term_b[lane]) = (diffuse.x * n_dot_l, diffuse.y * n_dot_l, diffuse.z * n_dot_l);
             // reflect(−l, n) · v.
             let twice = 2.0 * (-lx * normal.x + -ly * normal.y + -lz * normal.z);

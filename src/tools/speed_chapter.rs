@@ -470,6 +470,7 @@ fn groups(options: &SpeedChapterOptions) -> Vec<Group> {
     let k4 = (k / 4).max(1);
     let (shadows, glossy, glass, motion, bunny) =
         ("speed/shadows.ray", "speed/glossy.ray", "speed/glass.ray", "speed/motion.ray", "bunny.ray");
+    let dense = "speed/shadows_dense.ray";
     let soft_shadows_reference =
         || Setup::new(format!("2 lights × {} rays", 48 * k), shadows, threads, move |s| set_light_samples(s, 48 * k));
     let probes = |p: u32| move |s: &mut Scene| s.settings.shadow_probes = p as f32 / 48.0;
@@ -513,6 +514,26 @@ fn groups(options: &SpeedChapterOptions) -> Vec<Group> {
                     "",
                 ),
             ],
+        },
+        // Shadows on a scene the rows above were not tuned on (issue 19): a grid of balls and
+        // a fence of slats under a rectangle light of 64 rays and a sphere light of 36, seen
+        // from another camera; prediction with the kd-tree's one-walk bundles.
+        Group {
+            reference: Reference::Converged(Setup::new(format!("dense: 2 lights × {} rays", 64 * k), dense, threads, move |s| {
+                set_light_samples(s, 64 * k);
+            })),
+            setups: vec![
+                Setup::new("dense: 64 + 36 rays", dense, threads, |_| {}),
+                Setup::new("dense: probes 1/2", dense, threads, |s| s.settings.shadow_probes = 0.5),
+            ],
+            equal_rmse_5d: None,
+            rows: vec![RowPlan::faster(
+                "prediction 50 % (dense shadows: rectangle 64 rays + sphere 36)",
+                "dense: 64 + 36 rays",
+                "dense: probes 1/2",
+                "",
+            )
+            .with_target(Some(Target { speedup: 1.3, max_rmse_increase: Some(0.10) }))],
         },
         // Blurry reflection.
         Group {
@@ -775,6 +796,6 @@ mod tests {
                 rows += 1;
             }
         }
-        assert_eq!(rows, 21);
+        assert_eq!(rows, 22);
     }
 }
