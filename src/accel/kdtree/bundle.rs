@@ -147,7 +147,8 @@ impl Hull {
     fn triangle_plane(&self, corners: [Vec3; 3]) -> Option<Plane> {
         let [a, b, c] = corners.map(|p| p.as_dvec3());
         let centroid = (a + b + c) / 3.0;
-        let radius = (a - centroid).length().max((b - centroid).length()).max((c - centroid).length());
+        // One square root: √ is monotonic and correctly rounded, so √max = max √ exactly.
+        let radius = (a - centroid).length_squared().max((b - centroid).length_squared()).max((c - centroid).length_squared()).sqrt();
         if !self.may_touch_ball(centroid, radius) {
             return None;
         }
