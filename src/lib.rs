@@ -11,6 +11,8 @@
 
 pub mod accel;
 pub mod aov;
+#[cfg(feature = "billiard")]
+pub mod billiard;
 pub mod camera;
 pub mod denoise;
 pub mod error;

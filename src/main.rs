@@ -36,6 +36,8 @@ fn main() -> ExitCode {
         Some(Command::SpeedChapter(args)) => cli::speed_chapter::run(args),
         Some(Command::Merge(args)) => cli::merge::run(args),
         Some(Command::Farm(command)) => cli::farm::run(command),
+        // `play` has its own exit statuses (2: the window is not in this build).
+        Some(Command::Play(args)) => return cli::play::main(args),
     };
     match result {
         Ok(()) if INTERRUPTED.load(Ordering::SeqCst) => ExitCode::from(EXIT_INTERRUPTED),

@@ -177,6 +177,28 @@ pub enum Command {
     /// Render on a cluster through its batch scheduler (docs/farm.md).
     #[command(subcommand)]
     Farm(FarmCommand),
+    /// Play billiard: the window (no options), or a scripted game without one (--script).
+    ///
+    /// With --script: plays the shot script (JSON; README, "Playing billiard") in the
+    /// billiard room, then prints the balls at --at, or writes that moment as a scene with
+    /// --export (the balls with <Motion> keys over the shutter when the script's render
+    /// settings turn motion blur on).
+    Play(PlayArgs),
+}
+
+// The arguments of `turboray play`; its help text is the doc comment of its `Command` variant.
+#[derive(clap::Args, Debug)]
+pub struct PlayArgs {
+    /// A shot script (JSON): play it without a window.
+    #[arg(long, value_name = "FILE")]
+    pub script: Option<PathBuf>,
+    /// The moment, seconds from the start of the game (default: when the balls rest after
+    /// the last strike).
+    #[arg(long, value_name = "SECONDS", requires = "script")]
+    pub at: Option<f64>,
+    /// Write the moment as a .ray scene.
+    #[arg(long, value_name = "FILE", requires = "script")]
+    pub export: Option<PathBuf>,
 }
 
 // The arguments of `turboray merge`; its help text is the doc comment of its `Command` variant.

@@ -1,6 +1,6 @@
 //! The `turboray` binary's parts: the arguments ([`args`]), one module per subcommand (the
 //! render with its [`parts`] and its `--stats` block, [`stats`]; [`compare`], [`bench`],
-//! [`tradeoff`], [`speed_chapter`], [`merge`], [`farm`]), and what they share: the user's
+//! [`tradeoff`], [`speed_chapter`], [`merge`], [`farm`], [`play`]), and what they share: the user's
 //! failure and the choice of backends. The library knows nothing of this module.
 
 pub mod aov;
@@ -10,6 +10,7 @@ pub mod compare;
 pub mod farm;
 pub mod merge;
 pub mod parts;
+pub mod play;
 pub mod render;
 pub mod speed_chapter;
 pub mod stats;
