@@ -212,14 +212,12 @@ fn the_room_file_states_the_table_the_physics_uses() {
     // Each edge of the playing area is a cushion's face: two triangles in the edge's
     // vertical plane, spanning the whole edge.
     let (min, max) = (t.playing_area_min, t.playing_area_max);
-    let x = |p: Vec3| p.x;
-    let z = |p: Vec3| p.z;
-    let sides: [(&dyn Fn(Vec3) -> f32, f32, &dyn Fn(Vec3) -> f32, f32, f32); 4] =
-        [(&x, min.x, &z, min.y, max.y), (&x, max.x, &z, min.y, max.y), (&z, min.y, &x, min.x, max.x), (&z, max.y, &x, min.x, max.x)];
+    // (the axis across the edge, the edge there, the axis along it, the edge's ends)
+    let sides = [(0, min.x, 2, min.y, max.y), (0, max.x, 2, min.y, max.y), (2, min.y, 0, min.x, max.x), (2, max.y, 0, min.x, max.x)];
     for (across, edge, along, from, to) in sides {
-        let face: Vec<&[Vec3; 3]> = t.cushions.iter().filter(|tri| tri.iter().all(|&p| across(p) == edge)).collect();
+        let face: Vec<&[Vec3; 3]> = t.cushions.iter().filter(|tri| tri.iter().all(|p| p[across] == edge)).collect();
         assert_eq!(face.len(), 2, "the cushion face at {edge}");
-        let span = face.iter().flat_map(|tri| tri.iter().map(|&p| along(p))).fold((f32::MAX, f32::MIN), |(a, b), v| (a.min(v), b.max(v)));
+        let span = face.iter().flat_map(|tri| tri.iter().map(|p| p[along])).fold((f32::MAX, f32::MIN), |(a, b), v| (a.min(v), b.max(v)));
         assert!(span.0 <= from && span.1 >= to, "the cushion face at {edge} spans the edge: {span:?}");
     }
     // The cushions stand higher than a ball's centre (a ball meets a wall, not an edge).

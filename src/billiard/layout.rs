@@ -70,7 +70,7 @@ impl Layout {
         let foot = Vec2::new(centre.x + quarter, centre.y);
         let d = 2.0 * table.ball_radius * 1.001;
         let (mut row, mut first) = (0usize, 1usize);
-        while ball >= first + row + 1 && row < 4 {
+        while ball > first + row && row < 4 {
             first += row + 1;
             row += 1;
         }

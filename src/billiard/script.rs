@@ -154,7 +154,7 @@ impl Script {
         for (i, s) in file.strikes.iter().enumerate() {
             let here = |key| [Key::Field("strikes"), Key::Index(i), Key::Field(key)];
             let n = i + 1;
-            if !(s.time >= 0.0) {
+            if s.time.is_nan() || s.time < 0.0 {
                 return Err(at(&here("time"), format!("strike {n}: time {} s: expected a time ≥ 0", s.time)));
             }
             if let Some(p) = previous.filter(|&p| s.time <= p) {
