@@ -346,3 +346,26 @@ fn the_settings_defaults_are_the_rooms_and_a_default_shot_exports_without_effect
         assert_eq!((&a.shape, &a.material), (&b.shape, &b.material));
     }
 }
+
+#[test]
+fn the_game_at_its_start_exports_the_room_file_and_renders_its_image_bit_for_bit() {
+    let room = Room::standard();
+    let simulation = Simulation::new(room, &Layout::of_room(room)).unwrap();
+    let settings = ShotSettings::of_room(room);
+    let text = export::scene_text(room, simulation.history(), 0.0, &export::CameraView::of_room(room), &settings).unwrap();
+    let mut exported = Scene::from_text(&text, Path::new("shot.ray")).unwrap();
+    let mut original = Scene::from_text(turboray::billiard::room::STANDARD_ROOM_TEXT, Path::new("billiard_room.ray")).unwrap();
+    for scene in [&mut exported, &mut original] {
+        scene.set_resolution(64, 36);
+    }
+    let (a, _) = common::render_list(&exported, 2);
+    let (b, _) = common::render_list(&original, 2);
+    assert_eq!(a, b);
+}
+
+#[test]
+fn a_simulation_can_run_on_another_thread_than_the_window() {
+    fn send<T: Send>() {}
+    send::<Simulation>();
+    send::<turboray::billiard::History>();
+}

@@ -267,7 +267,9 @@ mod accelerator_name {
 }
 
 /// The moment `time` (seconds) of a game recorded in `history`, in `room`, seen by `camera`
-/// with `settings`, as the text of a `.ray` file (see the module's documentation).
+/// with `settings`, as the text of a `.ray` file (see the module's documentation). A moment
+/// outside the history is its nearest end ([`History::state_at`]); for the balls of one state
+/// (no motion), pass a one-frame `History::new(Simulation::STEP, 0, balls)`.
 ///
 /// # Errors
 /// [`ShotSettings::check`]'s message.
@@ -366,7 +368,7 @@ fn write_balls(w: &mut String, room: &Room, history: &History, time: f64, settin
         if moving { times.iter().map(|&t| history.state_at(t)).collect() } else { vec![history.state_at(time)] };
     let now = &frames[frames.len() / 2];
     let _ = writeln!(w, "    <!-- the balls -->");
-    for (ball, state) in now.iter().enumerate().filter(|(_, s)| s.visible) {
+    for ball in (0..now.len()).filter(|&b| now[b].visible) {
         let material = escape(&room.balls[ball].material);
         let _ = write!(w, "    <Sphere radius=\"{radius}\" material=\"{material}\">");
         let keys: Vec<RigidTransform> =
@@ -381,7 +383,6 @@ fn write_balls(w: &mut String, room: &Room, history: &History, time: f64, settin
             let _ = write!(w, "\n      </Motion>\n   ");
         }
         let _ = writeln!(w, " </Sphere>");
-        let _ = state;
     }
 }
 

@@ -58,7 +58,7 @@ impl Layout {
     /// A pool rack: ball 0 (the cue ball) on the head spot (a quarter of the playing area's
     /// length from its −x end, on the long axis), balls 1 to 15 in a triangle of five rows
     /// whose apex is on the foot spot (a quarter from the +x end), row by row from the apex,
-    /// each row from −z to +z, touching balls 0.1 % of a radius apart. Ball numbers above 15
+    /// each row from −z to +z, neighbours 0.1 % of a diameter apart. Ball numbers above 15
     /// do not exist ([`super::MAX_BALLS`]); they would share ball 15's place.
     #[must_use]
     pub fn rack_position(table: &Table, ball: usize) -> Vec2 {
