@@ -277,4 +277,37 @@ mod tests {
         let visible: Vec<usize> = (0..16).filter(|&i| room.balls[i].start.is_some()).collect();
         assert_eq!(visible, [0, 1, 2, 3]);
     }
+
+    /// The standard room's text with `from` replaced by `to` (once), parsed as a room.
+    fn edited(from: &str, to: &str) -> String {
+        assert!(STANDARD_ROOM_TEXT.contains(from), "the room has {from:?}");
+        let text = STANDARD_ROOM_TEXT.replacen(from, to, 1);
+        Room::from_text(&text, Path::new("room.ray")).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn a_room_that_breaks_the_rules_is_refused_at_the_offending_element() {
+        let line_of = |needle: &str| STANDARD_ROOM_TEXT.lines().position(|l| l.contains(needle)).unwrap() + 1;
+        let felt = line_of("<Triangle material=\"felt\">");
+        assert_eq!(
+            edited("<Vertex x=\"-100\" y=\"78\" z=\"-50\"/>", "<Vertex x=\"-100\" y=\"77\" z=\"-50\"/>"),
+            format!("room.ray:{felt}:5: the felt is not level: a vertex at y = 78 where the felt's first vertex is at y = 77")
+        );
+        let ball = line_of("material=\"ball.2\"> <Translate");
+        assert_eq!(
+            edited("<Translate x=\"25\" y=\"80.9\" z=\"22\"/>", "<Translate x=\"25\" y=\"85\" z=\"22\"/>"),
+            format!(
+                "room.ray:{ball}:5: ball 2 is not on the felt: its centre is at y = 85, expected the felt's height + the radius = 80.9"
+            )
+        );
+        assert_eq!(
+            edited("<Translate x=\"25\" y=\"80.9\" z=\"22\"/>", "<Translate x=\"52\" y=\"80.9\" z=\"1\"/>"),
+            format!("room.ray:{ball}:5: ball 2 overlaps ball 1")
+        );
+        let material = line_of("<Material name=\"ball.5\">");
+        assert_eq!(
+            edited("<Material name=\"ball.5\">", "<Material name=\"ball.6b\">"),
+            format!("room.ray:{material}:5: ball material \"ball.6b\": expected \"ball.5\" (the balls' materials are numbered from 0, in order, without gaps)")
+        );
+    }
 }
