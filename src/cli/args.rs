@@ -253,8 +253,16 @@ pub struct CompareArgs {
 // The arguments of `turboray bench`; its help text is the doc comment of its `Command` variant.
 #[derive(clap::Args, Debug)]
 pub struct BenchArgs {
-    /// The scene file (.ray).
-    pub scene: PathBuf,
+    /// The scene file (.ray); not with --ladder.
+    #[arg(required_unless_present = "ladder", conflicts_with = "ladder")]
+    pub scene: Option<PathBuf>,
+    /// Instead of a scene: the kd-tree's ladder (generated meshes and the bunny from another
+    /// camera), kd-tree against embree and embree-native, one markdown table.
+    #[arg(long)]
+    pub ladder: bool,
+    /// With --ladder: the bunny's OBJ file.
+    #[arg(long, value_name = "FILE", default_value = "scenes/bunny.obj", requires = "ladder")]
+    pub bunny: PathBuf,
     /// Backends, comma-separated; ratios are to the first (default: every built one).
     #[arg(long, value_name = "A,B,...", value_delimiter = ',')]
     pub accel: Vec<String>,

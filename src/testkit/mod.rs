@@ -3,4 +3,5 @@
 //! ([`conformance`]). Nothing here renders; `accel/` holds only accelerators.
 
 pub mod conformance;
+pub mod ladder;
 pub mod scenes;

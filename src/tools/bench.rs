@@ -9,6 +9,7 @@ use crate::accel::kdtree::{KdTreeOptions, KdTreeStats};
 use crate::accel::{Accelerator, AcceleratorKind};
 use crate::math::Ray;
 use crate::scene::Scene;
+use crate::testkit::ladder::LadderScene;
 use crate::testkit::scenes::TestRng;
 
 /// Rays per second of one backend on one ray set.
@@ -214,6 +215,117 @@ pub fn bench(scene: &Scene, kinds: &[AcceleratorKind], incoherent: usize, repeat
         });
     }
     Ok(BenchResult { repeats, rows })
+}
+
+/// The scene of a ladder entry ([`crate::testkit::ladder`]) at `width` × `height`: its
+/// geometry under one grey material, its camera and one white point light.
+///
+/// # Errors
+/// Never for the ladder's own entries (the scene text is generated); a message otherwise.
+pub fn ladder_scene(entry: &LadderScene, width: u32, height: u32) -> Result<Scene, String> {
+    let v = |name: &str, p: glam::Vec3| format!(r#"<{name} x="{}" y="{}" z="{}"/>"#, p.x, p.y, p.z);
+    let text = format!(
+        r#"<TurboRAY unit="1"><Materials><Material name="grey"><Diffuse r="0.7" g="0.7" b="0.7"/></Material></Materials>
+<Scene><PointLight><Color r="1" g="1" b="1"/><Translate x="{}" y="{}" z="{}"/></PointLight></Scene>
+<Render width="{width}" height="{height}" aa="1"><Camera>{}{}<Lens fov="{}"/></Camera></Render></TurboRAY>"#,
+        entry.light.x,
+        entry.light.y,
+        entry.light.z,
+        v("Position", entry.eye),
+        v("LookAt", entry.look_at),
+        entry.fov
+    );
+    let mut scene = Scene::from_text(&text, Path::new(entry.name)).map_err(|e| e.to_string())?;
+    scene.geometry = entry.geometry.clone();
+    Ok(scene)
+}
+
+/// The backends the ladder compares, the kd-tree first (ratios are to it).
+pub const LADDER_BACKENDS: [AcceleratorKind; 3] = [AcceleratorKind::KdTree, AcceleratorKind::Embree, AcceleratorKind::EmbreeNative];
+
+/// One scene of `turboray bench --ladder`: its name, triangles and [`bench`]'s rows for
+/// [`LADDER_BACKENDS`] (those built).
+#[derive(Clone, Debug)]
+pub struct LadderRow {
+    pub name: &'static str,
+    pub triangles: usize,
+    pub result: BenchResult,
+}
+
+impl LadderRow {
+    /// The kd-tree's heap bytes per triangle ([`KdTreeStats::memory_bytes`]: nodes, leaf
+    /// reference lists, triangle corners and blocks, ids).
+    #[must_use]
+    pub fn kdtree_bytes_per_triangle(&self) -> f64 {
+        let s = self.result.rows.first().and_then(|r| r.kdtree);
+        s.map_or(0.0, |s| s.memory_bytes as f64 / self.triangles.max(1) as f64)
+    }
+
+    /// The kd-tree's rate over `kind`'s on one ray set (> 1: the kd-tree is faster); `None`
+    /// when `kind` was not measured.
+    #[must_use]
+    pub fn ratio(&self, kind: AcceleratorKind, set: fn(&BenchRow) -> &Throughput) -> Option<f64> {
+        let kd = self.result.rows.first()?;
+        let other = self.result.rows.iter().find(|r| r.kind == kind)?;
+        Some(set(kd).mrays_per_second() / set(other).mrays_per_second().max(1e-12))
+    }
+}
+
+/// Runs [`bench`] with [`LADDER_BACKENDS`] (those this build has) on every scene of
+/// `ladder` at `width` × `height` primary rays, calling `progress` after each scene.
+///
+/// # Errors
+/// A message when a backend cannot be built.
+pub fn ladder(
+    ladder: &[LadderScene],
+    (width, height): (u32, u32),
+    incoherent: usize,
+    repeats: usize,
+    seed: u64,
+    progress: &mut dyn FnMut(&LadderRow),
+) -> Result<Vec<LadderRow>, String> {
+    let kinds: Vec<AcceleratorKind> = LADDER_BACKENDS.into_iter().filter(|k| k.is_built()).collect();
+    let mut rows = Vec::new();
+    for entry in ladder {
+        let scene = ladder_scene(entry, width, height)?;
+        let result = bench(&scene, &kinds, incoherent, repeats, seed)?;
+        let row = LadderRow { name: entry.name, triangles: scene.geometry.primitive_count(), result };
+        progress(&row);
+        rows.push(row);
+    }
+    Ok(rows)
+}
+
+/// The ladder's summary table (markdown): per scene the triangles, build times, the
+/// kd-tree's bytes per triangle and Mrays/s, and per ray set the kd-tree's rate over
+/// `embree`'s and over `embree-native`'s (> 1: the kd-tree is faster).
+#[must_use]
+pub fn ladder_table(rows: &[LadderRow]) -> String {
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "| scene | triangles | build s kd / embree | kd B/tri | kd Mrays/s prim / shad / inc | kd ÷ embree prim / shad / inc | kd ÷ embree-native prim / shad / inc |"
+    );
+    let _ = writeln!(out, "|---|---:|---|---:|---|---|---|");
+    let sets: [fn(&BenchRow) -> &Throughput; 3] = [|r| &r.primary, |r| &r.shadow, |r| &r.incoherent];
+    for row in rows {
+        let kd = &row.result.rows[0];
+        let build = |kind| row.result.rows.iter().find(|r| r.kind == kind).map_or("–".to_string(), |r| format!("{:.2}", r.build_seconds));
+        let ratios = |kind| sets.map(|set| row.ratio(kind, set).map_or("–".to_string(), |x| format!("{x:.2}"))).join(" / ");
+        let _ = writeln!(
+            out,
+            "| {} | {} | {} / {} | {:.0} | {} | {} | {} |",
+            row.name,
+            row.triangles,
+            build(AcceleratorKind::KdTree),
+            build(AcceleratorKind::Embree),
+            row.kdtree_bytes_per_triangle(),
+            sets.map(|set| format!("{:.2}", set(kd).mrays_per_second())).join(" / "),
+            ratios(AcceleratorKind::Embree),
+            ratios(AcceleratorKind::EmbreeNative),
+        );
+    }
+    out
 }
 
 #[cfg(test)]
