@@ -6,7 +6,7 @@ use turboray::accel::Accelerator;
 use turboray::geometry::{Geometry, Shape, Sphere};
 use turboray::math::{Ray, RigidTransform, Vec3};
 use turboray::testkit::conformance;
-use turboray::testkit::scenes;
+use turboray::testkit::{ladder, scenes};
 
 fn all_scenes() -> Vec<(&'static str, Geometry)> {
     vec![
@@ -19,6 +19,9 @@ fn all_scenes() -> Vec<(&'static str, Geometry)> {
         ("lumpy", scenes::geometry_from_meshes(vec![scenes::lumpy_sphere(10_000)])),
         ("mixed", scenes::mixed(5)),
         ("moving", scenes::moving_objects(6)),
+        ("displaced", scenes::geometry_from_meshes(vec![ladder::displaced_icosphere(4, 1)])),
+        ("terrain", scenes::geometry_from_meshes(vec![ladder::terrain(40, 2)])),
+        ("lattice-cubes", scenes::geometry_from_meshes(vec![ladder::lattice_cubes(300, 10, 3)])),
     ]
 }
 
@@ -223,5 +226,24 @@ fn bin_counts_out_of_range_are_errors() {
     for sah_bins in [0, 1, 4097] {
         let o = KdTreeOptions { sah_bins, ..KdTreeOptions::default() };
         assert!(matches!(KdTree::try_build(&g, &o), Err(turboray::accel::kdtree::KdTreeError::InvalidOption(_))), "{sah_bins}");
+    }
+}
+
+/// The bench ladder's meshes, small: the tree's heap (nodes, references, corners, ids, block
+/// tables) stays within 100 bytes per triangle (it was 150–175 when block leaves kept copies
+/// of their triangles), and its closest hits and occlusion equal the list's on rays through
+/// the bounds and the mesh's vertices.
+#[test]
+fn ladder_meshes_take_at_most_100_bytes_per_triangle_and_agree_with_the_list() {
+    let meshes = [ladder::displaced_icosphere(5, 1), ladder::terrain(64, 2), ladder::lattice_cubes(1000, 14, 3)];
+    for m in meshes {
+        let g = scenes::geometry_from_meshes(vec![m]);
+        let tree = KdTree::build(&g, &KdTreeOptions::default());
+        let s = tree.stats();
+        let per_triangle = s.memory_bytes as f64 / s.primitives as f64;
+        assert!(per_triangle <= 100.0, "{per_triangle:.1} bytes per triangle: {s:?}");
+        let rays = conformance::random_rays(&tree.bounds(), 20_000, 7);
+        let report = conformance::compare_backends(&g, &ListAccelerator::new(&g), &tree, &rays);
+        assert!(report.is_clean(), "{report}\n{:?}", report.examples);
     }
 }

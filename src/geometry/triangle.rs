@@ -138,6 +138,27 @@ impl TriangleBlock {
         Self { corners }
     }
 
+    /// The block of the triangles `corners[slot]` for each of `slots` (1 to [`BLOCK_LANES`]
+    /// of them; the last fills the rest): [`TriangleBlock::new`] of those triangles.
+    ///
+    /// # Panics
+    /// When `slots` is empty or longer than [`BLOCK_LANES`], or a slot is out of range.
+    #[must_use]
+    #[inline]
+    pub fn gather(corners: &[[Vec3; 3]], slots: &[u32]) -> Self {
+        assert!(!slots.is_empty() && slots.len() <= BLOCK_LANES, "1..=8 triangles per block");
+        let mut block = Self { corners: [[[0.0; BLOCK_LANES]; 3]; 3] };
+        for lane in 0..BLOCK_LANES {
+            let t = corners[slots[lane.min(slots.len() - 1)] as usize];
+            for (vertex, p) in t.iter().enumerate() {
+                block.corners[vertex][0][lane] = p.x;
+                block.corners[vertex][1][lane] = p.y;
+                block.corners[vertex][2][lane] = p.z;
+            }
+        }
+        block
+    }
+
     /// The corners of the triangle in `lane`.
     #[must_use]
     #[inline]
@@ -527,6 +548,17 @@ mod tests {
         }
         // The cases meant to be covered were: many hits, many lanes on the double path.
         assert!(hit_lanes > 20_000 && edge_lanes > 2_000, "{hit_lanes} hits, {edge_lanes} lanes with a zero");
+    }
+
+    #[test]
+    fn a_gathered_block_is_the_block_of_its_triangles() {
+        let mut rng = crate::testkit::scenes::TestRng::new(9);
+        let corners: Vec<[Vec3; 3]> = (0..40).map(|_| [rng.point_in_cube(1.0), rng.point_in_cube(1.0), rng.point_in_cube(1.0)]).collect();
+        for count in 1..=BLOCK_LANES {
+            let slots: Vec<u32> = (0..count).map(|_| rng.below(corners.len()) as u32).collect();
+            let triangles: Vec<[Vec3; 3]> = slots.iter().map(|&s| corners[s as usize]).collect();
+            assert_eq!(TriangleBlock::gather(&corners, &slots), TriangleBlock::new(&triangles), "{slots:?}");
+        }
     }
 
     #[test]

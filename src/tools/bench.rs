@@ -159,30 +159,26 @@ pub fn incoherent_rays(scene: &Scene, count: usize, seed: u64) -> Vec<Ray> {
     rays
 }
 
+/// Closest hits of `rays`, timed by the thread's CPU time ([`super::timing::timed`]: other
+/// processes' load on a shared machine inflates the wall clock, much less a thread's own
+/// time).
 fn time_closest(backend: &dyn Accelerator, rays: &[Ray]) -> Throughput {
-    let start = Instant::now();
-    let mut hits = 0usize;
-    for ray in rays {
-        hits += usize::from(backend.intersect(ray).is_some());
-    }
+    let (seconds, hits) = super::timing::timed(|| rays.iter().filter(|ray| backend.intersect(ray).is_some()).count());
     std::hint::black_box(hits);
-    Throughput { rays: rays.len(), seconds: start.elapsed().as_secs_f64() }
+    Throughput { rays: rays.len(), seconds }
 }
 
+/// Occlusion of `rays`, timed as [`time_closest`].
 fn time_occluded(backend: &dyn Accelerator, rays: &[Ray]) -> Throughput {
-    let start = Instant::now();
-    let mut blocked = 0usize;
-    for ray in rays {
-        blocked += usize::from(backend.occluded(ray));
-    }
+    let (seconds, blocked) = super::timing::timed(|| rays.iter().filter(|ray| backend.occluded(ray)).count());
     std::hint::black_box(blocked);
-    Throughput { rays: rays.len(), seconds: start.elapsed().as_secs_f64() }
+    Throughput { rays: rays.len(), seconds }
 }
 
 /// Builds every backend of `kinds` and traces, on the calling thread, the scene camera's
 /// primary rays (closest hit), the shadow rays from the first backend's hits to every light
 /// (occlusion) and `incoherent` random rays inside the scene's bounds (closest hit). Each
-/// ray set is traced `repeats` times and the fastest run kept.
+/// ray set is traced `repeats` times and the fastest run kept (by the thread's CPU time).
 ///
 /// # Errors
 /// A message when a backend cannot be built.
@@ -356,5 +352,28 @@ mod tests {
         assert_eq!((&json[0]["accel"], &json[1]["accel"]), (&"list".into(), &"kdtree".into()));
         assert!(json[0].get("kdtree").is_none() && json[1]["kdtree"]["nodes"] == 17);
         assert_eq!(json[1]["incoherent_rays"], 50);
+    }
+
+    #[test]
+    fn the_ladder_table_has_a_row_per_scene_with_the_kdtree_bytes_per_triangle() {
+        let entry = LadderScene {
+            name: "tiny",
+            geometry: crate::testkit::scenes::geometry_from_meshes(vec![crate::testkit::ladder::terrain(8, 1)]),
+            eye: glam::Vec3::new(0.0, 2.0, 2.0),
+            look_at: glam::Vec3::ZERO,
+            fov: 45.0,
+            light: glam::Vec3::new(0.0, 3.0, 0.0),
+        };
+        let scene = ladder_scene(&entry, 8, 6).unwrap();
+        assert_eq!((scene.camera.width, scene.camera.height, scene.lights.len()), (8, 6, 1));
+        let rows = ladder(&[entry], (8, 6), 20, 1, 1, &mut |_| {}).unwrap();
+        assert_eq!(rows.len(), 1);
+        let kd = rows[0].result.rows[0].kdtree.expect("the kd-tree comes first");
+        assert!((rows[0].kdtree_bytes_per_triangle() - kd.memory_bytes as f64 / 128.0).abs() < 1e-9);
+        let table = ladder_table(&rows);
+        let lines: Vec<&str> = table.lines().collect();
+        assert_eq!(lines.len(), 3, "{table}");
+        assert!(lines[2].starts_with("| tiny | 128 | "), "{table}");
+        assert_eq!(lines[2].matches(" / ").count(), 1 + 2 + 2 + 2, "{table}");
     }
 }

@@ -29,7 +29,7 @@ use glam::Vec3;
 pub use node::Node;
 
 use crate::accel::Accelerator;
-use crate::geometry::triangle::{self, ProjectionTriangle, TriangleBlock, WatertightRay, BLOCK_LANES};
+use crate::geometry::triangle::{self, ProjectionTriangle, WatertightRay, BLOCK_LANES};
 use crate::geometry::{sphere, Geometry, Hit, Object, PrimitiveId, Shape};
 use crate::math::{Aabb, Ray};
 use build::BuildPrimitive;
@@ -173,17 +173,15 @@ pub struct KdTreeStats {
     pub build_seconds: f64,
 }
 
-/// A leaf whose triangles are tested in [`TriangleBlock`]s.
+/// A leaf whose triangles are tested in [`TriangleBlock`]s, gathered from the tree's corners
+/// as the leaf is tested (no copy is stored).
 #[derive(Clone, Copy, Debug)]
 struct BlockLeaf {
     /// The leaf's reference offset (the key: leaves never share one unless empty).
     offset: u32,
-    /// Its blocks: `blocks[first..first + count]`.
-    first_block: u32,
-    block_count: u32,
-    /// The leaf's triangle references in blocks (they come first in its reference range;
-    /// the rest, a short last chunk of triangles, spheres and moving primitives, are tested
-    /// one at a time).
+    /// The leaf's triangle references tested in blocks of [`BLOCK_LANES`] (they come first
+    /// in its reference range; the rest, a short last chunk of triangles, spheres and moving
+    /// primitives, are tested one at a time).
     triangles: u32,
 }
 
@@ -193,12 +191,10 @@ pub struct KdTree {
     references: Vec<u32>,
     /// Leaves tested in blocks, by increasing offset.
     block_leaves: Vec<BlockLeaf>,
-    /// Their triangles, [`BLOCK_LANES`] to a block, and each block's triangle slots (unused
-    /// lanes repeat the last used one).
-    blocks: Vec<TriangleBlock>,
-    block_slots: Vec<[u32; BLOCK_LANES]>,
     bounds: Aabb,
-    /// Triangle corners, by slot (triangle slots come first in `references`).
+    /// Triangle corners, by slot (triangle slots come first in `references`), numbered in the
+    /// order of their first reference in the depth-first leaf order: a leaf's triangles are
+    /// mostly neighbours in memory.
     corners: Vec<[Vec3; 3]>,
     /// The projection test's coefficients by slot (empty with the watertight test).
     projection: Vec<ProjectionTriangle>,
@@ -316,10 +312,16 @@ impl KdTree {
         } else {
             build::build(&primitives, bounds, options, max_depth)
         };
-        let (block_leaves, blocks, block_slots) = match options.triangle_test {
-            TriangleTest::Watertight => make_blocks(&built.nodes, &mut built.references, &corners, options.block_leaves_from),
-            TriangleTest::Projection => (Vec::new(), Vec::new(), Vec::new()),
+        renumber_triangles(&mut built.references, &mut corners, &mut triangle_ids);
+        let block_leaves = match options.triangle_test {
+            TriangleTest::Watertight => make_blocks(&built.nodes, &mut built.references, corners.len(), options.block_leaves_from),
+            TriangleTest::Projection => Vec::new(),
         };
+        // The heap holds capacity, not length: grown vectors are trimmed.
+        built.nodes.shrink_to_fit();
+        built.references.shrink_to_fit();
+        corners.shrink_to_fit();
+        triangle_ids.shrink_to_fit();
         let projection = match options.triangle_test {
             TriangleTest::Watertight => Vec::new(),
             TriangleTest::Projection => corners.iter().map(|&[a, b, c]| ProjectionTriangle::new(a, b, c)).collect(),
@@ -328,8 +330,6 @@ impl KdTree {
             nodes: built.nodes,
             references: built.references,
             block_leaves,
-            blocks,
-            block_slots,
             bounds,
             corners,
             projection,
@@ -408,8 +408,6 @@ impl KdTree {
         let memory_bytes = self.nodes.capacity() * std::mem::size_of::<Node>()
             + self.references.capacity() * 4
             + self.block_leaves.capacity() * std::mem::size_of::<BlockLeaf>()
-            + self.blocks.capacity() * std::mem::size_of::<TriangleBlock>()
-            + self.block_slots.capacity() * std::mem::size_of::<[u32; BLOCK_LANES]>()
             + self.corners.capacity() * std::mem::size_of::<[Vec3; 3]>()
             + self.projection.capacity() * std::mem::size_of::<ProjectionTriangle>()
             + (self.triangle_ids.capacity() + self.sphere_ids.capacity()) * std::mem::size_of::<PrimitiveId>()
@@ -575,24 +573,49 @@ pub(crate) fn block_layout(triangles: usize) -> (usize, usize) {
     (blocked.div_ceil(BLOCK_LANES), blocked)
 }
 
-/// The blocks of every leaf with at least `from` triangle references: moves each such leaf's
-/// triangle references to the front of its range (the order of a leaf's tests changes no
-/// answer) and packs them [`BLOCK_LANES`] to a block.
-fn make_blocks(
-    nodes: &[Node],
-    references: &mut [u32],
-    corners: &[[Vec3; 3]],
-    from: usize,
-) -> (Vec<BlockLeaf>, Vec<TriangleBlock>, Vec<[u32; BLOCK_LANES]>) {
-    // Sized first (an upper bound: every reference a triangle), so that the block vectors
-    // are not grown and copied while they fill.
-    let candidates = || nodes.iter().filter(|n| n.is_leaf() && n.primitive_count() >= from);
-    let most_blocks: usize = candidates().map(|n| block_layout(n.primitive_count()).0).sum();
-    let mut leaves = Vec::with_capacity(candidates().count());
-    let mut blocks = Vec::with_capacity(most_blocks);
-    let mut slots = Vec::with_capacity(most_blocks);
-    let triangle_count = corners.len() as u32;
-    for node in candidates() {
+/// Renumbers the triangle slots in the order of their first reference (references are in
+/// depth-first leaf order), so that the triangles a leaf tests are mostly contiguous in
+/// `corners`; unreferenced triangles keep their relative order after the others. Slots of
+/// other primitives (at or beyond the triangle count) are unchanged.
+fn renumber_triangles(references: &mut [u32], corners: &mut Vec<[Vec3; 3]>, triangle_ids: &mut Vec<PrimitiveId>) {
+    let count = corners.len();
+    let mut new_slot = vec![u32::MAX; count];
+    let mut next = 0u32;
+    for &r in references.iter() {
+        if (r as usize) < count && new_slot[r as usize] == u32::MAX {
+            new_slot[r as usize] = next;
+            next += 1;
+        }
+    }
+    for slot in &mut new_slot {
+        if *slot == u32::MAX {
+            *slot = next;
+            next += 1;
+        }
+    }
+    for r in references.iter_mut() {
+        if (*r as usize) < count {
+            *r = new_slot[*r as usize];
+        }
+    }
+    let mut new_corners = vec![[Vec3::ZERO; 3]; count];
+    let mut new_ids = vec![PrimitiveId { object: 0, index: 0 }; count];
+    for (old, &new) in new_slot.iter().enumerate() {
+        new_corners[new as usize] = corners[old];
+        new_ids[new as usize] = triangle_ids[old];
+    }
+    *corners = new_corners;
+    *triangle_ids = new_ids;
+}
+
+/// The leaves with at least `from` triangle references (of `triangle_count` triangle
+/// slots), tested in blocks: moves each such leaf's triangle references to the front of its
+/// range (the order of a leaf's tests changes no answer) and records how many of them the
+/// blocks test ([`block_layout`]).
+fn make_blocks(nodes: &[Node], references: &mut [u32], triangle_count: usize, from: usize) -> Vec<BlockLeaf> {
+    let triangle_count = triangle_count as u32;
+    let mut leaves = Vec::new();
+    for node in nodes.iter().filter(|n| n.is_leaf() && n.primitive_count() >= from) {
         let offset = node.primitive_offset();
         let refs = &mut references[offset..offset + node.primitive_count()];
         // Stable: triangles first, in their built order (a stable sort allocates: only when
@@ -604,27 +627,10 @@ fn make_blocks(
         if triangles < from {
             continue;
         }
-        let (_, blocked) = block_layout(triangles);
-        let first_block = blocks.len() as u32;
-        for chunk in refs[..blocked].chunks(BLOCK_LANES) {
-            let mut tris = [[Vec3::ZERO; 3]; BLOCK_LANES];
-            for (t, &r) in tris.iter_mut().zip(chunk) {
-                *t = corners[r as usize];
-            }
-            blocks.push(TriangleBlock::new(&tris[..chunk.len()]));
-            slots.push(std::array::from_fn(|lane| chunk[lane.min(chunk.len() - 1)]));
-        }
-        leaves.push(BlockLeaf {
-            offset: offset as u32,
-            first_block,
-            block_count: blocks.len() as u32 - first_block,
-            triangles: blocked as u32,
-        });
+        leaves.push(BlockLeaf { offset: offset as u32, triangles: block_layout(triangles).1 as u32 });
     }
     leaves.shrink_to_fit();
-    blocks.shrink_to_fit();
-    slots.shrink_to_fit();
-    (leaves, blocks, slots)
+    leaves
 }
 
 /// One ray's origin and direction in the space of the moving object it was last tested
@@ -735,6 +741,26 @@ mod tests {
         assert!(tree.intersect(&ray).is_none());
         assert!(!tree.occluded(&ray));
         assert_eq!(tree.stats().nodes, 0);
+    }
+
+    #[test]
+    fn triangle_slots_follow_the_first_reference_in_leaf_order() {
+        let g = crate::testkit::scenes::random_soup(3000, 0.2, 8);
+        let tree = KdTree::build(&g, &KdTreeOptions::default());
+        let mut seen = vec![false; tree.corners.len()];
+        let mut next = 0u32;
+        for &r in &tree.references {
+            if !seen[r as usize] {
+                assert_eq!(r, next, "slot {r} first referenced before slot {next}");
+                seen[r as usize] = true;
+                next += 1;
+            }
+        }
+        // Slots are a permutation: each triangle's corners are still its own.
+        let crate::geometry::Shape::Mesh(m) = &g.objects[0].shape else { unreachable!() };
+        for (slot, id) in tree.triangle_ids.iter().enumerate() {
+            assert_eq!(tree.corners[slot], m.corners(id.index));
+        }
     }
 
     #[test]

@@ -17,7 +17,7 @@ use arrayvec::ArrayVec;
 use glam::Vec3;
 
 use super::{KdTree, MovingRayCache, MAX_DEPTH};
-use crate::geometry::triangle::{self, WatertightRay};
+use crate::geometry::triangle::{self, TriangleBlock, WatertightRay, BLOCK_LANES};
 use crate::geometry::Hit;
 use crate::math::Ray;
 
@@ -202,18 +202,18 @@ impl KdTree {
         };
         let leaf = self.block_leaves[i];
         let mut local = Ray { t_max, ..*ray };
-        let first = leaf.first_block as usize;
-        for block in first..first + leaf.block_count as usize {
+        for chunk in self.references[offset..offset + leaf.triangles as usize].chunks(BLOCK_LANES) {
             // Every lane was tested against the same `t_max`; a lane beyond a closer hit of
             // the same block fails the comparison with `best`, so the result is that of
             // testing the lanes one by one.
-            let hits = triangle::intersect_watertight_block(&local, k, &self.blocks[block]);
+            let block = TriangleBlock::gather(&self.corners, chunk);
+            let hits = triangle::intersect_watertight_block(&local, k, &block);
             let mut mask = hits.mask;
             while mask != 0 {
                 let lane = mask.trailing_zeros() as usize;
                 mask &= mask - 1;
                 let (t, u, v) = (hits.t[lane], hits.u[lane], hits.v[lane]);
-                let primitive = self.triangle_ids[self.block_slots[block][lane] as usize];
+                let primitive = self.triangle_ids[chunk[lane.min(chunk.len() - 1)] as usize];
                 if ANY {
                     return BlockLeaf::Hit(Hit { t, primitive, u, v });
                 }
