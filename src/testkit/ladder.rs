@@ -32,7 +32,7 @@ pub struct LadderScene {
 }
 
 /// An icosphere of `subdivisions` (20·4^`subdivisions` triangles) of radius about 1 around
-/// the origin, each vertex moved along its radius by a smooth sum of waves (±25 %): closed,
+/// the origin, each vertex moved along its radius by a smooth sum of waves (radii 0.5–1.5): closed,
 /// with shared vertices (displacing a vertex moves it in every triangle that uses it).
 #[must_use]
 pub fn displaced_icosphere(subdivisions: u32, seed: u64) -> Mesh {
@@ -205,7 +205,7 @@ mod tests {
         assert!(every_edge_twice(&d) && no_degenerate(&d));
         let radii: Vec<f32> = d.positions.iter().map(|p| p.length()).collect();
         let (lo, hi) = radii.iter().fold((f32::MAX, 0.0f32), |(lo, hi), &r| (lo.min(r), hi.max(r)));
-        assert!(lo > 0.6 && hi < 1.4 && hi - lo > 0.2, "displacement {lo}..{hi}");
+        assert!(lo > 0.4 && hi < 1.6 && hi - lo > 0.5, "displacement {lo}..{hi}");
         let t = terrain(256, 2);
         assert_eq!((t.triangles.len(), t.positions.len()), (131_072, 257 * 257));
         assert!(no_degenerate(&t));
