@@ -36,9 +36,6 @@ fn ladder(args: &BenchArgs) -> Result<(), Failure> {
     }
     let bunny = turboray::scene::obj::load_obj(&args.bunny).map_err(|e| Failure(format!("--bunny: {e}")))?.0;
     let width = args.width.unwrap_or(320);
-    if width < 4 {
-        return Err(Failure(format!("--width {width}: the ladder needs at least 4 pixels")));
-    }
     let entries = turboray::testkit::ladder::ladder(bunny);
     let json = args.json;
     let rows = turboray::tools::bench::ladder(&entries, (width, width * 3 / 4), args.rays, args.repeats, 1, &mut |row| {

@@ -217,13 +217,14 @@ pub fn bench(scene: &Scene, kinds: &[AcceleratorKind], incoherent: usize, repeat
 /// geometry under one grey material, its camera and one white point light.
 ///
 /// # Errors
-/// Never for the ladder's own entries (the scene text is generated); a message otherwise.
+/// The resolution's message ([`Scene::set_requested_resolution`]) when `width` × `height` is
+/// out of range.
 pub fn ladder_scene(entry: &LadderScene, width: u32, height: u32) -> Result<Scene, String> {
     let v = |name: &str, p: glam::Vec3| format!(r#"<{name} x="{}" y="{}" z="{}"/>"#, p.x, p.y, p.z);
     let text = format!(
         r#"<TurboRAY unit="1"><Materials><Material name="grey"><Diffuse r="0.7" g="0.7" b="0.7"/></Material></Materials>
 <Scene><PointLight><Color r="1" g="1" b="1"/><Translate x="{}" y="{}" z="{}"/></PointLight></Scene>
-<Render width="{width}" height="{height}" aa="1"><Camera>{}{}<Lens fov="{}"/></Camera></Render></TurboRAY>"#,
+<Render width="320" height="240" aa="1"><Camera>{}{}<Lens fov="{}"/></Camera></Render></TurboRAY>"#,
         entry.light.x,
         entry.light.y,
         entry.light.z,
@@ -232,6 +233,7 @@ pub fn ladder_scene(entry: &LadderScene, width: u32, height: u32) -> Result<Scen
         entry.fov
     );
     let mut scene = Scene::from_text(&text, Path::new(entry.name)).map_err(|e| e.to_string())?;
+    scene.set_requested_resolution(Some(width), Some(height))?;
     scene.geometry = entry.geometry.clone();
     Ok(scene)
 }
@@ -366,6 +368,8 @@ mod tests {
         };
         let scene = ladder_scene(&entry, 8, 6).unwrap();
         assert_eq!((scene.camera.width, scene.camera.height, scene.lights.len()), (8, 6, 1));
+        let too_big = ladder_scene(&entry, 70_000, 52_500).unwrap_err();
+        assert!(too_big.starts_with("--width/--height 70000×52500: expected 1 to 65536 pixels per side"), "{too_big}");
         let rows = ladder(&[entry], (8, 6), 20, 1, 1, &mut |_| {}).unwrap();
         assert_eq!(rows.len(), 1);
         let kd = rows[0].result.rows[0].kdtree.expect("the kd-tree comes first");
