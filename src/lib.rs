@@ -17,6 +17,8 @@ pub mod error;
 pub mod farm;
 pub mod film;
 pub mod geometry;
+#[cfg(feature = "gui")]
+pub mod gui;
 pub mod integrator;
 pub mod light;
 pub mod material;

@@ -29,6 +29,13 @@ fn main() -> ExitCode {
         INTERRUPTED.store(true, Ordering::SeqCst);
     });
     let result = match &cli.command {
+        #[cfg(feature = "gui")]
+        None if cli.render.preview => cli::preview::run(&cli.render, &INTERRUPTED),
+        #[cfg(not(feature = "gui"))]
+        None if cli.render.preview => {
+            eprintln!("--preview: this turboray was built without the window (the `gui` feature is off): rendering without it");
+            cli::render::run(&cli.render, &INTERRUPTED)
+        }
         None => cli::render::run(&cli.render, &INTERRUPTED),
         Some(Command::Compare(args)) => cli::compare::run(args),
         Some(Command::Bench(args)) => cli::bench::run(args),

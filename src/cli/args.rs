@@ -74,6 +74,11 @@ pub struct RenderArgs {
     pub parts: PartArgs,
     #[command(flatten)]
     pub aov_denoise: AovDenoiseArgs,
+    /// Show the render refining in a window, tile by tile (the file is still written);
+    /// without a display, says so and renders without the window. Escape in the window
+    /// stops the render as Ctrl-C does.
+    #[arg(long)]
+    pub preview: bool,
 }
 
 /// A thread count of the command line: 0 (all cores) to [`MAX_THREADS`].

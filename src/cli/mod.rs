@@ -10,6 +10,8 @@ pub mod compare;
 pub mod farm;
 pub mod merge;
 pub mod parts;
+#[cfg(feature = "gui")]
+pub mod preview;
 pub mod render;
 pub mod speed_chapter;
 pub mod stats;

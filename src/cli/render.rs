@@ -26,6 +26,19 @@ fn default_output(scene_path: &Path) -> PathBuf {
 /// Renders the scene to the output image (with Ctrl-C, `interrupted`: the finished tiles to
 /// the partial image) and prints the summary.
 pub fn run(args: &RenderArgs, interrupted: &AtomicBool) -> Result<(), Failure> {
+    run_with_canvas(args, interrupted, None)
+}
+
+/// The canvas a `--preview` window shows (`cli/preview.rs`); without the `gui` feature there is
+/// none.
+#[cfg(feature = "gui")]
+pub type PreviewCanvas = turboray::gui::canvas::SharedCanvas;
+#[cfg(not(feature = "gui"))]
+pub type PreviewCanvas = std::convert::Infallible;
+
+/// [`run`] that also paints every finished tile into `canvas` (restarted for each frame and
+/// marked as ended when the frame's render ends).
+pub fn run_with_canvas(args: &RenderArgs, interrupted: &AtomicBool, canvas: Option<&PreviewCanvas>) -> Result<(), Failure> {
     let scene_path = args.scene.as_ref().expect("clap requires the scene");
     let output = match (&args.output, &args.output_positional) {
         (Some(_), Some(_)) => return Err(Failure("give the output either as -o FILE or as the second argument, not both".into())),
@@ -83,7 +96,7 @@ pub fn run(args: &RenderArgs, interrupted: &AtomicBool) -> Result<(), Failure> {
             ));
         }
         let started = Instant::now();
-        let (film, aovs, statistics) = render_with(&scene, &backend, threads, args, interrupted, &job.tiles, extra.gathers_aovs())?;
+        let (film, aovs, statistics) = render_with(&scene, &backend, threads, args, interrupted, &job.tiles, extra.gathers_aovs(), canvas)?;
         let render_seconds = started.elapsed().as_secs_f64();
         let complete = statistics.is_complete();
         let started = Instant::now();
@@ -122,6 +135,7 @@ pub fn run(args: &RenderArgs, interrupted: &AtomicBool) -> Result<(), Failure> {
     Ok(())
 }
 
+#[allow(clippy::too_many_arguments)]
 fn render_with(
     scene: &Scene,
     accelerator: &Backend<'_>,
@@ -130,6 +144,7 @@ fn render_with(
     interrupted: &AtomicBool,
     tiles: &[usize],
     gather_aovs: bool,
+    canvas: Option<&PreviewCanvas>,
 ) -> Result<(turboray::film::Film, Option<turboray::aov::AovImages>, RenderStatistics), Failure> {
     let show_progress = !args.quiet && std::io::stderr().is_terminal();
     let bar = if show_progress {
@@ -163,7 +178,19 @@ fn render_with(
         }
         film.write(path)?;
     }
-    let on_tile = |update: &TileUpdate<'_>| progress(update.done, update.total);
+    #[cfg(not(feature = "gui"))]
+    let _ = canvas;
+    #[cfg(feature = "gui")]
+    if let Some(canvas) = canvas {
+        canvas.lock().expect("no panics while holding the canvas").restart(scene.settings.width, scene.settings.height);
+    }
+    let on_tile = |update: &TileUpdate<'_>| {
+        progress(update.done, update.total);
+        #[cfg(feature = "gui")]
+        if let Some(canvas) = canvas {
+            canvas.lock().expect("no panics while holding the canvas").paint(update);
+        }
+    };
     let options = RenderOptions { threads, tiles: Some(tiles), cancel: Some(interrupted), on_tile: Some(&on_tile) };
     let result = if gather_aovs {
         let (film, aovs, statistics) = turboray::render::render_backend_with_aovs(scene, accelerator, &options)?;
@@ -174,6 +201,10 @@ fn render_with(
     };
     if let Some(bar) = bar {
         bar.finish_and_clear();
+    }
+    #[cfg(feature = "gui")]
+    if let Some(canvas) = canvas {
+        canvas.lock().expect("no panics while holding the canvas").end();
     }
     Ok(result)
 }

@@ -81,7 +81,7 @@ pub fn parse(text: &str, source: &SourceMap) -> Result<XmlElement, SceneError> {
                 }
             }
             Event::Text(t) => {
-                let raw = t.as_ref();
+                let raw: &[u8] = t.as_ref();
                 if let Some(i) = raw.iter().position(|b| !b.is_ascii_whitespace()) {
                     let content = String::from_utf8_lossy(&raw[i..]);
                     let line = content.lines().next().unwrap_or_default().trim_end();
@@ -107,7 +107,7 @@ pub fn parse(text: &str, source: &SourceMap) -> Result<XmlElement, SceneError> {
 fn element(tag: &BytesStart<'_>, start: usize, text: &str, source: &SourceMap) -> Result<XmlElement, SceneError> {
     let name = String::from_utf8_lossy(tag.name().as_ref()).into_owned();
     // `<Sphere radius="1"/ >`: quick-xml sees a start tag whose last attribute is "/".
-    let raw = tag.as_ref();
+    let raw: &[u8] = tag.as_ref();
     let trimmed = raw.len() - raw.iter().rev().take_while(|b| b.is_ascii_whitespace()).count();
     if trimmed > 0 && raw[trimmed - 1] == b'/' && trimmed < raw.len() {
         return Err(source.error(
@@ -124,7 +124,7 @@ fn element(tag: &BytesStart<'_>, start: usize, text: &str, source: &SourceMap) -
     }
     // The tag's bytes start right after '<'.
     let tag_offset = start + 1;
-    let base = tag.as_ref().as_ptr() as usize;
+    let base = raw.as_ptr() as usize;
     let mut attributes = Vec::new();
     for attribute in tag.attributes().with_checks(true) {
         let attribute = attribute.map_err(|e| {
@@ -134,7 +134,7 @@ fn element(tag: &BytesStart<'_>, start: usize, text: &str, source: &SourceMap) -
                 quick_xml::events::attributes::AttrError::UnquotedValue(p) => (*p, "attribute values must be quoted"),
                 quick_xml::events::attributes::AttrError::ExpectedQuote(p, _) => (*p, "an attribute value is not closed by its quote"),
                 quick_xml::events::attributes::AttrError::Duplicated(p, _) => {
-                    let key: String = String::from_utf8_lossy(tag.as_ref().get(*p..).unwrap_or_default())
+                    let key: String = String::from_utf8_lossy(raw.get(*p..).unwrap_or_default())
                         .chars()
                         .take_while(|c| *c != '=' && !c.is_whitespace())
                         .collect();
@@ -149,7 +149,7 @@ fn element(tag: &BytesStart<'_>, start: usize, text: &str, source: &SourceMap) -
         let attr_name = String::from_utf8_lossy(attribute.key.as_ref()).into_owned();
         // Where the raw value starts in the text (the attribute's name when unknown).
         let value_offset =
-            (attribute.value.as_ptr() as usize).checked_sub(base).filter(|&d| d <= tag.as_ref().len()).map_or(offset, |d| tag_offset + d);
+            (attribute.value.as_ptr() as usize).checked_sub(base).filter(|&d| d <= raw.len()).map_or(offset, |d| tag_offset + d);
         let value = attribute
             .unescape_value()
             .map_err(|e| {

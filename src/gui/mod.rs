@@ -1,0 +1,58 @@
+//! The window (feature `gui`): the play window of `turboray` / `turboray play` (the billiard
+//! game, the camera-and-time mode, the render dialog and the render refining in the window)
+//! and the `--preview` window of the command-line render.
+//!
+//! - [`view`]: the play view's real-time image, turboray's own integrator over the room's
+//!   kd-tree and the balls tested directly, refining while nothing moves.
+//! - [`controls`]: the modes and what the keys, the mouse and the clock do, without a window.
+//! - [`canvas`]: a render's image as its tiles finish, shared with the window.
+//! - [`preview`]: the `--preview` window.
+//! - [`widgets`]: what both windows draw (the image fitted to the window, the progress bar).
+//!
+//! Nothing here is needed to render: `--no-default-features` builds the renderer without it.
+
+pub mod canvas;
+pub mod controls;
+pub mod preview;
+pub mod view;
+pub mod widgets;
+
+/// What `turboray` says when a window is asked for and there is no display.
+pub const NO_DISPLAY_MESSAGE: &str = "the interactive mode needs a display (no DISPLAY or WAYLAND_DISPLAY is set, or none could be \
+                                      opened); to render a scene file without a window: turboray scene.ray [output.png]";
+
+/// Whether a display is named by the environment (`DISPLAY` for X11, `WAYLAND_DISPLAY` for
+/// Wayland, non-empty). Opening it can still fail; [`preview::show`] reports that.
+#[must_use]
+pub fn display_named() -> bool {
+    ["DISPLAY", "WAYLAND_DISPLAY"].iter().any(|name| std::env::var_os(name).is_some_and(|v| !v.is_empty()))
+}
+
+/// The options of every turboray window: OpenGL through glow, a title, an inner size.
+#[must_use]
+pub fn native_options(title: &str, width: f32, height: f32) -> eframe::NativeOptions {
+    eframe::NativeOptions {
+        viewport: eframe::egui::ViewportBuilder::default().with_title(title).with_inner_size([width, height]),
+        renderer: eframe::Renderer::Glow,
+        ..Default::default()
+    }
+}
+
+/// The play window's room: the scene, the objects that are balls, and the scene's up
+/// direction. From the file `path`, every sphere a ball, up +y (the format's default).
+///
+/// # Errors
+/// A located error of the scene file.
+pub fn room(path: Option<&std::path::Path>) -> Result<(crate::scene::Scene, Vec<u32>, glam::Vec3), String> {
+    let path = path.ok_or("no room scene given")?;
+    let scene = crate::scene::Scene::load(path).map_err(|e| e.to_string())?;
+    let balls = scene
+        .geometry
+        .objects
+        .iter()
+        .enumerate()
+        .filter(|(_, o)| matches!(o.shape, crate::geometry::Shape::Sphere(_)) && o.motion.is_none())
+        .map(|(i, _)| i as u32)
+        .collect();
+    Ok((scene, balls, glam::Vec3::Y))
+}
