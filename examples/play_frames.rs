@@ -5,15 +5,18 @@
 //!
 //! ```sh
 //! CARGO_PROFILE_RELEASE_LTO=off CARGO_PROFILE_RELEASE_CODEGEN_UNITS=16 \
-//!     cargo run --release --example play_frames -- [--threads N] [--frames F] [--repeats R] [SCENE.ray]
+//!     cargo run --release --example play_frames -- [--threads N] [--frames F] [--repeats R]
 //! ```
 //!
-//! Without a scene, the room of the play window. Prints one line per resolution (best of
-//! R runs of F frames) and the largest one at or above the target.
+//! The scene is the play window's: the standard billiard room with its four balls, from the
+//! room file's camera. Prints one line per resolution (best of R runs of F frames) and the
+//! largest one at or above the target.
 
 use std::time::Instant;
 
 use glam::{Quat, Vec2, Vec3};
+use turboray::billiard::{CameraView, Layout, Room};
+use turboray::gui::app::play_scene;
 use turboray::gui::controls::FlyCamera;
 use turboray::gui::view::PlayView;
 
@@ -26,18 +29,21 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut threads = 2usize;
     let mut frames = 40u32;
     let mut repeats = 3u32;
-    let mut scene_path = None;
     let mut args = std::env::args().skip(1);
     while let Some(arg) = args.next() {
         match arg.as_str() {
             "--threads" => threads = args.next().ok_or("--threads N")?.parse()?,
             "--frames" => frames = args.next().ok_or("--frames F")?.parse()?,
             "--repeats" => repeats = args.next().ok_or("--repeats R")?.parse()?,
-            _ => scene_path = Some(std::path::PathBuf::from(arg)),
+            other => return Err(format!("unknown argument {other} (expected --threads, --frames or --repeats)").into()),
         }
     }
-    let (scene, balls, up) = turboray::gui::room(scene_path.as_deref())?;
-    println!("{} balls, {} threads, best of {repeats} runs of {frames} frames", balls.len(), threads);
+    let room = Room::standard();
+    let layout = Layout::of_room(room);
+    let (scene, balls) = play_scene(room, &layout)?;
+    let up = Vec3::from_array(CameraView::of_room(room).up);
+    let shown: Vec<bool> = layout.balls.iter().map(|b| b.visible).collect();
+    println!("{} balls on the table, {} threads, best of {repeats} runs of {frames} frames", shown.iter().filter(|&&s| s).count(), threads);
     println!("| resolution | ms per frame | frames/s | Mrays/s |");
     println!("|---|---|---|---|");
     let mut best = None;
@@ -55,7 +61,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 fly.look(Vec2::new(1.0, 0.0));
                 for (i, centre) in start_centres.iter().enumerate() {
                     let shift = Vec3::new((frame as f32 * 0.7 + i as f32).sin(), 0.0, (frame as f32 * 0.5).cos()) * 0.5;
-                    view.set_ball(i, *centre + shift, Quat::from_rotation_y(frame as f32 * 0.1), true);
+                    view.set_ball(i, *centre + shift, Quat::from_rotation_y(frame as f32 * 0.1), shown[i]);
                 }
                 run_rays += view.render_frame(&fly.camera(width, height), None).total();
             }

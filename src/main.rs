@@ -19,6 +19,10 @@ static INTERRUPTS: AtomicUsize = AtomicUsize::new(0);
 const EXIT_INTERRUPTED: u8 = 130;
 
 fn main() -> ExitCode {
+    // No arguments at all: the play window, as the original started.
+    if std::env::args_os().len() == 1 {
+        return cli::play::window();
+    }
     let cli = Cli::parse();
     // First Ctrl-C: finish the tiles being rendered, write what is done; second: stop now.
     let _ = ctrlc::set_handler(|| {
@@ -43,6 +47,8 @@ fn main() -> ExitCode {
         Some(Command::SpeedChapter(args)) => cli::speed_chapter::run(args),
         Some(Command::Merge(args)) => cli::merge::run(args),
         Some(Command::Farm(command)) => cli::farm::run(command),
+        // `play` has its own exit statuses (2: the window is not in this build).
+        Some(Command::Play(args)) => return cli::play::main(args),
     };
     match result {
         Ok(()) if INTERRUPTED.load(Ordering::SeqCst) => ExitCode::from(EXIT_INTERRUPTED),

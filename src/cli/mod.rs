@@ -1,6 +1,6 @@
 //! The `turboray` binary's parts: the arguments ([`args`]), one module per subcommand (the
 //! render with its [`parts`] and its `--stats` block, [`stats`]; [`compare`], [`bench`],
-//! [`tradeoff`], [`speed_chapter`], [`merge`], [`farm`]), and what they share: the user's
+//! [`tradeoff`], [`speed_chapter`], [`merge`], [`farm`], [`play`]), and what they share: the user's
 //! failure and the choice of backends. The library knows nothing of this module.
 
 pub mod aov;
@@ -10,12 +10,15 @@ pub mod compare;
 pub mod farm;
 pub mod merge;
 pub mod parts;
+pub mod play;
 #[cfg(feature = "gui")]
 pub mod preview;
 pub mod render;
 pub mod speed_chapter;
 pub mod stats;
 pub mod tradeoff;
+#[cfg(feature = "gui")]
+pub mod window;
 
 use turboray::accel::AcceleratorKind;
 use turboray::scene::Scene;

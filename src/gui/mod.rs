@@ -2,6 +2,8 @@
 //! game, the camera-and-time mode, the render dialog and the render refining in the window)
 //! and the `--preview` window of the command-line render.
 //!
+//! - [`app`]: the play window (the game, the camera-and-time mode, the render of a moment).
+//! - [`dialog`]: the render dialog.
 //! - [`view`]: the play view's real-time image, turboray's own integrator over the room's
 //!   kd-tree and the balls tested directly, refining while nothing moves.
 //! - [`controls`]: the modes and what the keys, the mouse and the clock do, without a window.
@@ -11,8 +13,10 @@
 //!
 //! Nothing here is needed to render: `--no-default-features` builds the renderer without it.
 
+pub mod app;
 pub mod canvas;
 pub mod controls;
+pub mod dialog;
 pub mod preview;
 pub mod view;
 pub mod widgets;
@@ -36,23 +40,4 @@ pub fn native_options(title: &str, width: f32, height: f32) -> eframe::NativeOpt
         renderer: eframe::Renderer::Glow,
         ..Default::default()
     }
-}
-
-/// The play window's room: the scene, the objects that are balls, and the scene's up
-/// direction. From the file `path`, every sphere a ball, up +y (the format's default).
-///
-/// # Errors
-/// A located error of the scene file.
-pub fn room(path: Option<&std::path::Path>) -> Result<(crate::scene::Scene, Vec<u32>, glam::Vec3), String> {
-    let path = path.ok_or("no room scene given")?;
-    let scene = crate::scene::Scene::load(path).map_err(|e| e.to_string())?;
-    let balls = scene
-        .geometry
-        .objects
-        .iter()
-        .enumerate()
-        .filter(|(_, o)| matches!(o.shape, crate::geometry::Shape::Sphere(_)) && o.motion.is_none())
-        .map(|(i, _)| i as u32)
-        .collect();
-    Ok((scene, balls, glam::Vec3::Y))
 }
