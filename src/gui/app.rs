@@ -139,6 +139,8 @@ pub struct PlayApp {
     view_texture: Option<egui::TextureHandle>,
     render_texture: Option<egui::TextureHandle>,
     render_seen: Option<u64>,
+    /// Whether the pointer was over the play view (not over a panel or window) last frame.
+    view_hovered: bool,
 }
 
 impl PlayApp {
@@ -177,6 +179,7 @@ impl PlayApp {
             view_texture: None,
             render_texture: None,
             render_seen: None,
+            view_hovered: false,
         })
     }
 
@@ -397,8 +400,7 @@ impl eframe::App for PlayApp {
             }
         }
         if self.mode.moves_camera() {
-            let over_ui = ctx.is_pointer_over_egui();
-            self.handle_play_input(&ctx, now, seconds, over_ui);
+            self.handle_play_input(&ctx, now, seconds, !self.view_hovered);
         }
         egui::Panel::bottom("status").show(ui, |ui| {
             ui.horizontal(|ui| {
@@ -456,6 +458,7 @@ impl eframe::App for PlayApp {
         }
         egui::CentralPanel::no_frame().show(ui, |ui| {
             let rect = ui.max_rect();
+            self.view_hovered = ui.allocate_rect(rect, egui::Sense::click_and_drag()).hovered();
             match (&self.render, self.mode) {
                 (Some(render), Mode::Rendering | Mode::Finished) => {
                     let canvas = render.canvas.lock().expect("no panics while holding the canvas").clone();
@@ -476,8 +479,9 @@ impl eframe::App for PlayApp {
                 }
             }
         });
-        let still = self.mode == Mode::Finished || self.mode == Mode::Dialog && self.view.samples() >= 64;
-        ctx.request_repaint_after(Duration::from_millis(if still { 100 } else { 1 }));
+        // A render in the window needs the processors more than the window does.
+        let still = matches!(self.mode, Mode::Rendering | Mode::Finished) || self.mode == Mode::Dialog && self.view.samples() >= 64;
+        ctx.request_repaint_after(Duration::from_millis(if still { 50 } else { 1 }));
     }
 }
 

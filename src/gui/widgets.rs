@@ -72,8 +72,8 @@ mod tests {
 
     #[test]
     fn an_image_fits_centred_at_its_aspect() {
-        // 480 × 270 into 1000 × 700: 1000 wide, 562.5 high, centred vertically.
-        assert_eq!(fit(480, 270, (0.0, 0.0, 1000.0, 700.0)), (0.0, 68.75, 1000.0, 562.5));
+        // 480 × 270 into 960 × 700: twice its size, centred vertically.
+        assert_eq!(fit(480, 270, (0.0, 0.0, 960.0, 700.0)), (0.0, 80.0, 960.0, 540.0));
         // Into a tall area: full height.
         assert_eq!(fit(100, 100, (10.0, 20.0, 300.0, 200.0)), (60.0, 20.0, 200.0, 200.0));
         assert_eq!(fit(0, 100, (10.0, 20.0, 300.0, 200.0)), (10.0, 20.0, 0.0, 0.0));
