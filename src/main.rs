@@ -19,6 +19,10 @@ static INTERRUPTS: AtomicUsize = AtomicUsize::new(0);
 const EXIT_INTERRUPTED: u8 = 130;
 
 fn main() -> ExitCode {
+    // No arguments at all: the play window, as the original started.
+    if std::env::args_os().len() == 1 {
+        return cli::play::window();
+    }
     let cli = Cli::parse();
     // First Ctrl-C: finish the tiles being rendered, write what is done; second: stop now.
     let _ = ctrlc::set_handler(|| {
@@ -29,6 +33,13 @@ fn main() -> ExitCode {
         INTERRUPTED.store(true, Ordering::SeqCst);
     });
     let result = match &cli.command {
+        #[cfg(feature = "gui")]
+        None if cli.render.preview => cli::preview::run(&cli.render, &INTERRUPTED),
+        #[cfg(not(feature = "gui"))]
+        None if cli.render.preview => {
+            eprintln!("--preview: this turboray was built without the window (the `gui` feature is off): rendering without it");
+            cli::render::run(&cli.render, &INTERRUPTED)
+        }
         None => cli::render::run(&cli.render, &INTERRUPTED),
         Some(Command::Compare(args)) => cli::compare::run(args),
         Some(Command::Bench(args)) => cli::bench::run(args),

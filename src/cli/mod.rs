@@ -11,10 +11,14 @@ pub mod farm;
 pub mod merge;
 pub mod parts;
 pub mod play;
+#[cfg(feature = "gui")]
+pub mod preview;
 pub mod render;
 pub mod speed_chapter;
 pub mod stats;
 pub mod tradeoff;
+#[cfg(feature = "gui")]
+pub mod window;
 
 use turboray::accel::AcceleratorKind;
 use turboray::scene::Scene;

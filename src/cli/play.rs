@@ -11,6 +11,7 @@ use crate::cli::args::PlayArgs;
 use crate::cli::Failure;
 
 /// The exit status when this build lacks what was asked for.
+#[cfg(not(feature = "gui"))]
 const EXIT_NOT_BUILT: u8 = 2;
 
 /// Runs `turboray play`.
@@ -21,9 +22,15 @@ pub fn main(args: &PlayArgs) -> ExitCode {
     }
 }
 
-/// The window.
-fn window() -> ExitCode {
-    // ---- The window (the `gui` feature) is called from here. ----
+/// The window (`cli/window.rs`).
+#[cfg(feature = "gui")]
+pub fn window() -> ExitCode {
+    crate::cli::window::play()
+}
+
+/// The window, which this build lacks.
+#[cfg(not(feature = "gui"))]
+pub fn window() -> ExitCode {
     eprintln!(
         "turboray play: the interactive window is not built into this turboray; \
          play a shot script without it: turboray play --script scenes/shots/break.json --export shot.ray"
