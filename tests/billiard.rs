@@ -324,9 +324,19 @@ fn play_refuses_bad_scripts_with_status_1_and_without_a_window_says_so_with_stat
     let out = turboray(&["play", "--script", "missing.json"], directory.path());
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).starts_with("missing.json:1:1: cannot read the script: "));
-    let out = turboray(&["play"], directory.path());
+    let out = Command::new(env!("CARGO_BIN_EXE_turboray"))
+        .arg("play")
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .env_remove("WAYLAND_SOCKET")
+        .current_dir(directory.path())
+        .output()
+        .unwrap();
     assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("window is not built"), "{}", String::from_utf8_lossy(&out.stderr));
+    // With the window built, `play` without a display says so (tests/gui.rs checks the whole
+    // message); without the `gui` feature it says that the window is not built.
+    let expected = if cfg!(feature = "gui") { "needs a display" } else { "window is not built" };
+    assert!(String::from_utf8_lossy(&out.stderr).contains(expected), "{}", String::from_utf8_lossy(&out.stderr));
 }
 
 #[test]
