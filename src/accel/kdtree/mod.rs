@@ -113,26 +113,31 @@ pub struct KdTreeOptions {
     pub block_intersection_cost: Option<f32>,
 }
 
-impl Default for KdTreeOptions {
+impl KdTreeOptions {
     /// The settings chosen by measurement (see docs/kdtree.md, section "Defaults"): traversal
     /// 25, intersection 20, empty bonus 0.9, automatic depth, SAH, watertight test, leaves of
     /// at most 1 primitive; the binned SAH (128 bins) above 65,536 primitives, the exact
     /// sweep below; SIMD blocks in leaves of 8 or more triangles, a block priced at 60.
+    pub const DEFAULT: Self = Self {
+        traversal_cost: 25.0,
+        intersection_cost: 20.0,
+        empty_bonus: 0.9,
+        max_depth: None,
+        split: SplitMethod::Sah,
+        triangle_test: TriangleTest::Watertight,
+        min_leaf_primitives: 1,
+        binned_above: 65_536,
+        sah_bins: 128,
+        binned_to_leaves: false,
+        block_leaves_from: 8,
+        block_intersection_cost: Some(60.0),
+    };
+}
+
+impl Default for KdTreeOptions {
+    /// [`KdTreeOptions::DEFAULT`].
     fn default() -> Self {
-        Self {
-            traversal_cost: 25.0,
-            intersection_cost: 20.0,
-            empty_bonus: 0.9,
-            max_depth: None,
-            split: SplitMethod::Sah,
-            triangle_test: TriangleTest::Watertight,
-            min_leaf_primitives: 1,
-            binned_above: 65_536,
-            sah_bins: 128,
-            binned_to_leaves: false,
-            block_leaves_from: 8,
-            block_intersection_cost: Some(60.0),
-        }
+        Self::DEFAULT
     }
 }
 
@@ -173,24 +178,14 @@ pub struct KdTreeStats {
     pub build_seconds: f64,
 }
 
-/// A leaf whose triangles are tested in [`TriangleBlock`]s, gathered from the tree's corners
-/// as the leaf is tested (no copy is stored).
-#[derive(Clone, Copy, Debug)]
-struct BlockLeaf {
-    /// The leaf's reference offset (the key: leaves never share one unless empty).
-    offset: u32,
-    /// The leaf's triangle references tested in blocks of [`BLOCK_LANES`] (they come first
-    /// in its reference range; the rest, a short last chunk of triangles, spheres and moving
-    /// primitives, are tested one at a time).
-    triangles: u32,
-}
-
 /// A kd-tree over a copy of a [`Geometry`]'s primitives; see the module documentation.
 pub struct KdTree {
     nodes: Vec<Node>,
+    /// Per leaf, its references from its offset on. In a leaf of at least
+    /// [`KdTreeOptions::block_leaves_from`] references (with the watertight test) the
+    /// triangles come first: the traversal finds how many by the leaf's last reference,
+    /// without a table, and tests them in [`TriangleBlock`]s gathered from `corners`.
     references: Vec<u32>,
-    /// Leaves tested in blocks, by increasing offset.
-    block_leaves: Vec<BlockLeaf>,
     bounds: Aabb,
     /// Triangle corners, by slot (triangle slots come first in `references`), numbered in the
     /// order of their first reference in the depth-first leaf order: a leaf's triangles are
@@ -313,10 +308,9 @@ impl KdTree {
             build::build(&primitives, bounds, options, max_depth)
         };
         renumber_triangles(&mut built.references, &mut corners, &mut triangle_ids);
-        let block_leaves = match options.triangle_test {
-            TriangleTest::Watertight => make_blocks(&built.nodes, &mut built.references, corners.len(), options.block_leaves_from),
-            TriangleTest::Projection => Vec::new(),
-        };
+        if options.triangle_test == TriangleTest::Watertight {
+            triangles_first(&built.nodes, &mut built.references, corners.len(), options.block_leaves_from);
+        }
         // The heap holds capacity, not length: grown vectors are trimmed.
         built.nodes.shrink_to_fit();
         built.references.shrink_to_fit();
@@ -329,7 +323,6 @@ impl KdTree {
         Ok(Self {
             nodes: built.nodes,
             references: built.references,
-            block_leaves,
             bounds,
             corners,
             projection,
@@ -407,7 +400,6 @@ impl KdTree {
         }
         let memory_bytes = self.nodes.capacity() * std::mem::size_of::<Node>()
             + self.references.capacity() * 4
-            + self.block_leaves.capacity() * std::mem::size_of::<BlockLeaf>()
             + self.corners.capacity() * std::mem::size_of::<[Vec3; 3]>()
             + self.projection.capacity() * std::mem::size_of::<ProjectionTriangle>()
             + (self.triangle_ids.capacity() + self.sphere_ids.capacity()) * std::mem::size_of::<PrimitiveId>()
@@ -608,29 +600,19 @@ fn renumber_triangles(references: &mut [u32], corners: &mut Vec<[Vec3; 3]>, tria
     *triangle_ids = new_ids;
 }
 
-/// The leaves with at least `from` triangle references (of `triangle_count` triangle
-/// slots), tested in blocks: moves each such leaf's triangle references to the front of its
-/// range (the order of a leaf's tests changes no answer) and records how many of them the
-/// blocks test ([`block_layout`]).
-fn make_blocks(nodes: &[Node], references: &mut [u32], triangle_count: usize, from: usize) -> Vec<BlockLeaf> {
+/// Puts the triangle references first in every leaf of at least `from` references, in their
+/// built order (stable), so that the traversal tests a leaf's triangles in blocks from its
+/// offset on.
+fn triangles_first(nodes: &[Node], references: &mut [u32], triangle_count: usize, from: usize) {
     let triangle_count = triangle_count as u32;
-    let mut leaves = Vec::new();
     for node in nodes.iter().filter(|n| n.is_leaf() && n.primitive_count() >= from) {
         let offset = node.primitive_offset();
         let refs = &mut references[offset..offset + node.primitive_count()];
-        // Stable: triangles first, in their built order (a stable sort allocates: only when
-        // the leaf holds other primitives).
+        // A stable sort allocates: only when the leaf holds other primitives.
         if refs.iter().any(|&r| r >= triangle_count) {
             refs.sort_by_key(|&r| r >= triangle_count);
         }
-        let triangles = refs.iter().take_while(|&&r| r < triangle_count).count();
-        if triangles < from {
-            continue;
-        }
-        leaves.push(BlockLeaf { offset: offset as u32, triangles: block_layout(triangles).1 as u32 });
     }
-    leaves.shrink_to_fit();
-    leaves
 }
 
 /// One ray's origin and direction in the space of the moving object it was last tested

@@ -16,7 +16,7 @@
 use arrayvec::ArrayVec;
 use glam::Vec3;
 
-use super::{KdTree, MovingRayCache, MAX_DEPTH};
+use super::{block_layout, KdTree, MovingRayCache, MAX_DEPTH};
 use crate::geometry::triangle::{self, TriangleBlock, WatertightRay, BLOCK_LANES};
 use crate::geometry::Hit;
 use crate::math::Ray;
@@ -147,7 +147,7 @@ impl KdTree {
             let mut scalar = &self.references[offset..offset + node.primitive_count()];
             if let Some(k) = blocks.filter(|_| scalar.len() >= self.options.block_leaves_from) {
                 // By value: `best` and `local` stay in registers in this loop.
-                match self.block_leaf::<ANY>(offset, ray, k, local.t_max, best) {
+                match self.block_leaf::<ANY>(offset, scalar.len(), ray, k, local.t_max, best) {
                     BlockLeaf::None => {}
                     BlockLeaf::Tested { triangles, best: b, t_max } => {
                         scalar = &scalar[triangles..];
@@ -190,19 +190,38 @@ impl KdTree {
         }
     }
 
-    /// Tests the triangles of the leaf at reference `offset` in blocks, if it has them,
-    /// from the search state `t_max`, `best`, updating them as the one-at-a-time loop does.
-    /// Out of line and `#[cold]`, so that the traversal loop is laid out as without blocks
-    /// (a block leaf's tests dwarf the call).
+    /// Tests the triangles of the leaf of `count` references at reference `offset` in
+    /// blocks, if it has [`KdTreeOptions::block_leaves_from`] or more (they come first in such
+    /// a leaf), from the search state `t_max`, `best`, updating them as the
+    /// one-at-a-time loop does. Out of line and `#[cold]`, so that the traversal loop is laid
+    /// out as without blocks (a block leaf's tests dwarf the call).
+    ///
+    /// [`KdTreeOptions::block_leaves_from`]: super::KdTreeOptions::block_leaves_from
     #[cold]
     #[inline(never)]
-    fn block_leaf<const ANY: bool>(&self, offset: usize, ray: &Ray, k: &WatertightRay, t_max: f32, mut best: Option<Hit>) -> BlockLeaf {
-        let Ok(i) = self.block_leaves.binary_search_by_key(&(offset as u32), |l| l.offset) else {
-            return BlockLeaf::None;
+    fn block_leaf<const ANY: bool>(
+        &self,
+        offset: usize,
+        count: usize,
+        ray: &Ray,
+        k: &WatertightRay,
+        t_max: f32,
+        mut best: Option<Hit>,
+    ) -> BlockLeaf {
+        let references = &self.references[offset..offset + count];
+        let triangle_count = self.triangle_ids.len() as u32;
+        // Triangles first: the last reference tells whether the leaf holds anything else.
+        let triangles = if references.last().is_some_and(|&r| r < triangle_count) {
+            count
+        } else {
+            references.partition_point(|&r| r < triangle_count)
         };
-        let leaf = self.block_leaves[i];
+        if triangles < self.options.block_leaves_from {
+            return BlockLeaf::None;
+        }
+        let blocked = block_layout(triangles).1;
         let mut local = Ray { t_max, ..*ray };
-        for chunk in self.references[offset..offset + leaf.triangles as usize].chunks(BLOCK_LANES) {
+        for chunk in references[..blocked].chunks(BLOCK_LANES) {
             // Every lane was tested against the same `t_max`; a lane beyond a closer hit of
             // the same block fails the comparison with `best`, so the result is that of
             // testing the lanes one by one.
@@ -223,6 +242,6 @@ impl KdTree {
                 }
             }
         }
-        BlockLeaf::Tested { triangles: leaf.triangles as usize, best, t_max: local.t_max }
+        BlockLeaf::Tested { triangles: blocked, best, t_max: local.t_max }
     }
 }
