@@ -468,7 +468,8 @@ impl<'a, A: Accelerator> Integrator<'a, A> {
         let shading = Shading { point: s.point, normal, view, diffuse, material };
         let mut color = Vec3::ZERO;
         let probes = self.scene.settings.shadow_probes;
-        let mut block = SampleBlock::new();
+        // Made on the first area light: point lights never pay for clearing it.
+        let mut block: Option<SampleBlock> = None;
         for (j, light) in self.scene.lights.iter().enumerate() {
             if !light.is_area() {
                 let target = light.center(time);
@@ -482,6 +483,7 @@ impl<'a, A: Accelerator> Integrator<'a, A> {
                 continue;
             }
             let n = light.samples;
+            let block = block.get_or_insert_with(SampleBlock::new);
             // The light's axes, the grid's shape and the rays' origins, once per bundle.
             let (sampler, grid) = (light.sampler(s.point, time), JitteredGrid::new(n));
             let origins = ShadowRayOrigins::new(s.point, geometric_normal, s.magnitude, time);
@@ -490,9 +492,9 @@ impl<'a, A: Accelerator> Integrator<'a, A> {
             // first; if those that could be blocked all agree, the rest is not traced.
             let probe_count = if probes > 0.0 { ((probes * n as f32).round() as u32).clamp(1, n) } else { n };
             let sum = if n as usize <= ShadowBatch::CHUNK {
-                self.bundle_at_once(&bundle, &origins, n, probe_count, &mut block, counts)
+                self.bundle_at_once(&bundle, &origins, n, probe_count, block, counts)
             } else {
-                self.bundle_in_chunks(&bundle, &origins, n, probe_count, &mut block, counts)
+                self.bundle_in_chunks(&bundle, &origins, n, probe_count, block, counts)
             };
             color += light.color * sum / n as f32;
         }
