@@ -57,15 +57,31 @@ pub trait Accelerator: Send + Sync {
     /// # Panics
     /// When `occluded` is shorter than `rays` or `probes` exceeds `rays.len()`.
     fn occluded_bundle_predicted(&self, rays: &[Ray], probes: usize, light: (Vec3, f32), occluded: &mut [bool]) -> Prediction {
-        let (probe_rays, others) = rays.split_at(probes);
-        let (probe_answers, other_answers) = occluded[..rays.len()].split_at_mut(probes);
-        self.occluded_bundle(probe_rays, light, probe_answers);
-        if let Some(agreed) = Prediction::agreement(probe_answers, others.len()) {
-            return agreed;
-        }
-        self.occluded_bundle(others, light, other_answers);
-        Prediction::Traced
+        predict_in_two_bundles(self, rays, probes, light, occluded)
     }
+}
+
+/// [`Accelerator::occluded_bundle_predicted`] as two calls of
+/// [`Accelerator::occluded_bundle`]: the probes, then, only if they disagree, the others (the
+/// trait's default, for backends without a walk of their own).
+///
+/// # Panics
+/// When `occluded` is shorter than `rays` or `probes` exceeds `rays.len()`.
+pub fn predict_in_two_bundles<A: Accelerator + ?Sized>(
+    accelerator: &A,
+    rays: &[Ray],
+    probes: usize,
+    light: (Vec3, f32),
+    occluded: &mut [bool],
+) -> Prediction {
+    let (probe_rays, others) = rays.split_at(probes);
+    let (probe_answers, other_answers) = occluded[..rays.len()].split_at_mut(probes);
+    accelerator.occluded_bundle(probe_rays, light, probe_answers);
+    if let Some(agreed) = Prediction::agreement(probe_answers, others.len()) {
+        return agreed;
+    }
+    accelerator.occluded_bundle(others, light, other_answers);
+    Prediction::Traced
 }
 
 /// What [`Accelerator::occluded_bundle_predicted`] did with a bundle's rays after its probes.

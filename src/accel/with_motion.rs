@@ -8,7 +8,7 @@
 //! parameters, so `t` is the same in both frames and the hits compare directly with the
 //! `list` backend's. A scene where nothing moves pays one empty-list check per ray.
 
-use crate::accel::{Accelerator, Prediction};
+use crate::accel::{predict_in_two_bundles, Accelerator, Prediction};
 use crate::geometry::{Geometry, Hit, Mesh, Motion, PrimitiveId, Shape};
 use crate::math::{Aabb, Ray, Vec3};
 
@@ -133,13 +133,6 @@ impl<A: Accelerator> Accelerator for WithMotion<A> {
         if self.moving.is_empty() {
             return self.static_part.occluded_bundle_predicted(rays, probes, light, occluded);
         }
-        let (probe_rays, others) = rays.split_at(probes);
-        let (probe_answers, other_answers) = occluded[..rays.len()].split_at_mut(probes);
-        self.occluded_bundle(probe_rays, light, probe_answers);
-        if let Some(agreed) = Prediction::agreement(probe_answers, others.len()) {
-            return agreed;
-        }
-        self.occluded_bundle(others, light, other_answers);
-        Prediction::Traced
+        predict_in_two_bundles(self, rays, probes, light, occluded)
     }
 }
