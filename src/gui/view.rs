@@ -23,6 +23,14 @@ use crate::scene::Scene;
 /// The longest mirror chain of the play view (a ball seen in a ball seen in a ball).
 pub const PLAY_DEPTH: u32 = 3;
 
+/// The kd-tree of the play view's room: the defaults without SIMD leaf blocks, priced and
+/// tested one triangle at a time. A room is a hundred or so large triangles; with blocks the
+/// SAH makes fat leaves (7.4 references on average against 3.3) that its camera, shadow and
+/// mirror rays test wholesale: without them the play frame loop runs about 1.2× faster
+/// (`examples/play_frames.rs`, the camera turning through the room).
+pub const PLAY_ROOM_OPTIONS: KdTreeOptions =
+    KdTreeOptions { block_leaves_from: usize::MAX, block_intersection_cost: None, ..KdTreeOptions::DEFAULT };
+
 /// The room's static geometry in a kd-tree, and the balls, each a sphere tested directly.
 pub struct PlayAccelerator {
     room: KdTree,
@@ -112,7 +120,7 @@ impl PlayView {
             // An empty mesh keeps the other objects' indices.
             room.objects[object as usize].shape = Shape::Mesh(Mesh::default());
         }
-        let room = KdTree::try_build(&room, &KdTreeOptions::default()).map_err(|e| PlayViewError::KdTree(e.to_string()))?;
+        let room = KdTree::try_build(&room, &PLAY_ROOM_OPTIONS).map_err(|e| PlayViewError::KdTree(e.to_string()))?;
         simplify_for_play(&mut scene);
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("a thread pool");
         let mut view =
