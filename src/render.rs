@@ -124,6 +124,7 @@ fn sample_uniform<A: Accelerator>(
     if settings.raytrace5d {
         match settings.sampler_5d {
             Sampler5d::Sobol => sample_batch_5d_sobol(integrator, x, y, settings.samples_5d, counts, estimate),
+            Sampler5d::Padded => sample_batch_5d_progressive(integrator, x, y, settings.samples_5d, 0, counts, estimate),
             Sampler5d::Permuted => sample_batch_5d(integrator, x, y, settings.samples_5d, counts, estimate),
         }
     } else {

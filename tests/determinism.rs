@@ -71,7 +71,7 @@ fn a_subset_of_tiles_renders_those_tiles_bit_for_bit_and_reports_each_one() {
 }
 
 #[test]
-fn both_5d_samplers_give_the_same_image_on_one_and_two_threads_and_differ_from_each_other() {
+fn every_5d_sampler_gives_the_same_image_on_one_and_two_threads_and_differs_from_the_others() {
     use turboray::sampling::Sampler5d;
     let mut images = Vec::new();
     for sampler in Sampler5d::ALL {
@@ -84,7 +84,11 @@ fn both_5d_samplers_give_the_same_image_on_one_and_two_threads_and_differ_from_e
         assert_eq!(one, two, "{sampler:?}");
         images.push(one);
     }
-    assert_ne!(images[0], images[1], "the samplers place their samples differently");
+    for (i, a) in images.iter().enumerate() {
+        for b in &images[i + 1..] {
+            assert_ne!(a, b, "the samplers place their samples differently");
+        }
+    }
 }
 
 #[test]

@@ -69,6 +69,13 @@ pub enum Sampler5d {
     /// lens points and times are stratified jointly.
     #[default]
     Sobol,
+    /// `padded`: padded Sobol, one Owen-scrambled (0, 2)-sequence for the offsets, one for
+    /// the lens points and the first coordinate of a third for the times, each pixel's three
+    /// index-shuffled independently (pbrt-v4's `PaddedSobolSampler`): every pair stratified
+    /// as a (0, 2)-sequence (the stratification of pmj02, progressive and multi-jittered in
+    /// every elementary interval), the pairs decorrelated instead of stratified jointly. The
+    /// same points as the adaptive 5-D batches.
+    Padded,
     /// `permuted`: the thesis' sampler, jittered strata of the offsets, lens points and times
     /// paired by random permutations.
     Permuted,
@@ -76,13 +83,14 @@ pub enum Sampler5d {
 
 impl Sampler5d {
     /// Every sampler, in the order of the format's documentation.
-    pub const ALL: [Self; 2] = [Self::Sobol, Self::Permuted];
+    pub const ALL: [Self; 3] = [Self::Sobol, Self::Padded, Self::Permuted];
 
     /// The name in `<Render sampler>`.
     #[must_use]
     pub fn name(self) -> &'static str {
         match self {
             Self::Sobol => "sobol",
+            Self::Padded => "padded",
             Self::Permuted => "permuted",
         }
     }
