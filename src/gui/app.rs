@@ -20,16 +20,23 @@ use glam::{Quat, Vec2, Vec3};
 use super::canvas::{SharedCanvas, TileCanvas};
 use super::controls::{strike_direction, Action, FlyCamera, Mode, ModeKey, MoveKeys, PowerMeter};
 use super::dialog::{self, DialogChoice, DialogState};
-use super::view::{PlayView, PlayViewError};
+use super::view::{same_view, PlayView, PlayViewError};
 use super::widgets;
 use crate::billiard::export::scene_text;
 use crate::billiard::{BallState, CameraView, History, Layout, Room, ShotSettings, Simulation, Strike};
 use crate::camera::Camera;
 use crate::scene::Scene;
 
-/// The play view's resolution: 16:9, the largest that holds 25 frames per second on this
-/// project's 2-core machine (README, "The interactive mode").
+/// The play view's resolution while the camera and the balls are still (refining): 16:9.
 pub const PLAY_RESOLUTION: (u32, u32) = (480, 270);
+/// The play view's resolution while the camera or a ball moves: 16:9, the largest that holds
+/// about 25 frames per second on this project's 2-core machine (README, "The interactive
+/// mode"; [`PLAY_RESOLUTION`] does not).
+pub const MOVING_RESOLUTION: (u32, u32) = (320, 180);
+/// Frames without a change of the camera or of a ball after which the play view goes from
+/// [`MOVING_RESOLUTION`] to [`PLAY_RESOLUTION`] (so that a pause between two key presses does
+/// not cost a slow frame).
+pub const STILL_FRAMES: u32 = 5;
 /// Walking speed, cm per second (with Shift: 4×).
 pub const WALK_SPEED: f32 = 120.0;
 /// The longest game time one frame may simulate, seconds (a slow frame slows the game rather
@@ -125,6 +132,8 @@ pub struct PlayApp {
     view: PlayView,
     fly: FlyCamera,
     previous_camera: Option<Camera>,
+    /// Frames in a row in which neither the camera nor a ball changed.
+    still_frames: u32,
     mode: Mode,
     power: PowerMeter,
     /// Camera-and-time mode: the moment shown, seconds of game time.
@@ -167,6 +176,7 @@ impl PlayApp {
             view,
             fly,
             previous_camera: None,
+            still_frames: 0,
             mode: Mode::Play,
             power: PowerMeter::default(),
             moment: 0.0,
@@ -471,7 +481,14 @@ impl eframe::App for PlayApp {
                     for (i, b) in self.shown_balls().iter().enumerate() {
                         self.view.set_ball(i, b.position, b.rotation, b.visible);
                     }
-                    let (width, height) = self.view.resolution();
+                    // `set_ball` restarts the refinement when a ball changed.
+                    let camera = self.fly.camera(PLAY_RESOLUTION.0, PLAY_RESOLUTION.1);
+                    let moving = self.view.samples() == 0 || self.previous_camera.as_ref().is_some_and(|p| !same_view(p, &camera));
+                    self.still_frames = if moving { 0 } else { self.still_frames.saturating_add(1) };
+                    let (width, height) = if self.still_frames >= STILL_FRAMES { PLAY_RESOLUTION } else { MOVING_RESOLUTION };
+                    if self.view.resolution() != (width, height) {
+                        self.view.set_resolution(width, height);
+                    }
                     let camera = self.fly.camera(width, height);
                     self.view.render_frame(&camera, self.previous_camera.as_ref());
                     self.previous_camera = Some(camera);

@@ -259,8 +259,10 @@ impl PlayView {
     }
 }
 
-/// Whether two cameras see the same image (position, frame and field of view).
-fn same_view(a: &Camera, b: &Camera) -> bool {
+/// Whether two cameras see the same image (position, frame and field of view; not the
+/// resolution).
+#[must_use]
+pub fn same_view(a: &Camera, b: &Camera) -> bool {
     a.position == b.position
         && a.forward == b.forward
         && a.up == b.up
