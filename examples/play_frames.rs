@@ -5,11 +5,11 @@
 //!
 //! ```sh
 //! CARGO_PROFILE_RELEASE_LTO=off CARGO_PROFILE_RELEASE_CODEGEN_UNITS=16 \
-//!     cargo run --release --example play_frames -- [--threads N] [--frames F] [--repeats R]
+//!     cargo run --release --example play_frames -- [--threads N] [--frames F] [--repeats R] [--rack]
 //! ```
 //!
-//! The scene is the play window's: the standard billiard room with its four balls, from the
-//! room file's camera. Prints one line per resolution (best of R runs of F frames) and the
+//! The scene is the play window's: the standard billiard room with its four balls (with
+//! `--rack`: all 16 racked), from the room file's camera. Prints one line per resolution (best of R runs of F frames) and the
 //! largest one at or above the target.
 
 use std::time::Instant;
@@ -29,17 +29,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut threads = 2usize;
     let mut frames = 40u32;
     let mut repeats = 3u32;
+    let mut rack = false;
     let mut args = std::env::args().skip(1);
     while let Some(arg) = args.next() {
         match arg.as_str() {
             "--threads" => threads = args.next().ok_or("--threads N")?.parse()?,
             "--frames" => frames = args.next().ok_or("--frames F")?.parse()?,
             "--repeats" => repeats = args.next().ok_or("--repeats R")?.parse()?,
-            other => return Err(format!("unknown argument {other} (expected --threads, --frames or --repeats)").into()),
+            "--rack" => rack = true,
+            other => return Err(format!("unknown argument {other} (expected --threads, --frames, --repeats or --rack)").into()),
         }
     }
     let room = Room::standard();
-    let layout = Layout::of_room(room);
+    let layout = if rack { Layout::rack(room) } else { Layout::of_room(room) };
     let (scene, balls) = play_scene(room, &layout)?;
     let up = Vec3::from_array(CameraView::of_room(room).up);
     let shown: Vec<bool> = layout.balls.iter().map(|b| b.visible).collect();
