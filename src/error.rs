@@ -98,3 +98,13 @@ impl SourceMap {
         SceneError { file: self.file.clone(), line, column, message: message.into(), argument: None }
     }
 }
+
+/// `["a", "b", "c"]` → `"a, b or c"` (the choices of a message).
+#[must_use]
+pub(crate) fn sentence(items: Vec<String>) -> String {
+    match items.split_last() {
+        Some((last, [])) => last.clone(),
+        Some((last, rest)) => format!("{} or {last}", rest.join(", ")),
+        None => String::new(),
+    }
+}

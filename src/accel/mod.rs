@@ -12,6 +12,7 @@ pub mod kdtree;
 pub mod list;
 pub mod with_motion;
 
+use crate::error::sentence;
 pub use crate::geometry::{Hit, PrimitiveId};
 use crate::math::{Ray, Vec3};
 
@@ -203,15 +204,6 @@ impl AcceleratorKind {
     /// The backends this build contains, in [`AcceleratorKind::ALL`]'s order.
     pub fn built() -> impl Iterator<Item = AcceleratorKind> {
         Self::ALL.into_iter().filter(|k| k.is_built())
-    }
-}
-
-/// `["a", "b", "c"]` → `"a, b or c"`.
-fn sentence(items: Vec<String>) -> String {
-    match items.split_last() {
-        Some((last, [])) => last.clone(),
-        Some((last, rest)) => format!("{} or {last}", rest.join(", ")),
-        None => String::new(),
     }
 }
 

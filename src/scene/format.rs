@@ -940,9 +940,8 @@ impl Parser<'_> {
         if let Some(a) = Self::attribute(e, "sampler") {
             use crate::sampling::Sampler5d;
             r.sampler_5d = Sampler5d::from_name(a.value.trim()).ok_or_else(|| {
-                let names: Vec<&str> = Sampler5d::ALL.iter().map(|s| s.name()).collect();
-                let (last, others) = names.split_last().expect("at least one sampler");
-                self.invalid(e, a, &format!("expected {} or {last}", others.join(", ")))
+                let names = Sampler5d::ALL.iter().map(|s| s.name().to_owned()).collect();
+                self.invalid(e, a, &format!("expected {}", crate::error::sentence(names)))
             })?;
         }
         let threads = self.integer(e, "threads", u64::from(r.threads), u64::MAX)?;
