@@ -9,8 +9,8 @@
 //! ```
 //!
 //! The scene is the play window's: the standard billiard room with its four balls (with
-//! `--rack`: all 16 racked), from the room file's camera. Prints one line per resolution (best of R runs of F frames) and the
-//! largest one at or above the target.
+//! `--rack`: all 16 racked), from the room file's camera. Prints one line per resolution
+//! (best of R runs of F frames) and the largest one at or above the target.
 
 use std::time::Instant;
 
