@@ -8,7 +8,7 @@ use crate::aov::AovAccumulator;
 use crate::geometry::SurfacePoint;
 use crate::light::LightSampler;
 use crate::material::Material;
-use crate::math::{spawn_ray, spawn_ray_to, Ray, ShadowRayOrigins};
+use crate::math::{spawn_ray, Ray, ShadowRayOrigins};
 use crate::sampling::dimensions::{BUNDLE_POINT, BUNDLE_REDRAW, STREAM_REFLECTION, STREAM_REFRACTION, STREAM_SHADOW};
 use crate::sampling::warp::{centred_square, jittered_grid, JitteredGrid};
 use crate::sampling::SampleKey;
@@ -470,13 +470,16 @@ impl<'a, A: Accelerator> Integrator<'a, A> {
         let probes = self.scene.settings.shadow_probes;
         // Made on the first area light: point lights never pay for clearing it.
         let mut block: Option<SampleBlock> = None;
+        // Made on the first shadow ray, then shared by every light's.
+        let mut shadow_origins: Option<ShadowRayOrigins> = None;
         for (j, light) in self.scene.lights.iter().enumerate() {
             if !light.is_area() {
                 let target = light.center(time);
                 if let Some(c) = shading.unshadowed(target) {
                     counts.shadow += 1;
-                    let ray = spawn_ray_to(s.point, geometric_normal, s.magnitude, target, time);
-                    if !self.accelerator.occluded(&ray) {
+                    let origins = shadow_origins.get_or_insert_with(|| ShadowRayOrigins::new(s.point, geometric_normal, s.magnitude, time));
+                    let ray = origins.ray_to(target);
+                    if !self.accelerator.occluded_toward_light(&ray, j) {
                         color += light.color * c;
                     }
                 }
@@ -486,7 +489,7 @@ impl<'a, A: Accelerator> Integrator<'a, A> {
             let block = block.get_or_insert_with(SampleBlock::new);
             // The light's axes, the grid's shape and the rays' origins, once per bundle.
             let (sampler, grid) = (light.sampler(s.point, time), JitteredGrid::new(n));
-            let origins = ShadowRayOrigins::new(s.point, geometric_normal, s.magnitude, time);
+            let origins = *shadow_origins.get_or_insert_with(|| ShadowRayOrigins::new(s.point, geometric_normal, s.magnitude, time));
             let bundle = Bundle { key, stream: STREAM_SHADOW + j as u32, grid, sampler: &sampler, shading: &shading };
             // Shadow prediction: a fraction of the bundle, spread evenly over the strata, goes
             // first; if those that could be blocked all agree, the rest is not traced.

@@ -4,6 +4,7 @@
 //! queries with the same [`Hit`]s (same primitive ids, same barycentrics), so their results
 //! can be compared ray by ray (see `turboray compare`).
 
+pub mod apex_buffer;
 pub mod backend;
 #[cfg(any(feature = "embree", feature = "embree4"))]
 #[allow(unsafe_code)]
@@ -22,6 +23,16 @@ pub trait Accelerator: Send + Sync {
     fn intersect(&self, ray: &Ray) -> Option<Hit>;
     /// Any hit with t in (ray.t_min, ray.t_max), at ray.time: for shadow rays.
     fn occluded(&self, ray: &Ray) -> bool;
+
+    /// [`Accelerator::occluded`] for a shadow ray toward the point light `light` (its index in
+    /// the scene's lights), from [`crate::math::spawn_ray_to`]. A backend that keeps a
+    /// structure for that light's rays ([`light_buffer::LightBuffer`]) may answer from it, with
+    /// [`Accelerator::occluded_bundle`]'s licence: a hit on a triangle whose plane the ray's
+    /// segment does not cross may be refused. The default asks [`Accelerator::occluded`].
+    fn occluded_toward_light(&self, ray: &Ray, light: usize) -> bool {
+        let _ = light;
+        self.occluded(ray)
+    }
 
     /// [`Accelerator::occluded`] for each ray of a shadow bundle, into `occluded[i]`. The
     /// rays are those of one bundle toward a light: every ray's segment, from

@@ -5,6 +5,7 @@
 //! the hits of different backends can be compared directly.
 
 pub mod motion;
+pub mod plane;
 pub mod sphere;
 pub mod triangle;
 

@@ -30,9 +30,9 @@ use crate::scene::Scene;
 /// The play view's resolution while the camera and the balls are still (refining): 16:9.
 pub const PLAY_RESOLUTION: (u32, u32) = (480, 270);
 /// The play view's resolution while the camera or a ball moves: 16:9, the largest that holds
-/// about 25 frames per second on this project's 2-core machine (README, "The interactive
-/// mode"; [`PLAY_RESOLUTION`] does not).
-pub const MOVING_RESOLUTION: (u32, u32) = (320, 180);
+/// 25 frames per second on this project's 2-core machine (`examples/play_frames.rs`; README,
+/// "The interactive mode").
+pub const MOVING_RESOLUTION: (u32, u32) = (480, 270);
 /// Frames without a change of the camera or of a ball after which the play view goes from
 /// [`MOVING_RESOLUTION`] to [`PLAY_RESOLUTION`] (so that a pause between two key presses does
 /// not cost a slow frame).

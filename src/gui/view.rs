@@ -1,5 +1,7 @@
 //! The play view's real-time image: turboray's own integrator on the room's static geometry in
-//! a kd-tree built once, with the balls tested directly, so that moving them costs nothing.
+//! a kd-tree and in apex buffers ([`ApexBuffer`]: one at each light for its shadow rays, one at
+//! the camera for the primary rays), with the balls tested directly, so that moving them costs
+//! nothing to rebuild.
 //!
 //! Each frame traces one primary ray per pixel (Whitted: hard shadows from point lights,
 //! mirror reflections and refraction, no bundles). While the camera and the balls are still,
@@ -9,6 +11,7 @@
 use glam::{Quat, Vec3};
 use rayon::prelude::*;
 
+use crate::accel::apex_buffer::ApexBuffer;
 use crate::accel::kdtree::{KdTree, KdTreeOptions};
 use crate::accel::Accelerator;
 use crate::camera::Camera;
@@ -23,18 +26,81 @@ use crate::scene::Scene;
 /// The longest mirror chain of the play view (a ball seen in a ball seen in a ball).
 pub const PLAY_DEPTH: u32 = 3;
 
-/// The kd-tree of the play view's room: the defaults without SIMD leaf blocks, priced and
-/// tested one triangle at a time. A room is a hundred or so large triangles; with blocks the
-/// SAH makes fat leaves (7.4 references on average against 3.3) that its camera, shadow and
-/// mirror rays test wholesale: without them the play frame loop runs about 1.2× faster
-/// (`examples/play_frames.rs`, the camera turning through the room).
+/// The kd-tree of the play view's room, for the rays through neither a light nor the camera
+/// (mirror and refracted rays): the defaults without SIMD leaf blocks, priced and tested one
+/// triangle at a time. A room is a hundred or so large triangles; with blocks the SAH makes fat
+/// leaves (7.4 references on average against 3.3) that rays test wholesale: without them the
+/// room's camera and shadow rays ran about 1.2× faster through the kd-tree.
 pub const PLAY_ROOM_OPTIONS: KdTreeOptions =
     KdTreeOptions { block_leaves_from: usize::MAX, block_intersection_cost: None, ..KdTreeOptions::DEFAULT };
 
-/// The room's static geometry in a kd-tree, and the balls, each a sphere tested directly.
+/// Cells per face side of the [`ApexBuffer`] at each light (built once). With [`CAMERA_CELLS`],
+/// the smallest of the pairs tried (lights 64, 96, 128, 192; camera 32, 48, 64) whose frame
+/// rate none of the others beat beyond the run-to-run spread (`examples/play_frames.rs`).
+pub const LIGHT_CELLS: usize = 64;
+/// Cells per face side of the [`ApexBuffer`] at the camera (rebuilt whenever it moves).
+pub const CAMERA_CELLS: usize = 32;
+
+/// The room's static geometry in a kd-tree and in [`ApexBuffer`]s: one at each light, for the
+/// shadow rays toward it, and one at the camera, for the primary rays; the balls, each a
+/// sphere tested directly.
 pub struct PlayAccelerator {
     room: KdTree,
+    /// By light index.
+    lights: Vec<ApexWithBalls>,
+    /// At the camera of the last frame.
+    camera: ApexWithBalls,
     balls: Vec<BallSlot>,
+}
+
+/// The rays through one point (a light's shadow rays, the camera's rays): the room's
+/// [`ApexBuffer`] there, and which balls the rays of each of its cells may meet.
+struct ApexWithBalls {
+    room: ApexBuffer,
+    /// By cell, a bit per visible ball (ball `i` is bit `i`) that may meet the cell's rays;
+    /// empty when there are more than 32 balls (every ball is then tested).
+    ball_masks: Vec<u32>,
+    /// By ball, the cells where its bit is set.
+    ball_cells: Vec<Vec<u32>>,
+}
+
+impl ApexWithBalls {
+    fn new(room: ApexBuffer, balls: &[BallSlot]) -> Self {
+        let masks = if balls.len() <= 32 { vec![0; room.cell_count()] } else { Vec::new() };
+        let mut shadows = Self { room, ball_masks: masks, ball_cells: vec![Vec::new(); balls.len()] };
+        for (index, ball) in balls.iter().enumerate() {
+            shadows.place_ball(index, ball);
+        }
+        shadows
+    }
+
+    /// Moves ball `index`'s bit to the cells of its new place (none when hidden).
+    fn place_ball(&mut self, index: usize, ball: &BallSlot) {
+        if self.ball_masks.is_empty() {
+            return;
+        }
+        let bit = 1u32 << index;
+        let mut cells = std::mem::take(&mut self.ball_cells[index]);
+        for &cell in &cells {
+            self.ball_masks[cell as usize] &= !bit;
+        }
+        cells.clear();
+        if ball.visible {
+            self.room.cells_of_ball(ball.center, ball.radius, &mut cells);
+            for &cell in &cells {
+                self.ball_masks[cell as usize] |= bit;
+            }
+        }
+        self.ball_cells[index] = cells;
+    }
+
+    /// Moves the apex (rebuilding the room's cells) and every ball's cells with it.
+    fn move_apex(&mut self, apex: Vec3, balls: &[BallSlot]) {
+        self.room.move_apex(apex);
+        for (index, ball) in balls.iter().enumerate() {
+            self.place_ball(index, ball);
+        }
+    }
 }
 
 /// One ball as the accelerator sees it.
@@ -49,6 +115,24 @@ struct BallSlot {
 
 impl Accelerator for PlayAccelerator {
     fn intersect(&self, ray: &Ray) -> Option<Hit> {
+        if !self.camera.ball_masks.is_empty() {
+            if let Some(cell) = self.camera.room.cell_from_apex(ray) {
+                let mut closest = self.camera.room.intersect_in_cell(ray, cell);
+                let mut mask = self.camera.ball_masks[cell as usize];
+                while mask != 0 {
+                    let ball = &self.balls[mask.trailing_zeros() as usize];
+                    mask &= mask - 1;
+                    if !ball.visible {
+                        continue;
+                    }
+                    let bounded = ray.with_t_max(closest.map_or(ray.t_max, |h| h.t));
+                    if let Some(t) = sphere::intersect(&bounded, ball.center, ball.radius) {
+                        closest = Some(Hit { t, primitive: PrimitiveId { object: ball.object, index: 0 }, u: 0.0, v: 0.0 });
+                    }
+                }
+                return closest;
+            }
+        }
         let mut closest = self.room.intersect(ray);
         for ball in self.balls.iter().filter(|b| b.visible) {
             let bounded = ray.with_t_max(closest.map_or(ray.t_max, |h| h.t));
@@ -60,7 +144,27 @@ impl Accelerator for PlayAccelerator {
     }
 
     fn occluded(&self, ray: &Ray) -> bool {
-        self.balls.iter().any(|b| b.visible && sphere::intersect(ray, b.center, b.radius).is_some()) || self.room.occluded(ray)
+        self.ball_occludes(ray) || self.room.occluded(ray)
+    }
+
+    fn occluded_toward_light(&self, ray: &Ray, light: usize) -> bool {
+        let Some(shadows) = self.lights.get(light).filter(|s| !s.ball_masks.is_empty()) else { return self.occluded(ray) };
+        let Some(cell) = shadows.room.cell_toward_apex(ray) else { return self.occluded(ray) };
+        let mut mask = shadows.ball_masks[cell as usize];
+        while mask != 0 {
+            let ball = &self.balls[mask.trailing_zeros() as usize];
+            mask &= mask - 1;
+            if ball.visible && sphere::intersect(ray, ball.center, ball.radius).is_some() {
+                return true;
+            }
+        }
+        shadows.room.occluded_in_cell(ray, cell)
+    }
+}
+
+impl PlayAccelerator {
+    fn ball_occludes(&self, ray: &Ray) -> bool {
+        self.balls.iter().any(|b| b.visible && sphere::intersect(ray, b.center, b.radius).is_some())
     }
 }
 
@@ -120,11 +224,21 @@ impl PlayView {
             // An empty mesh keeps the other objects' indices.
             room.objects[object as usize].shape = Shape::Mesh(Mesh::default());
         }
-        let room = KdTree::try_build(&room, &PLAY_ROOM_OPTIONS).map_err(|e| PlayViewError::KdTree(e.to_string()))?;
+        let kd_tree = KdTree::try_build(&room, &PLAY_ROOM_OPTIONS).map_err(|e| PlayViewError::KdTree(e.to_string()))?;
         simplify_for_play(&mut scene);
+        let lights =
+            scene.lights.iter().map(|light| ApexWithBalls::new(ApexBuffer::new(&room, light.center(0.0), LIGHT_CELLS), &slots)).collect();
+        let camera = ApexWithBalls::new(ApexBuffer::new(&room, scene.camera.position, CAMERA_CELLS), &slots);
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("a thread pool");
-        let mut view =
-            Self { scene, accelerator: PlayAccelerator { room, balls: slots }, width: 0, height: 0, sums: Vec::new(), samples: 0, pool };
+        let mut view = Self {
+            scene,
+            accelerator: PlayAccelerator { room: kd_tree, lights, camera, balls: slots },
+            width: 0,
+            height: 0,
+            sums: Vec::new(),
+            samples: 0,
+            pool,
+        };
         view.set_resolution(width, height);
         Ok(view)
     }
@@ -199,6 +313,10 @@ impl PlayView {
         }
         slot.center = center;
         slot.visible = visible;
+        let placed = *slot;
+        for apex in self.accelerator.lights.iter_mut().chain(std::iter::once(&mut self.accelerator.camera)) {
+            apex.place_ball(index, &placed);
+        }
         s.center = center;
         s.world_from_object = world_from_object;
         object.object_from_world = world_from_object.inverse();
@@ -217,6 +335,10 @@ impl PlayView {
         }
         if self.samples == 0 {
             self.sums.fill(Vec3::ZERO);
+        }
+        if self.accelerator.camera.room.apex() != camera.position {
+            let accelerator = &mut self.accelerator;
+            accelerator.camera.move_apex(camera.position, &accelerator.balls);
         }
         let sample = self.samples;
         let (width, scene, accelerator) = (self.width as usize, &self.scene, &self.accelerator);
@@ -295,4 +417,86 @@ fn simplify_for_play(scene: &mut Scene) {
     settings.adaptive = None;
     settings.depth = settings.depth.min(PLAY_DEPTH);
     scene.camera.lens = None;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::accel::list::ListAccelerator;
+    use crate::billiard::{CameraView, Layout, Room};
+    use crate::geometry::plane::Plane;
+    use crate::geometry::triangle;
+    use crate::gui::app::play_scene;
+    use crate::gui::controls::FlyCamera;
+    use crate::math::ShadowRayOrigins;
+
+    /// The play view's geometry as the brute-force backend sees it: the hidden balls removed.
+    fn shown_geometry(view: &PlayView) -> Geometry {
+        let mut geometry = view.scene().geometry.clone();
+        for ball in view.accelerator.balls.iter().filter(|b| !b.visible) {
+            geometry.objects[ball.object as usize].shape = Shape::Mesh(Mesh::default());
+        }
+        geometry
+    }
+
+    /// Whether a triangle of `geometry` has a hit on `ray` whose plane its segment does not
+    /// cross (a rounding hit the apex buffer refuses).
+    fn refusable(geometry: &Geometry, ray: &Ray) -> bool {
+        geometry.objects.iter().any(|object| match &object.shape {
+            Shape::Mesh(mesh) => (0..mesh.triangles.len() as u32).any(|t| {
+                let [a, b, c] = mesh.corners(t);
+                Plane::of_triangle([a, b, c]).misses(ray) && triangle::intersect_watertight(ray, a, b, c).is_some()
+            }),
+            Shape::Sphere(_) => false,
+        })
+    }
+
+    /// The play view's accelerator (the camera's and the lights' apex buffers, the balls'
+    /// cells) against the brute-force backend, from the room's camera and from others, with
+    /// the balls moved and one hidden: every camera ray's hit is the same, and so is every
+    /// answer for the shadow rays from those hits to each light, but for the rounding hits on
+    /// the surface a ray leaves that the apex buffer refuses (a handful).
+    #[test]
+    fn camera_and_shadow_rays_match_the_brute_force_backend() {
+        let room = Room::standard();
+        let (scene, balls) = play_scene(room, &Layout::rack(room)).expect("the play scene");
+        let (width, height) = (192, 108);
+        let mut view = PlayView::new(&scene, &balls, width, height, 2).expect("the play view");
+        let mut fly = FlyCamera::from_camera(&scene.camera, Vec3::from_array(CameraView::of_room(room).up));
+        let (mut shadow_rays, mut blocked, mut refused) = (0, 0, 0);
+        for round in 0..4 {
+            if round > 0 {
+                fly.look(glam::Vec2::new(40.0 * round as f32, 10.0));
+                for i in 0..view.ball_count() {
+                    let centre = view.ball_center(i) + Vec3::new((i as f32 + round as f32).sin(), 0.0, (i as f32).cos()) * 3.0;
+                    view.set_ball(i, centre, Quat::from_rotation_y(round as f32), i != round);
+                }
+            }
+            let camera = Camera { width, height, lens: None, ..fly.camera(width, height) };
+            // As a frame does: the camera's apex buffer follows the camera.
+            view.render_frame(&camera, None);
+            let geometry = shown_geometry(&view);
+            let list = ListAccelerator::new(&geometry);
+            for (x, y) in (0..height).flat_map(|y| (0..width).map(move |x| (x, y))) {
+                let ray = camera.primary_ray(x as f32 + 0.5, y as f32 + 0.5);
+                let hit = list.intersect(&ray);
+                assert_eq!(view.accelerator.intersect(&ray), hit, "round {round}, pixel ({x}, {y})");
+                let Some(hit) = hit else { continue };
+                let surface = geometry.surface(&ray, &hit);
+                let origins = ShadowRayOrigins::new(surface.point, surface.geometric_normal, surface.magnitude, 0.0);
+                for (j, light) in view.scene().lights.iter().enumerate() {
+                    let shadow = origins.ray_to(light.center(0.0));
+                    let expected = list.occluded(&shadow);
+                    shadow_rays += 1;
+                    blocked += usize::from(expected);
+                    if view.accelerator.occluded_toward_light(&shadow, j) != expected {
+                        assert!(expected && refusable(&geometry, &shadow), "round {round}, pixel ({x}, {y}), light {j}");
+                        refused += 1;
+                    }
+                }
+            }
+        }
+        assert!(blocked > shadow_rays / 20, "{blocked} of {shadow_rays} shadow rays blocked: the test tests little");
+        assert!(refused <= 8, "{refused} of {shadow_rays} shadow rays refused");
+    }
 }

@@ -21,6 +21,7 @@ use glam::{DVec3, Vec3};
 
 use super::{KdTree, MovingRayCache, TriangleTest, MAX_DEPTH};
 use crate::accel::Prediction;
+use crate::geometry::plane::Plane;
 use crate::geometry::triangle::{self, WatertightRay};
 use crate::math::{Aabb, Ray};
 
@@ -39,33 +40,6 @@ const MARGIN: f64 = 1e-4;
 /// rounding of a ray's end point (`origin + t·direction` with `direction` rounded), a few
 /// units of single-precision rounding of the coordinates.
 const ENDPOINT_MARGIN: f64 = 1e-6;
-
-/// A triangle's plane, `normal · x = offset` with a unit normal (zero for a degenerate
-/// triangle, which no segment is then said to miss).
-#[derive(Clone, Copy, Debug)]
-struct Plane {
-    normal: DVec3,
-    offset: f64,
-}
-
-impl Plane {
-    const NONE: Plane = Plane { normal: DVec3::ZERO, offset: 0.0 };
-
-    fn distance(&self, p: DVec3) -> f64 {
-        self.normal.dot(p) - self.offset
-    }
-
-    /// Whether the segment of `ray` (t in [t_min, t_max]) stays strictly on one side of the
-    /// plane, by more than the double-precision rounding of the test.
-    fn misses(&self, ray: &Ray) -> bool {
-        let (origin, direction) = (ray.origin.as_dvec3(), ray.direction.as_dvec3());
-        let start = origin + direction * f64::from(ray.t_min);
-        let end = origin + direction * f64::from(ray.t_max.min(f32::MAX));
-        let (d0, d1) = (self.distance(start), self.distance(end));
-        let rounding = 1e-9 * (self.offset.abs() + start.abs().max_element() + end.abs().max_element());
-        (d0 > rounding && d1 > rounding) || (d0 < -rounding && d1 < -rounding)
-    }
-}
 
 /// The convex hull of the balls (`a`, `radius_a`) and (`b`, `radius_b`), in double precision:
 /// the union of the balls whose centres and radii interpolate linearly between the two.
@@ -152,12 +126,10 @@ impl Hull {
         if !self.may_touch_ball(centroid, radius) {
             return None;
         }
-        let normal = (b - a).cross(c - a);
-        let normal_length = normal.length();
-        if !(normal_length > 0.0 && normal_length.is_finite()) {
+        let plane = Plane::of_triangle(corners);
+        if plane == Plane::NONE {
             return Some(Plane::NONE);
         }
-        let plane = Plane { normal: normal / normal_length, offset: (normal / normal_length).dot(a) };
         let b_center = self.a + self.axis * self.length;
         let radius_b = self.radius_a + self.slope * self.length;
         let (da, db) = (plane.distance(self.a), plane.distance(b_center));
