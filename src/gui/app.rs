@@ -29,9 +29,9 @@ use crate::scene::Scene;
 
 /// The play view's resolution while the camera and the balls are still (refining): 16:9.
 pub const PLAY_RESOLUTION: (u32, u32) = (480, 270);
-/// The play view's resolution while the camera or a ball moves: 16:9, the largest at which
-/// `examples/play_frames.rs` reaches about 25 frames per second on this project's 2-core
-/// machine (README, "The interactive mode": 29 at best, 20–25 when the machine is busy).
+/// The play view's resolution while the camera or a ball moves: 16:9, the largest that holds
+/// 25 frames per second on this project's 2-core machine when it is idle
+/// (`examples/play_frames.rs`; README, "The interactive mode").
 pub const MOVING_RESOLUTION: (u32, u32) = (480, 270);
 /// Frames without a change of the camera or of a ball after which the play view goes from
 /// [`MOVING_RESOLUTION`] to [`PLAY_RESOLUTION`] (so that a pause between two key presses does

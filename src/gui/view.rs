@@ -67,11 +67,11 @@ struct ApexWithBalls {
 impl ApexWithBalls {
     fn new(room: ApexBuffer, balls: &[BallSlot]) -> Self {
         let masks = if balls.len() <= 32 { vec![0; room.cell_count()] } else { Vec::new() };
-        let mut shadows = Self { room, ball_masks: masks, ball_cells: vec![Vec::new(); balls.len()] };
+        let mut apex = Self { room, ball_masks: masks, ball_cells: vec![Vec::new(); balls.len()] };
         for (index, ball) in balls.iter().enumerate() {
-            shadows.place_ball(index, ball);
+            apex.place_ball(index, ball);
         }
-        shadows
+        apex
     }
 
     /// Moves ball `index`'s bit to the cells of its new place (none when hidden).
@@ -117,30 +117,11 @@ impl Accelerator for PlayAccelerator {
     fn intersect(&self, ray: &Ray) -> Option<Hit> {
         if !self.camera.ball_masks.is_empty() {
             if let Some(cell) = self.camera.room.cell_from_apex(ray) {
-                let mut closest = self.camera.room.intersect_in_cell(ray, cell);
-                let mut mask = self.camera.ball_masks[cell as usize];
-                while mask != 0 {
-                    let ball = &self.balls[mask.trailing_zeros() as usize];
-                    mask &= mask - 1;
-                    if !ball.visible {
-                        continue;
-                    }
-                    let bounded = ray.with_t_max(closest.map_or(ray.t_max, |h| h.t));
-                    if let Some(t) = sphere::intersect(&bounded, ball.center, ball.radius) {
-                        closest = Some(Hit { t, primitive: PrimitiveId { object: ball.object, index: 0 }, u: 0.0, v: 0.0 });
-                    }
-                }
-                return closest;
+                let balls = bits(self.camera.ball_masks[cell as usize]).map(|i| &self.balls[i]);
+                return nearer_ball(ray, self.camera.room.intersect_in_cell(ray, cell), balls);
             }
         }
-        let mut closest = self.room.intersect(ray);
-        for ball in self.balls.iter().filter(|b| b.visible) {
-            let bounded = ray.with_t_max(closest.map_or(ray.t_max, |h| h.t));
-            if let Some(t) = sphere::intersect(&bounded, ball.center, ball.radius) {
-                closest = Some(Hit { t, primitive: PrimitiveId { object: ball.object, index: 0 }, u: 0.0, v: 0.0 });
-            }
-        }
-        closest
+        nearer_ball(ray, self.room.intersect(ray), self.balls.iter())
     }
 
     fn occluded(&self, ray: &Ray) -> bool {
@@ -150,16 +131,32 @@ impl Accelerator for PlayAccelerator {
     fn occluded_toward_light(&self, ray: &Ray, light: usize) -> bool {
         let Some(shadows) = self.lights.get(light).filter(|s| !s.ball_masks.is_empty()) else { return self.occluded(ray) };
         let Some(cell) = shadows.room.cell_toward_apex(ray) else { return self.occluded(ray) };
-        let mut mask = shadows.ball_masks[cell as usize];
-        while mask != 0 {
-            let ball = &self.balls[mask.trailing_zeros() as usize];
-            mask &= mask - 1;
-            if ball.visible && sphere::intersect(ray, ball.center, ball.radius).is_some() {
-                return true;
-            }
-        }
-        shadows.room.occluded_in_cell(ray, cell)
+        let mut balls = bits(shadows.ball_masks[cell as usize]).map(|i| &self.balls[i]);
+        balls.any(|b| b.visible && sphere::intersect(ray, b.center, b.radius).is_some()) || shadows.room.occluded_in_cell(ray, cell)
     }
+}
+
+/// The indices of the bits set in `mask`, lowest first.
+fn bits(mut mask: u32) -> impl Iterator<Item = usize> {
+    std::iter::from_fn(move || {
+        (mask != 0).then(|| {
+            let bit = mask.trailing_zeros() as usize;
+            mask &= mask - 1;
+            bit
+        })
+    })
+}
+
+/// `closest`, or the hit on the nearest of the visible `balls` before it (of equal hits, the
+/// room's, then the first ball's).
+fn nearer_ball<'b>(ray: &Ray, mut closest: Option<Hit>, balls: impl Iterator<Item = &'b BallSlot>) -> Option<Hit> {
+    for ball in balls.filter(|b| b.visible) {
+        let bounded = ray.with_t_max(closest.map_or(ray.t_max, |h| h.t));
+        if let Some(t) = sphere::intersect(&bounded, ball.center, ball.radius) {
+            closest = Some(Hit { t, primitive: PrimitiveId { object: ball.object, index: 0 }, u: 0.0, v: 0.0 });
+        }
+    }
+    closest
 }
 
 impl PlayAccelerator {
