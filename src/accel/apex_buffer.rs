@@ -316,12 +316,6 @@ impl ApexBuffer {
         self.apex
     }
 
-    /// The average number of primitives per cell.
-    #[must_use]
-    pub fn mean_cell_occupancy(&self) -> f64 {
-        self.entries.len() as f64 / (self.starts.len() - 1) as f64
-    }
-
     /// The number of cells (`6 · resolution²`).
     #[must_use]
     pub fn cell_count(&self) -> usize {

@@ -26,7 +26,7 @@ pub trait Accelerator: Send + Sync {
 
     /// [`Accelerator::occluded`] for a shadow ray toward the point light `light` (its index in
     /// the scene's lights), from [`crate::math::spawn_ray_to`]. A backend that keeps a
-    /// structure for that light's rays ([`light_buffer::LightBuffer`]) may answer from it, with
+    /// structure for that light's rays ([`apex_buffer::ApexBuffer`]) may answer from it, with
     /// [`Accelerator::occluded_bundle`]'s licence: a hit on a triangle whose plane the ray's
     /// segment does not cross may be refused. The default asks [`Accelerator::occluded`].
     fn occluded_toward_light(&self, ray: &Ray, light: usize) -> bool {

@@ -131,8 +131,8 @@ impl Accelerator for PlayAccelerator {
     fn occluded_toward_light(&self, ray: &Ray, light: usize) -> bool {
         let Some(shadows) = self.lights.get(light).filter(|s| !s.ball_masks.is_empty()) else { return self.occluded(ray) };
         let Some(cell) = shadows.room.cell_toward_apex(ray) else { return self.occluded(ray) };
-        let mut balls = bits(shadows.ball_masks[cell as usize]).map(|i| &self.balls[i]);
-        balls.any(|b| b.visible && sphere::intersect(ray, b.center, b.radius).is_some()) || shadows.room.occluded_in_cell(ray, cell)
+        let balls = bits(shadows.ball_masks[cell as usize]).map(|i| &self.balls[i]);
+        any_ball_occludes(ray, balls) || shadows.room.occluded_in_cell(ray, cell)
     }
 }
 
@@ -145,6 +145,11 @@ fn bits(mut mask: u32) -> impl Iterator<Item = usize> {
             bit
         })
     })
+}
+
+/// Whether one of the visible `balls` blocks `ray`.
+fn any_ball_occludes<'b>(ray: &Ray, mut balls: impl Iterator<Item = &'b BallSlot>) -> bool {
+    balls.any(|b| b.visible && sphere::intersect(ray, b.center, b.radius).is_some())
 }
 
 /// `closest`, or the hit on the nearest of the visible `balls` before it (of equal hits, the
@@ -161,7 +166,7 @@ fn nearer_ball<'b>(ray: &Ray, mut closest: Option<Hit>, balls: impl Iterator<Ite
 
 impl PlayAccelerator {
     fn ball_occludes(&self, ray: &Ray) -> bool {
-        self.balls.iter().any(|b| b.visible && sphere::intersect(ray, b.center, b.radius).is_some())
+        any_ball_occludes(ray, self.balls.iter())
     }
 }
 
