@@ -52,21 +52,49 @@ const fn directions() -> [[u32; 32]; DIMENSIONS] {
     v
 }
 
-/// Coordinate `dimension` of point `index` of the (unscrambled) sequence, a 32-bit fraction.
+/// Each dimension's generator matrix as XOR tables of the index's four bytes: entry
+/// `[d][k][b]` is the XOR of the direction numbers `8k .. 8k + 8` of dimension `d` selected
+/// by the bits of byte value `b`.
+static BYTE_TABLES: [[[u32; 256]; 4]; DIMENSIONS] = byte_tables();
+
+const fn byte_tables() -> [[[u32; 256]; 4]; DIMENSIONS] {
+    let mut tables = [[[0u32; 256]; 4]; DIMENSIONS];
+    let mut d = 0;
+    while d < DIMENSIONS {
+        let mut k = 0;
+        while k < 4 {
+            let mut b = 0;
+            while b < 256 {
+                let mut bits = 0;
+                let mut j = 0;
+                while j < 8 {
+                    if (b >> j) & 1 == 1 {
+                        bits ^= DIRECTIONS[d][8 * k + j];
+                    }
+                    j += 1;
+                }
+                tables[d][k][b] = bits;
+                b += 1;
+            }
+            k += 1;
+        }
+        d += 1;
+    }
+    tables
+}
+
+/// Coordinate `dimension` of point `index` of the (unscrambled) sequence, a 32-bit fraction:
+/// the generator matrix times the index's bits, by four table lookups (no branch on the
+/// index's bits, which a shuffled index makes unpredictable).
+///
+/// # Panics
+/// If `dimension >= DIMENSIONS`.
 #[must_use]
 #[inline]
-pub fn sobol_bits(mut index: u32, dimension: usize) -> u32 {
-    let directions = &DIRECTIONS[dimension];
-    let mut bits = 0;
-    let mut k = 0;
-    while index != 0 {
-        if index & 1 != 0 {
-            bits ^= directions[k];
-        }
-        index >>= 1;
-        k += 1;
-    }
-    bits
+pub fn sobol_bits(index: u32, dimension: usize) -> u32 {
+    let tables = &BYTE_TABLES[dimension];
+    let [b0, b1, b2, b3] = index.to_le_bytes();
+    tables[0][usize::from(b0)] ^ tables[1][usize::from(b1)] ^ tables[2][usize::from(b2)] ^ tables[3][usize::from(b3)]
 }
 
 /// Seeds of one Owen-scrambled 5-D Sobol sequence: the index shuffle and each dimension's
@@ -96,6 +124,35 @@ impl Sobol5 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The generator matrix times the index, column by column: what the byte tables must
+    /// equal.
+    fn sobol_bits_by_columns(mut index: u32, dimension: usize) -> u32 {
+        let mut bits = 0;
+        let mut k = 0;
+        while index != 0 {
+            if index & 1 != 0 {
+                bits ^= DIRECTIONS[dimension][k];
+            }
+            index >>= 1;
+            k += 1;
+        }
+        bits
+    }
+
+    #[test]
+    fn the_byte_tables_multiply_by_the_generator_matrix() {
+        let mut index = 0x9e37_79b9u32;
+        for i in 0..20_000u32 {
+            // Small indices, every single bit, and a pseudo-random walk over all 32 bits.
+            index = index.wrapping_mul(0x2c1b_3c6d).wrapping_add(0x297a_2d39);
+            for candidate in [i, 1 << (i % 32), index, u32::MAX - i] {
+                for d in 0..DIMENSIONS {
+                    assert_eq!(sobol_bits(candidate, d), sobol_bits_by_columns(candidate, d), "index {candidate:#x}, dimension {d}");
+                }
+            }
+        }
+    }
 
     /// The first points of Sobol's sequence in these dimensions, in binary (not Gray-code)
     /// order: Joe and Kuo's generator lists (0.5, …), (0.75, 0.25, 0.25), (0.25, 0.75, 0.75),

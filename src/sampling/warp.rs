@@ -1,5 +1,6 @@
 //! Warps from the unit square to the domains the effects sample, and stratification.
 
+use super::sobol::sobol_bits;
 use glam::Vec2;
 
 /// The strata of an `n`-sample jittered grid: `rows × columns = n` with `rows` the largest
@@ -180,17 +181,8 @@ pub fn nested_uniform_scramble(x: u32, seed: u32) -> u32 {
 /// sequence and its (0, 2)-partner (Kollig & Keller's generator matrix).
 #[must_use]
 #[inline]
-fn sobol_02_bits(mut index: u32) -> (u32, u32) {
-    let x = index.reverse_bits();
-    let (mut y, mut direction) = (0u32, 1u32 << 31);
-    while index != 0 {
-        if index & 1 != 0 {
-            y ^= direction;
-        }
-        index >>= 1;
-        direction ^= direction >> 1;
-    }
-    (x, y)
+fn sobol_02_bits(index: u32) -> (u32, u32) {
+    (sobol_bits(index, 0), sobol_bits(index, 1))
 }
 
 /// A 32-bit fraction as an `f32` in [0, 1) (its 24 high bits).
