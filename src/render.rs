@@ -18,7 +18,7 @@ use crate::sampling::dimensions::{
     LENS, LENS_PERMUTATION, PIXEL_JITTER, PIXEL_KEY_SAMPLE, SHUTTER_REJECTION, SOBOL_5D, SOBOL_LENS, SOBOL_PIXEL, SOBOL_TIME,
     STREAM_PRIMARY, TIME, TIME_PERMUTATION,
 };
-use crate::sampling::sobol::Sobol5;
+use crate::sampling::sobol::{self, Sobol5};
 use crate::sampling::warp::{jittered_grid, permute, Sobol02};
 use crate::sampling::{SampleKey, Sampler5d};
 use crate::scene::Scene;
@@ -290,9 +290,18 @@ fn sample_batch_5d_sobol<A: Accelerator>(
     let pixel_key = SampleKey::new(settings.seed, x, y, PIXEL_KEY_SAMPLE);
     let sequence =
         Sobol5 { shuffle: pixel_key.bits(SOBOL_5D), scrambles: std::array::from_fn(|d| pixel_key.bits(SOBOL_5D + 1 + d as u32)) };
+    // Pixel offset only, + lens point, + time: trace_5d ignores the coordinates of effects the
+    // scene does not use.
+    let used = if settings.motion_blur.is_some() {
+        sobol::DIMENSIONS
+    } else if integrator.scene.camera.has_lens() {
+        4
+    } else {
+        2
+    };
     for i in 0..n {
         let key = SampleKey::new(settings.seed, x, y, i);
-        let p = sequence.point(i);
+        let p = sequence.leading_coordinates(i, used);
         trace_5d(integrator, x, y, [Vec2::new(p[0], p[1]), Vec2::new(p[2], p[3])], p[4], &key, counts, estimate);
     }
 }

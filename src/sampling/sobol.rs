@@ -112,9 +112,17 @@ impl Sobol5 {
     #[must_use]
     #[inline]
     pub fn point(&self, index: u32) -> [f32; DIMENSIONS] {
+        self.leading_coordinates(index, DIMENSIONS)
+    }
+
+    /// The first `count` coordinates of [`Self::point`] (the same values), the others 0: a
+    /// caller that uses only the leading dimensions does not pay for the rest.
+    #[must_use]
+    #[inline]
+    pub fn leading_coordinates(&self, index: u32, count: usize) -> [f32; DIMENSIONS] {
         let shuffled = nested_uniform_scramble(index, self.shuffle);
         let mut out = [0.0; DIMENSIONS];
-        for (d, value) in out.iter_mut().enumerate() {
+        for (d, value) in out.iter_mut().enumerate().take(count) {
             *value = unit_fraction(nested_uniform_scramble(sobol_bits(shuffled, d), self.scrambles[d]));
         }
         out
