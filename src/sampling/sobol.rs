@@ -176,6 +176,19 @@ mod tests {
         assert_eq!(point(6)[..3], [0.375, 0.375, 0.625]);
     }
 
+    #[test]
+    fn leading_coordinates_are_the_points_first_coordinates() {
+        let sequence = Sobol5 { shuffle: 0x9e37_79b9, scrambles: [7, 77, 777, 7777, 77777] };
+        for index in (0..5000u32).chain([u32::MAX - 1, u32::MAX]) {
+            let point = sequence.point(index);
+            for count in 0..=DIMENSIONS {
+                let leading = sequence.leading_coordinates(index, count);
+                assert_eq!(leading[..count], point[..count], "index {index}, count {count}");
+                assert!(leading[count..].iter().all(|&c| c == 0.0), "index {index}, count {count}");
+            }
+        }
+    }
+
     /// Every block of 2^m points stratifies each coordinate into 2^m intervals, and every pair
     /// of coordinates into the 2^a × 2^b elementary boxes that the net guarantees for the pair
     /// (0, 1) (all shapes), before and after scrambling.
