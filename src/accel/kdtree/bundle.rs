@@ -21,7 +21,7 @@ use glam::{DVec3, Vec3};
 
 use super::{KdTree, MovingRayCache, TriangleTest, MAX_DEPTH};
 use crate::accel::Prediction;
-use crate::geometry::plane::Plane;
+use crate::geometry::plane::{Plane, Segment};
 use crate::geometry::triangle::{self, WatertightRay};
 use crate::math::{Aabb, Ray};
 
@@ -106,8 +106,10 @@ impl Hull {
         let s = v.dot(self.axis);
         let h = (v.length_squared() - s * s).max(0.0).sqrt();
         let x = (s + self.slope * h * self.secant).clamp(0.0, self.length);
-        let distance = (h * h + (x - s) * (x - s)).sqrt() - self.radius_a - self.slope * x;
-        distance <= reach
+        // √(h² + (x − s)²) − radius_a − slope·x ≤ reach, squared (the interpolated radius
+        // plus the reach is positive: the hull's radii are not negative).
+        let within = reach + self.radius_a + self.slope * x;
+        h * h + (x - s) * (x - s) <= within * within
     }
 
     /// Whether the triangle may meet the hull: its bounding ball comes within the margin of
@@ -139,9 +141,16 @@ impl Hull {
         (!(above || below)).then_some(plane)
     }
 
-    /// Whether the box may come within the margin of the hull (by its bounding ball).
+    /// Whether the box may come within the margin of the hull: it overlaps the hull's box
+    /// widened by the margin (comparisons only; the hull lies in its box, so a box apart from
+    /// it by more than the margin is apart from the hull), and its bounding ball comes within
+    /// the margin of the hull.
     fn may_touch_box(&self, cell: &Aabb) -> bool {
         let (min, max) = (cell.min.as_dvec3(), cell.max.as_dvec3());
+        let margin = DVec3::splat(self.margin);
+        if min.cmpgt(self.box_max + margin).any() || max.cmplt(self.box_min - margin).any() {
+            return false;
+        }
         self.may_touch_ball((min + max) * 0.5, (max - min).length() * 0.5)
     }
 }
@@ -218,11 +227,12 @@ impl KdTree {
             return false;
         }
         let watertight = WatertightRay::new(ray.direction);
+        let segment = Segment::of_ray(ray);
         let mut moving_cache = MovingRayCache::EMPTY;
         candidates.iter().any(|&(slot, plane)| {
             let s = slot as usize;
             if s < self.corners.len() {
-                if plane.misses(ray) {
+                if plane.misses_segment(&segment) {
                     return false;
                 }
                 match self.options.triangle_test {
