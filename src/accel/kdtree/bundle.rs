@@ -48,6 +48,8 @@ struct Hull {
     radius_a: f64,
     /// Unit vector from `a` to `b`.
     axis: DVec3,
+    /// `1 / axis`, componentwise (infinite where `axis` is 0; not used there).
+    inverse_axis: DVec3,
     length: f64,
     /// (radius_b − radius_a) / length, in (−1, 1).
     slope: f64,
@@ -79,6 +81,7 @@ impl Hull {
             a,
             radius_a,
             axis: (b - a) / length,
+            inverse_axis: DVec3::ONE / ((b - a) / length),
             length,
             slope,
             secant: 1.0 / (1.0 - slope * slope).sqrt(),
@@ -151,7 +154,37 @@ impl Hull {
         if min.cmpgt(self.box_max + margin).any() || max.cmplt(self.box_min - margin).any() {
             return false;
         }
-        self.may_touch_ball((min + max) * 0.5, (max - min).length() * 0.5)
+        self.axis_may_reach(min, max) && self.may_touch_ball((min + max) * 0.5, (max - min).length() * 0.5)
+    }
+
+    /// Whether the hull's axis meets the box (`min`, `max`) widened on every side by the
+    /// hull's largest radius and the margin (a slab test; comparisons and products only). The
+    /// hull lies within that radius of its axis, so when the axis misses the widened box (every
+    /// axis point is farther from the box than the radius in some coordinate) the hull is apart
+    /// from the box by more than the margin. Tight for the long cells whose bounding ball is
+    /// loose.
+    fn axis_may_reach(&self, min: DVec3, max: DVec3) -> bool {
+        let widen = DVec3::splat(self.radius_a.max(self.radius_a + self.slope * self.length) + self.margin);
+        let (low, high) = (min - widen, max + widen);
+        let (mut t0, mut t1) = (0.0f64, self.length);
+        for axis in 0..3 {
+            let (origin, direction) = (self.a[axis], self.axis[axis]);
+            if direction == 0.0 {
+                if origin < low[axis] || origin > high[axis] {
+                    return false;
+                }
+                continue;
+            }
+            let inverse = self.inverse_axis[axis];
+            let (near, far) = ((low[axis] - origin) * inverse, (high[axis] - origin) * inverse);
+            let (near, far) = if near <= far { (near, far) } else { (far, near) };
+            t0 = t0.max(near);
+            t1 = t1.min(far);
+            if t0 > t1 {
+                return false;
+            }
+        }
+        true
     }
 }
 
@@ -303,5 +336,61 @@ impl KdTree {
             *out = self.bundle_answer(ray, candidates.as_deref());
         }
         Prediction::Traced
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sampling::mix64;
+
+    fn unit(state: &mut u64) -> f64 {
+        *state = mix64(*state);
+        (*state >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// Every box that holds a point of the hull is kept by the box culls, at scales from 1e-3
+    /// to 1e3, for hulls along the axes (zero direction components) and skew ones, cones
+    /// widening and narrowing; and they cull most boxes far from the hull.
+    #[test]
+    fn the_box_culls_keep_every_box_that_meets_the_hull() {
+        let mut state = 7u64;
+        let mut culled = 0;
+        let mut far_boxes = 0;
+        for case in 0..4000 {
+            let scale = [1e-3, 1.0, 1e3][case % 3];
+            let random_point = |s: &mut u64| DVec3::new(unit(s) - 0.5, unit(s) - 0.5, unit(s) - 0.5) * 20.0 * scale;
+            let a = random_point(&mut state);
+            let mut b = random_point(&mut state);
+            if case % 4 == 0 {
+                // Along an axis: two direction components exactly zero.
+                b = DVec3::new(a.x, a.y, b.z);
+            }
+            let (radius_a, radius_b) = (unit(&mut state) * scale, unit(&mut state) * 3.0 * scale);
+            let Some(hull) = Hull::new(a.as_vec3(), radius_a as f32, b.as_vec3(), radius_b as f32) else {
+                continue;
+            };
+            // A point of the hull: on the axis, then within the interpolated radius.
+            let x = unit(&mut state) * hull.length;
+            let radius = hull.radius_a + hull.slope * x;
+            let offset = DVec3::new(unit(&mut state) - 0.5, unit(&mut state) - 0.5, unit(&mut state) - 0.5).normalize_or_zero()
+                * radius
+                * unit(&mut state);
+            let inside = hull.a + hull.axis * x + offset;
+            // A long thin box holding it, as kd-tree cells are.
+            let extent = DVec3::new(unit(&mut state), unit(&mut state) * 0.01, unit(&mut state) * 5.0) * scale;
+            let low = inside - extent * DVec3::new(unit(&mut state), unit(&mut state), unit(&mut state));
+            let cell = Aabb { min: low.as_vec3(), max: (low + extent).as_vec3() };
+            let cell = Aabb { min: cell.min.min(inside.as_vec3()), max: cell.max.max(inside.as_vec3()) };
+            assert!(hull.may_touch_box(&cell), "case {case}: a box holding {inside:?} culled");
+            // The same box moved far off the axis, sideways.
+            let side = hull.axis.any_orthonormal_vector() * (hull.radius_a.max(radius_b) + extent.length()) * 3.0;
+            let far = Aabb { min: cell.min + side.as_vec3(), max: cell.max + side.as_vec3() };
+            far_boxes += 1;
+            if !hull.may_touch_box(&far) {
+                culled += 1;
+            }
+        }
+        assert!(culled * 10 > far_boxes * 9, "only {culled} of {far_boxes} far boxes culled");
     }
 }
