@@ -146,16 +146,15 @@ impl Hull {
 
     /// Whether the box may come within the margin of the hull: it overlaps the hull's box
     /// widened by the margin (comparisons only; the hull lies in its box, so a box apart from
-    /// it by more than the margin is apart from the hull), and the hull's axis meets it widened
-    /// by the hull's largest radius ([`Self::axis_may_reach`]). Conservative, not exact: a box
-    /// near the wide end's rim may pass; the primitives in it are then culled one by one.
+    /// it by more than the margin is apart from the hull), and its bounding ball comes within
+    /// the margin of the hull.
     fn may_touch_box(&self, cell: &Aabb) -> bool {
         let (min, max) = (cell.min.as_dvec3(), cell.max.as_dvec3());
         let margin = DVec3::splat(self.margin);
         if min.cmpgt(self.box_max + margin).any() || max.cmplt(self.box_min - margin).any() {
             return false;
         }
-        self.axis_may_reach(min, max)
+        self.axis_may_reach(min, max) && self.may_touch_ball((min + max) * 0.5, (max - min).length() * 0.5)
     }
 
     /// Whether the hull's axis meets the box (`min`, `max`) widened on every side by the
