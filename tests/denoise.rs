@@ -7,7 +7,9 @@ use std::process::Command;
 
 use turboray::accel::list::ListAccelerator;
 use turboray::denoise::{self, DenoiseError};
-use turboray::render::{render_with, render_with_aovs, RenderOptions};
+#[cfg(feature = "denoise")]
+use turboray::render::render_with;
+use turboray::render::{render_with_aovs, RenderOptions};
 use turboray::scene::Scene;
 
 /// A ball on a floor under a big sphere light: `samples` shadow rays (a noisy penumbra at 2).
