@@ -159,26 +159,44 @@ pub fn incoherent_rays(scene: &Scene, count: usize, seed: u64) -> Vec<Ray> {
     rays
 }
 
-/// Closest hits of `rays`, timed by the thread's CPU time ([`super::timing::timed`]: other
-/// processes' load on a shared machine inflates the wall clock, much less a thread's own
-/// time).
-fn time_closest(backend: &dyn Accelerator, rays: &[Ray]) -> Throughput {
-    let (seconds, hits) = super::timing::timed(|| rays.iter().filter(|ray| backend.intersect(ray).is_some()).count());
-    std::hint::black_box(hits);
-    Throughput { rays: rays.len(), seconds }
+/// A timing of a ray set lasts at least this long (seconds): the set is traced as many times
+/// over as that takes (after one untimed pass, which also warms the caches) and the time is
+/// divided by the passes. The thread CPU clock advances at scheduling ticks (4 ms here), so a
+/// single pass of a few tens of milliseconds would be off by up to a tenth.
+pub const SHORTEST_TIMING: f64 = 0.25;
+
+/// Seconds per pass of `trace` over `rays` (by the thread's CPU time,
+/// [`super::timing::timed`]: other processes' load on a shared machine inflates the wall
+/// clock, much less a thread's own time), in passes of at least [`SHORTEST_TIMING`] in all.
+fn time_passes(rays: &[Ray], trace: impl Fn(&Ray) -> bool) -> Throughput {
+    if rays.is_empty() {
+        return Throughput::default();
+    }
+    let pass = || rays.iter().filter(|ray| trace(ray)).count();
+    let start = Instant::now();
+    std::hint::black_box(pass());
+    let once = start.elapsed().as_secs_f64().max(1e-9);
+    let passes = ((SHORTEST_TIMING / once).ceil() as usize).clamp(1, 1 << 20);
+    let (seconds, count) = super::timing::timed(|| (0..passes).map(|_| pass()).sum::<usize>());
+    std::hint::black_box(count);
+    Throughput { rays: rays.len(), seconds: seconds / passes as f64 }
 }
 
-/// Occlusion of `rays`, timed as [`time_closest`].
+/// Closest hits of `rays`, timed by [`time_passes`].
+fn time_closest(backend: &dyn Accelerator, rays: &[Ray]) -> Throughput {
+    time_passes(rays, |ray| backend.intersect(ray).is_some())
+}
+
+/// Occlusion of `rays`, timed by [`time_passes`].
 fn time_occluded(backend: &dyn Accelerator, rays: &[Ray]) -> Throughput {
-    let (seconds, blocked) = super::timing::timed(|| rays.iter().filter(|ray| backend.occluded(ray)).count());
-    std::hint::black_box(blocked);
-    Throughput { rays: rays.len(), seconds }
+    time_passes(rays, |ray| backend.occluded(ray))
 }
 
 /// Builds every backend of `kinds` and traces, on the calling thread, the scene camera's
 /// primary rays (closest hit), the shadow rays from the first backend's hits to every light
 /// (occlusion) and `incoherent` random rays inside the scene's bounds (closest hit). Each
-/// ray set is traced `repeats` times and the fastest run kept (by the thread's CPU time).
+/// ray set is timed `repeats` times ([`time_passes`]: passes of at least [`SHORTEST_TIMING`]
+/// seconds) and the fastest kept.
 ///
 /// # Errors
 /// A message when a backend cannot be built.
@@ -354,6 +372,23 @@ mod tests {
         assert_eq!((&json[0]["accel"], &json[1]["accel"]), (&"list".into(), &"kdtree".into()));
         assert!(json[0].get("kdtree").is_none() && json[1]["kdtree"]["nodes"] == 17);
         assert_eq!(json[1]["incoherent_rays"], 50);
+    }
+
+    #[test]
+    fn a_timing_traces_whole_passes_and_reports_seconds_per_pass() {
+        let rays: Vec<Ray> = (0..100).map(|i| Ray::new(glam::Vec3::splat(i as f32), glam::Vec3::X)).collect();
+        let calls = std::cell::Cell::new(0usize);
+        let started = Instant::now();
+        let t = time_passes(&rays, |ray| {
+            calls.set(calls.get() + 1);
+            std::hint::black_box(ray.origin.x) > 50.0
+        });
+        let wall = started.elapsed().as_secs_f64();
+        assert_eq!(t.rays, 100);
+        assert!(calls.get() % 100 == 0 && calls.get() >= 200, "{} calls: a warm-up pass and at least one timed", calls.get());
+        let passes = calls.get() / 100 - 1;
+        assert!(t.seconds > 0.0 && t.seconds * passes as f64 <= wall + 0.01, "{t:?} over {passes} passes in {wall} s");
+        assert_eq!(time_passes(&[], |_| true).rays, 0);
     }
 
     #[test]
