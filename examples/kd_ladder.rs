@@ -1,5 +1,6 @@
 //! kd-tree build settings against `embree` on the bench ladder's scenes (`testkit::ladder`), one
-//! thread, CPU time, best of `REPEATS` (default 3) rounds with the two backends alternated:
+//! thread, CPU time (`bench`'s timings: passes of at least 0.25 s), best of `REPEATS` (default
+//! 3) rounds with the two backends alternated:
 //! `cargo run --release --example kd_ladder [scene names]` (default every scene). Settings from
 //! the environment: `KD_TRAV`, `KD_ISECT`, `KD_EMPTY`, `KD_BLOCK_FROM`, `KD_BLOCK_COST` (0 =
 //! the classic SAH); `WIDTH` (camera rays, default 200 × ¾). With `PROFILE=p|s|i` only the
@@ -7,18 +8,10 @@
 use turboray::accel::backend::Backend;
 use turboray::accel::kdtree::{KdTree, KdTreeOptions};
 use turboray::accel::{Accelerator, AcceleratorKind};
-use turboray::math::Ray;
-use turboray::tools::timing::timed;
+use turboray::tools::bench::{time_closest, time_occluded};
 
 fn env(name: &str) -> Option<f32> {
     std::env::var(name).ok().and_then(|v| v.parse().ok())
-}
-
-fn closest(b: &dyn Accelerator, rays: &[Ray]) -> f64 {
-    timed(|| rays.iter().filter(|r| b.intersect(r).is_some()).count()).0
-}
-fn occl(b: &dyn Accelerator, rays: &[Ray]) -> f64 {
-    timed(|| rays.iter().filter(|r| b.occluded(r)).count()).0
 }
 
 fn main() {
@@ -34,7 +27,7 @@ fn main() {
     };
     let repeats = env("REPEATS").unwrap_or(3.0) as usize;
     let width = env("WIDTH").unwrap_or(200.0) as u32;
-    let bunny = turboray::scene::obj::load_obj(std::path::Path::new("scenes/bunny.obj")).unwrap().0;
+    let bunny = turboray::scene::obj::load_obj(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/bunny.obj"))).unwrap().0;
     for entry in turboray::testkit::ladder::ladder(bunny) {
         if !names.is_empty() && !names.iter().any(|n| n == entry.name) {
             continue;
@@ -65,10 +58,10 @@ fn main() {
         }
         let mut best = [[f64::INFINITY; 3]; 2];
         for _ in 0..repeats {
-            for (i, b) in [&kd as &dyn Accelerator, &em].into_iter().enumerate() {
-                best[i][0] = best[i][0].min(closest(b, &primary));
-                best[i][1] = best[i][1].min(occl(b, &shadow));
-                best[i][2] = best[i][2].min(closest(b, &random));
+            for (i, backend) in [&kd as &dyn Accelerator, &em].into_iter().enumerate() {
+                best[i][0] = best[i][0].min(time_closest(backend, &primary).seconds);
+                best[i][1] = best[i][1].min(time_occluded(backend, &shadow).seconds);
+                best[i][2] = best[i][2].min(time_closest(backend, &random).seconds);
             }
         }
         println!(

@@ -183,12 +183,12 @@ fn time_passes(rays: &[Ray], trace: impl Fn(&Ray) -> bool) -> Throughput {
 }
 
 /// Closest hits of `rays`, timed by [`time_passes`].
-fn time_closest(backend: &dyn Accelerator, rays: &[Ray]) -> Throughput {
+pub fn time_closest(backend: &dyn Accelerator, rays: &[Ray]) -> Throughput {
     time_passes(rays, |ray| backend.intersect(ray).is_some())
 }
 
 /// Occlusion of `rays`, timed by [`time_passes`].
-fn time_occluded(backend: &dyn Accelerator, rays: &[Ray]) -> Throughput {
+pub fn time_occluded(backend: &dyn Accelerator, rays: &[Ray]) -> Throughput {
     time_passes(rays, |ray| backend.occluded(ray))
 }
 
