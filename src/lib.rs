@@ -6,7 +6,8 @@
 //! integrator, which fills a [`film::Film`] that is written as PNG or OpenEXR.
 
 // The Embree bindings (`accel::embree`) are the only module allowed to use `unsafe`, besides
-// one call in `geometry::triangle` (the AVX2 block test, after `is_x86_feature_detected!`).
+// two calls in `geometry::triangle` (the AVX2 block and packet tests, after
+// `is_x86_feature_detected!`).
 #![deny(unsafe_code)]
 
 pub mod accel;

@@ -236,26 +236,27 @@ fn block_kernel(ray: &Ray, k: &WatertightRay, block: &TriangleBlock) -> BlockHit
     let mut u = [0.0f32; N];
     let mut v = [0.0f32; N];
     let mut w = [0.0f32; N];
-    let mut zero = [false; N];
-    let mut inside = [false; N];
+    // Masks built in the lane loop itself (a compare and a move-mask), not from arrays of
+    // `bool`.
+    let mut zero_mask = 0u32;
+    let mut inside_mask = 0u32;
     for i in 0..N {
         u[i] = cx[i] * by[i] - cy[i] * bx[i];
         v[i] = ax[i] * cy[i] - ay[i] * cx[i];
         w[i] = bx[i] * ay[i] - by[i] * ax[i];
-        zero[i] = (u[i] == 0.0) | (v[i] == 0.0) | (w[i] == 0.0);
+        let zero = (u[i] == 0.0) | (v[i] == 0.0) | (w[i] == 0.0);
         let negative = (u[i] < 0.0) | (v[i] < 0.0) | (w[i] < 0.0);
         let positive = (u[i] > 0.0) | (v[i] > 0.0) | (w[i] > 0.0);
-        inside[i] = !zero[i] & !(negative & positive);
+        zero_mask |= u32::from(zero) << i;
+        inside_mask |= u32::from(!zero & !(negative & positive)) << i;
     }
-    let zero_mask = lane_mask(&zero);
-    let inside_mask = lane_mask(&inside);
     let mut hits = BlockHits::default();
     if zero_mask | inside_mask == 0 {
         return hits;
     }
     if inside_mask != 0 {
         let [az, bz, cz] = z;
-        let mut ok = [false; N];
+        let mut ok = 0u32;
         for i in 0..N {
             let det = u[i] + v[i] + w[i];
             let t_scaled = u[i] * (sz * az[i]) + v[i] * (sz * bz[i]) + w[i] * (sz * cz[i]);
@@ -264,9 +265,9 @@ fn block_kernel(ray: &Ray, k: &WatertightRay, block: &TriangleBlock) -> BlockHit
             hits.t[i] = t;
             hits.u[i] = v[i] * inv_det;
             hits.v[i] = w[i] * inv_det;
-            ok[i] = inside[i] & (det != 0.0) & (t > ray.t_min) & (t < ray.t_max);
+            ok |= u32::from((det != 0.0) & (t > ray.t_min) & (t < ray.t_max)) << i;
         }
-        hits.mask = lane_mask(&ok);
+        hits.mask = ok & inside_mask;
     }
     let mut rest = zero_mask;
     while rest != 0 {
@@ -283,14 +284,165 @@ fn block_kernel(ray: &Ray, k: &WatertightRay, block: &TriangleBlock) -> BlockHit
     hits
 }
 
-/// Bit `i` set for every true lane `i`.
-#[inline(always)]
-fn lane_mask(lanes: &[bool; BLOCK_LANES]) -> u32 {
-    let mut mask = 0;
-    for (i, &l) in lanes.iter().enumerate() {
-        mask |= u32::from(l) << i;
+/// Up to [`BLOCK_LANES`] rays sharing the watertight test's axis permutation, in
+/// structure-of-arrays form, for [`intersect_watertight_packet`]: lane `i` is a ray's origin,
+/// its [`WatertightRay`] shear and its interval (`t_max` updated by the caller as hits are
+/// found).
+#[derive(Clone, Copy, Debug)]
+pub struct WatertightPacket {
+    pub kx: usize,
+    pub ky: usize,
+    pub kz: usize,
+    /// `origin[axis][lane]`, world axes.
+    pub origin: [[f32; BLOCK_LANES]; 3],
+    pub sx: [f32; BLOCK_LANES],
+    pub sy: [f32; BLOCK_LANES],
+    pub sz: [f32; BLOCK_LANES],
+    pub t_min: [f32; BLOCK_LANES],
+    pub t_max: [f32; BLOCK_LANES],
+}
+
+impl WatertightPacket {
+    /// The packet of `rays` (at most [`BLOCK_LANES`]) with their precomputations `k`; lanes
+    /// beyond them repeat the first. `None` when the rays' permutations differ (or there is
+    /// no ray).
+    #[must_use]
+    pub fn new(rays: &[Ray], k: &[WatertightRay]) -> Option<Self> {
+        let first = k.first()?;
+        if rays.len() > BLOCK_LANES
+            || k.len() < rays.len()
+            || k[..rays.len()].iter().any(|r| (r.kx, r.ky, r.kz) != (first.kx, first.ky, first.kz))
+        {
+            return None;
+        }
+        let lane = |i: usize| i.min(rays.len() - 1);
+        Some(Self {
+            kx: first.kx,
+            ky: first.ky,
+            kz: first.kz,
+            origin: std::array::from_fn(|axis| std::array::from_fn(|i| rays[lane(i)].origin[axis])),
+            sx: std::array::from_fn(|i| k[lane(i)].sx),
+            sy: std::array::from_fn(|i| k[lane(i)].sy),
+            sz: std::array::from_fn(|i| k[lane(i)].sz),
+            t_min: std::array::from_fn(|i| rays[lane(i)].t_min),
+            t_max: std::array::from_fn(|i| rays[lane(i)].t_max),
+        })
     }
-    mask
+
+    /// Lane `lane` as a ray and its precomputation, for [`intersect_watertight_prepared`]
+    /// (which reads the origin and the interval, not the direction).
+    fn lane(&self, lane: usize) -> (Ray, WatertightRay) {
+        let origin = Vec3::new(self.origin[0][lane], self.origin[1][lane], self.origin[2][lane]);
+        let ray = Ray { origin, direction: Vec3::ZERO, t_min: self.t_min[lane], t_max: self.t_max[lane], time: 0.0 };
+        (ray, WatertightRay { kx: self.kx, ky: self.ky, kz: self.kz, sx: self.sx[lane], sy: self.sy[lane], sz: self.sz[lane] })
+    }
+}
+
+/// [`intersect_watertight_prepared`] of triangle (`a`, `b`, `c`) for every lane of `packet`
+/// whose bit is set in `active`, with bit-identical results (the same single-precision
+/// operations in the same order in each lane; a lane whose `u`, `v` or `w` is exactly zero is
+/// decided by the scalar test itself). The hits' mask has only `active` bits. Uses AVX2 when
+/// the processor has it, as [`intersect_watertight_block`].
+#[must_use]
+#[inline]
+pub fn intersect_watertight_packet(packet: &WatertightPacket, active: u32, a: Vec3, b: Vec3, c: Vec3) -> BlockHits {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            return packet_avx2(packet, active, [a, b, c]);
+        }
+    }
+    packet_kernel(packet, active, [a, b, c])
+}
+
+/// [`packet_kernel`] compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[allow(unsafe_code)]
+fn packet_avx2(packet: &WatertightPacket, active: u32, triangle: [Vec3; 3]) -> BlockHits {
+    #[target_feature(enable = "avx2")]
+    unsafe fn kernel(packet: &WatertightPacket, active: u32, triangle: [Vec3; 3]) -> BlockHits {
+        packet_kernel(packet, active, triangle)
+    }
+    // SAFETY: only called after `is_x86_feature_detected!("avx2")`; `kernel` is otherwise
+    // safe code (the portable kernel, compiled with AVX2 enabled).
+    unsafe { kernel(packet, active, triangle) }
+}
+
+/// The ray-parallel watertight test: [`block_kernel`] with one triangle and the rays in the
+/// lanes.
+#[inline(always)]
+#[allow(clippy::needless_range_loop)] // lane loops over parallel arrays, meant to vectorise
+fn packet_kernel(packet: &WatertightPacket, active: u32, triangle: [Vec3; 3]) -> BlockHits {
+    const N: usize = BLOCK_LANES;
+    let (kx, ky, kz) = (packet.kx & 3, packet.ky & 3, packet.kz & 3);
+    let (ox, oy, oz) = (&packet.origin[kx.min(2)], &packet.origin[ky.min(2)], &packet.origin[kz.min(2)]);
+    let mut x = [[0.0f32; N]; 3];
+    let mut y = [[0.0f32; N]; 3];
+    let mut z = [[0.0f32; N]; 3];
+    for (vertex, p) in triangle.iter().enumerate() {
+        let p = padded(*p);
+        let (px, py, pz) = (p[kx], p[ky], p[kz]);
+        for i in 0..N {
+            let rz = pz - oz[i];
+            z[vertex][i] = rz;
+            x[vertex][i] = (px - ox[i]) - packet.sx[i] * rz;
+            y[vertex][i] = (py - oy[i]) - packet.sy[i] * rz;
+        }
+    }
+    let [ax, bx, cx] = x;
+    let [ay, by, cy] = y;
+    let mut u = [0.0f32; N];
+    let mut v = [0.0f32; N];
+    let mut w = [0.0f32; N];
+    // Masks built in the lane loop itself (a compare and a move-mask), not from arrays of
+    // `bool`.
+    let mut zero_mask = 0u32;
+    let mut inside_mask = 0u32;
+    for i in 0..N {
+        u[i] = cx[i] * by[i] - cy[i] * bx[i];
+        v[i] = ax[i] * cy[i] - ay[i] * cx[i];
+        w[i] = bx[i] * ay[i] - by[i] * ax[i];
+        let zero = (u[i] == 0.0) | (v[i] == 0.0) | (w[i] == 0.0);
+        let negative = (u[i] < 0.0) | (v[i] < 0.0) | (w[i] < 0.0);
+        let positive = (u[i] > 0.0) | (v[i] > 0.0) | (w[i] > 0.0);
+        zero_mask |= u32::from(zero) << i;
+        inside_mask |= u32::from(!zero & !(negative & positive)) << i;
+    }
+    let zero_mask = zero_mask & active;
+    let inside_mask = inside_mask & active;
+    let mut hits = BlockHits::default();
+    if zero_mask | inside_mask == 0 {
+        return hits;
+    }
+    if inside_mask != 0 {
+        let [az, bz, cz] = z;
+        let mut ok = 0u32;
+        for i in 0..N {
+            let det = u[i] + v[i] + w[i];
+            let sz = packet.sz[i];
+            let t_scaled = u[i] * (sz * az[i]) + v[i] * (sz * bz[i]) + w[i] * (sz * cz[i]);
+            let inv_det = 1.0 / det;
+            let t = t_scaled * inv_det;
+            hits.t[i] = t;
+            hits.u[i] = v[i] * inv_det;
+            hits.v[i] = w[i] * inv_det;
+            ok |= u32::from((det != 0.0) & (t > packet.t_min[i]) & (t < packet.t_max[i])) << i;
+        }
+        hits.mask = ok & inside_mask;
+    }
+    let mut rest = zero_mask;
+    while rest != 0 {
+        let lane = rest.trailing_zeros() as usize;
+        rest &= rest - 1;
+        let (ray, k) = packet.lane(lane);
+        if let Some((t, hu, hv)) = intersect_watertight_prepared(&ray, &k, triangle[0], triangle[1], triangle[2]) {
+            hits.mask |= 1 << lane;
+            hits.t[lane] = t;
+            hits.u[lane] = hu;
+            hits.v[lane] = hv;
+        }
+    }
+    hits
 }
 
 /// The per-triangle coefficients of the original's projection test (after Badouel 1990 and
