@@ -113,11 +113,79 @@ fn run_suite(name: &str, agreement: Agreement, tolerances: Tolerances, build: im
         if !report.is_clean() || !exact_ok {
             failures.push(format!("{}: {report}\n  examples: {:#?}", case.name, report.examples));
         }
+        if let Err(message) = packets_match_single_rays(case, backend.as_ref(), agreement) {
+            failures.push(format!("{}, packets: {message}", case.name));
+        }
         total.merge(&report);
     }
     println!("{name} total: {total}");
     assert!(total.rays >= 1_000_000, "the suite must cover at least 1M rays, got {}", total.rays);
     assert!(failures.is_empty(), "{name} disagrees with the list backend:\n{}", failures.join("\n"));
+}
+
+/// Coherent rays for packets: camera rays looking at the scene (packets of neighbouring
+/// pixels), then shadow segments from their hits (by the list backend) toward a point above
+/// the scene, and the camera rays again cut to a random segment each.
+fn coherent_rays(case: &Case) -> Vec<Ray> {
+    let bounds = case.geometry.bounds();
+    if bounds.is_empty() {
+        return conformance::camera_rays(Vec3::new(0.0, 0.0, 5.0), Vec3::ZERO, 45.0, 16, 8);
+    }
+    let (width, height) = if case.geometry.primitive_count() > 10_000 { (32, 24) } else { (64, 48) };
+    let camera = conformance::camera_rays_at(&bounds, width, height);
+    let list = ListAccelerator::new(&case.geometry);
+    let light = bounds.center() + Vec3::new(0.2, 1.5, 0.4) * bounds.extent().max_element();
+    let mut rays = camera.clone();
+    for ray in &camera {
+        if let Some(hit) = list.intersect(ray) {
+            let p = ray.point_at(hit.t);
+            rays.push(Ray { t_min: 1e-4, t_max: 1.0, ..Ray::new(p, light - p) });
+        }
+    }
+    let mut rng = scenes::TestRng::new(23);
+    rays.extend(camera.iter().map(|ray| {
+        let (a, b) = (rng.range(0.0, 4.0) * bounds.extent().length(), rng.range(0.0, 4.0) * bounds.extent().length());
+        Ray { t_min: a.min(b), t_max: a.max(b), ..*ray }
+    }));
+    if case.geometry.has_motion() {
+        let (t0, t1) = case.geometry.time_range;
+        rays = conformance::with_random_times(rays, t0, t1, 29);
+    }
+    rays
+}
+
+/// `intersect_packet` and `occluded_packet` against the same backend's one-ray answers, on
+/// the case's own rays (mostly unlike neighbours) and on [`coherent_rays`]: the same hits
+/// (with [`Agreement::ExactT`] the same `t`; with [`Agreement::WithinTolerances`], Embree's
+/// own packet and single-ray intersectors rounding apart, at most 1 in 10,000 rays apart by
+/// more than 2·10⁻⁴ of `t` or in hit or miss).
+fn packets_match_single_rays(case: &Case, backend: &dyn Accelerator, agreement: Agreement) -> Result<(), String> {
+    let mut rays = coherent_rays(case);
+    rays.extend_from_slice(&case.rays[..case.rays.len().min(40_000)]);
+    let mut hits = vec![None; rays.len()];
+    let mut occluded = vec![false; rays.len()];
+    backend.intersect_packet(&rays, &mut hits);
+    backend.occluded_packet(&rays, &mut occluded);
+    let mut apart = Vec::new();
+    for (i, ray) in rays.iter().enumerate() {
+        let (single, blocked) = (backend.intersect(ray), backend.occluded(ray));
+        let same = match agreement {
+            Agreement::Exact => hits[i] == single,
+            Agreement::ExactT => hits[i].map(|h| h.t) == single.map(|h| h.t),
+            Agreement::WithinTolerances => match (hits[i], single) {
+                (Some(a), Some(b)) => (a.t - b.t).abs() <= 2e-4 * b.t.abs().max(1e-3),
+                (a, b) => a.is_none() == b.is_none(),
+            },
+        };
+        if !same || occluded[i] != blocked {
+            apart.push(format!("ray {i} {ray:?}: packet {:?} / {}, alone {single:?} / {blocked}", hits[i], occluded[i]));
+        }
+    }
+    let allowed = if agreement == Agreement::WithinTolerances { rays.len() / 10_000 } else { 0 };
+    if apart.len() > allowed {
+        return Err(format!("{} of {} rays differ from one-ray tracing: {:#?}", apart.len(), rays.len(), &apart[..apart.len().min(4)]));
+    }
+    Ok(())
 }
 
 fn kdtree(split: SplitMethod, triangle_test: TriangleTest) -> impl for<'g> Fn(&'g Geometry) -> Box<dyn Accelerator + 'g> {

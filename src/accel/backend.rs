@@ -87,6 +87,24 @@ impl Accelerator for Backend<'_> {
         }
     }
 
+    fn intersect_packet(&self, rays: &[Ray], hits: &mut [Option<Hit>]) {
+        match self {
+            Backend::List(a) => a.intersect_packet(rays, hits),
+            Backend::KdTree(a) => a.intersect_packet(rays, hits),
+            #[cfg(any(feature = "embree", feature = "embree4"))]
+            Backend::Embree(a) => a.intersect_packet(rays, hits),
+        }
+    }
+
+    fn occluded_packet(&self, rays: &[Ray], occluded: &mut [bool]) {
+        match self {
+            Backend::List(a) => a.occluded_packet(rays, occluded),
+            Backend::KdTree(a) => a.occluded_packet(rays, occluded),
+            #[cfg(any(feature = "embree", feature = "embree4"))]
+            Backend::Embree(a) => a.occluded_packet(rays, occluded),
+        }
+    }
+
     fn occluded_bundle(&self, rays: &[Ray], light: (Vec3, f32), occluded: &mut [bool]) {
         match self {
             Backend::List(a) => a.occluded_bundle(rays, light, occluded),

@@ -17,12 +17,40 @@ use crate::error::sentence;
 pub use crate::geometry::{Hit, PrimitiveId};
 use crate::math::{Ray, Vec3};
 
+/// The most rays [`Accelerator::intersect_packet`] and [`Accelerator::occluded_packet`] trace
+/// together (as many as an AVX2 register holds `f32`s, and Embree's `rtcIntersect8`).
+pub const PACKET_LANES: usize = 8;
+
 /// Answers the two ray queries the integrator asks. Implementations must agree on every hit.
 pub trait Accelerator: Send + Sync {
     /// Closest hit with t in (ray.t_min, ray.t_max), at ray.time.
     fn intersect(&self, ray: &Ray) -> Option<Hit>;
     /// Any hit with t in (ray.t_min, ray.t_max), at ray.time: for shadow rays.
     fn occluded(&self, ray: &Ray) -> bool;
+
+    /// [`Accelerator::intersect`] for each ray of `rays`, into `hits[i]`: the same hits. A
+    /// backend may trace them in packets of [`PACKET_LANES`] consecutive rays, which pays when
+    /// a packet's rays are alike (camera rays of neighbouring pixels, shadow rays from
+    /// neighbouring points toward one light); the default traces them one by one.
+    ///
+    /// # Panics
+    /// When `hits` is shorter than `rays`.
+    fn intersect_packet(&self, rays: &[Ray], hits: &mut [Option<Hit>]) {
+        for (ray, hit) in rays.iter().zip(&mut hits[..rays.len()]) {
+            *hit = self.intersect(ray);
+        }
+    }
+
+    /// [`Accelerator::occluded`] for each ray of `rays`, into `occluded[i]`, as
+    /// [`Accelerator::intersect_packet`] is to [`Accelerator::intersect`].
+    ///
+    /// # Panics
+    /// When `occluded` is shorter than `rays`.
+    fn occluded_packet(&self, rays: &[Ray], occluded: &mut [bool]) {
+        for (ray, out) in rays.iter().zip(&mut occluded[..rays.len()]) {
+            *out = self.occluded(ray);
+        }
+    }
 
     /// [`Accelerator::occluded`] for a shadow ray toward the point light `light` (its index in
     /// the scene's lights), from [`crate::math::spawn_ray_to`]. A backend that keeps a

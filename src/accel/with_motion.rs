@@ -100,9 +100,10 @@ impl<A: Accelerator> WithMotion<A> {
     }
 }
 
-impl<A: Accelerator> Accelerator for WithMotion<A> {
-    fn intersect(&self, ray: &Ray) -> Option<Hit> {
-        let mut closest = self.static_part.intersect(ray);
+impl<A: Accelerator> WithMotion<A> {
+    /// The closest hit of `ray` given the static part's, `closest`: the moving objects'
+    /// nearer hit, if any.
+    fn closest_with_moving(&self, ray: &Ray, mut closest: Option<Hit>) -> Option<Hit> {
         for m in &self.moving {
             let limit = closest.map_or(ray.t_max, |h| h.t);
             let bounded = ray.with_t_max(limit);
@@ -116,14 +117,41 @@ impl<A: Accelerator> Accelerator for WithMotion<A> {
         closest
     }
 
+    /// Whether a moving object occludes `ray`.
+    fn occluded_by_moving(&self, ray: &Ray) -> bool {
+        self.moving.iter().any(|m| Self::may_hit(m, ray) && m.inner.occluded(&Self::local_ray(m, ray)))
+    }
+}
+
+impl<A: Accelerator> Accelerator for WithMotion<A> {
+    fn intersect(&self, ray: &Ray) -> Option<Hit> {
+        self.closest_with_moving(ray, self.static_part.intersect(ray))
+    }
+
+    /// The static part's packets, then each ray against the moving objects.
+    fn intersect_packet(&self, rays: &[Ray], hits: &mut [Option<Hit>]) {
+        self.static_part.intersect_packet(rays, hits);
+        for (ray, hit) in rays.iter().zip(hits.iter_mut()) {
+            *hit = self.closest_with_moving(ray, *hit);
+        }
+    }
+
+    /// The static part's packets, then each unoccluded ray against the moving objects.
+    fn occluded_packet(&self, rays: &[Ray], occluded: &mut [bool]) {
+        self.static_part.occluded_packet(rays, occluded);
+        for (ray, out) in rays.iter().zip(occluded.iter_mut()) {
+            *out = *out || self.occluded_by_moving(ray);
+        }
+    }
+
     fn occluded(&self, ray: &Ray) -> bool {
-        self.static_part.occluded(ray) || self.moving.iter().any(|m| Self::may_hit(m, ray) && m.inner.occluded(&Self::local_ray(m, ray)))
+        self.static_part.occluded(ray) || self.occluded_by_moving(ray)
     }
 
     fn occluded_bundle(&self, rays: &[Ray], light: (Vec3, f32), occluded: &mut [bool]) {
         self.static_part.occluded_bundle(rays, light, occluded);
         for (ray, out) in rays.iter().zip(occluded.iter_mut()) {
-            *out = *out || self.moving.iter().any(|m| Self::may_hit(m, ray) && m.inner.occluded(&Self::local_ray(m, ray)));
+            *out = *out || self.occluded_by_moving(ray);
         }
     }
 

@@ -8,7 +8,7 @@ use super::callbacks::{SpherePrimitive, WatertightMesh};
 use super::device::{Device, EmbreeError};
 use super::ffi;
 use super::scene::{GeometryKind, SceneBuilder, SceneHandle, TriangleTest};
-use crate::accel::Accelerator;
+use crate::accel::{Accelerator, PACKET_LANES};
 use crate::geometry::{Geometry, Hit, PrimitiveId, Shape};
 use crate::math::{next_down, next_up, Ray};
 
@@ -152,7 +152,112 @@ impl EmbreeAccelerator {
     }
 }
 
+/// The valid lanes of a packet for Embree: −1 traced, 0 not.
+type ValidLanes = [i32; PACKET_LANES];
+
+// Packets go to Embree as `RTCRayHit8` / `RTCRay8`.
+const _: () = assert!(PACKET_LANES == 8);
+
+impl EmbreeAccelerator {
+    /// Writes `ray` with interval [`tnear`, `tfar`] into lane `lane` of an SOA packet.
+    #[inline]
+    fn set_lane(packet: &mut ffi::RTCRay8, lane: usize, ray: &Ray, tnear: f32, tfar: f32) {
+        packet.org_x[lane] = ray.origin.x;
+        packet.org_y[lane] = ray.origin.y;
+        packet.org_z[lane] = ray.origin.z;
+        packet.tnear[lane] = tnear;
+        packet.dir_x[lane] = ray.direction.x;
+        packet.dir_y[lane] = ray.direction.y;
+        packet.dir_z[lane] = ray.direction.z;
+        packet.time[lane] = 0.0;
+        packet.tfar[lane] = tfar;
+        packet.mask[lane] = ffi::RAY_MASK_ALL;
+        packet.id[lane] = lane as u32;
+        packet.flags[lane] = 0;
+    }
+
+    /// Up to [`PACKET_LANES`] rays by one `rtcIntersect8`, into `hits`; a lane whose closest
+    /// hit lies at `t_min` is asked again alone ([`Accelerator::intersect`]).
+    fn intersect8(&self, rays: &[Ray], hits: &mut [Option<Hit>]) {
+        let mut valid: ValidLanes = [0; PACKET_LANES];
+        let mut rayhit = ffi::empty_ray_hit8();
+        for (lane, ray) in rays.iter().enumerate() {
+            if let Some((t_min, t_max)) = Self::segment(ray) {
+                Self::set_lane(&mut rayhit.ray, lane, ray, t_min, t_max);
+                valid[lane] = -1;
+            }
+        }
+        if valid.iter().any(|&v| v != 0) {
+            // SAFETY: a committed scene, kept alive by `self`; a 32-byte aligned packet whose
+            // valid lanes are fully initialised with finite origin and direction and
+            // 0 ≤ tnear < tfar, hit ids invalid.
+            unsafe { ffi::intersect8(&valid, self.scene.0, &mut rayhit) };
+        }
+        for (lane, (ray, out)) in rays.iter().zip(hits.iter_mut()).enumerate() {
+            *out = None;
+            if valid[lane] == 0 || rayhit.hit.geomID[lane] == ffi::INVALID_GEOMETRY_ID {
+                continue;
+            }
+            let Some((t_min, t_max)) = Self::segment(ray) else { continue };
+            let t = rayhit.ray.tfar[lane];
+            if t >= t_max {
+                continue;
+            }
+            if t > t_min {
+                let hit = ffi::RTCHit {
+                    Ng_x: 0.0,
+                    Ng_y: 0.0,
+                    Ng_z: 0.0,
+                    u: rayhit.hit.u[lane],
+                    v: rayhit.hit.v[lane],
+                    primID: rayhit.hit.primID[lane],
+                    geomID: rayhit.hit.geomID[lane],
+                    instID: [ffi::INVALID_GEOMETRY_ID; 1],
+                };
+                *out = self.hit_from(t, &hit);
+            } else {
+                *out = self.intersect(ray);
+            }
+        }
+    }
+
+    /// Up to [`PACKET_LANES`] rays by one `rtcOccluded8`, into `occluded`.
+    fn occluded8(&self, rays: &[Ray], occluded: &mut [bool]) {
+        let mut valid: ValidLanes = [0; PACKET_LANES];
+        let mut packet = ffi::empty_ray8();
+        for (lane, ray) in rays.iter().enumerate() {
+            let Some((t_min, t_max)) = Self::segment(ray) else { continue };
+            let (tnear, tfar) = (next_up(t_min), next_down(t_max));
+            if tnear <= tfar {
+                Self::set_lane(&mut packet, lane, ray, tnear, tfar);
+                valid[lane] = -1;
+            }
+        }
+        if valid.iter().any(|&v| v != 0) {
+            // SAFETY: as in `intersect8`.
+            unsafe { ffi::occluded8(&valid, self.scene.0, &mut packet) };
+        }
+        for (lane, out) in occluded[..rays.len()].iter_mut().enumerate() {
+            *out = valid[lane] != 0 && packet.tfar[lane] == f32::NEG_INFINITY;
+        }
+    }
+}
+
 impl Accelerator for EmbreeAccelerator {
+    /// By `rtcIntersect8`, [`PACKET_LANES`] rays at a time.
+    fn intersect_packet(&self, rays: &[Ray], hits: &mut [Option<Hit>]) {
+        for (rays, hits) in rays.chunks(PACKET_LANES).zip(hits[..rays.len()].chunks_mut(PACKET_LANES)) {
+            self.intersect8(rays, hits);
+        }
+    }
+
+    /// By `rtcOccluded8`, [`PACKET_LANES`] rays at a time.
+    fn occluded_packet(&self, rays: &[Ray], occluded: &mut [bool]) {
+        for (rays, occluded) in rays.chunks(PACKET_LANES).zip(occluded[..rays.len()].chunks_mut(PACKET_LANES)) {
+            self.occluded8(rays, occluded);
+        }
+    }
+
     /// The closest hit with t in (t_min, t_max) (see "Ray interval" in
     /// [`crate::accel::embree`] for how Embree's closed interval is made open, and for
     /// negative `t_min`).

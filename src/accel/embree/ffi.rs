@@ -6,7 +6,8 @@
 //! * Embree 4 (feature `embree4`): re-exported from the `embree4-sys` crate.
 //!
 //! Everything here is `unsafe` to use except plain data constructors. The small wrappers at
-//! the end ([`intersect1`], [`occluded1`], [`error_function`], [`error_code`]) hide the
+//! the end ([`intersect1`], [`occluded1`], [`intersect8`], [`occluded8`], [`error_function`],
+//! [`error_code`]) hide the
 //! differences between the two Embree versions from the safe layer in the parent module.
 //!
 //! This module is public (hidden from the docs) only so that the `embree_wrapper` benchmark
@@ -44,6 +45,47 @@ pub const INVALID_GEOMETRY_ID: u32 = u32::MAX;
 /// The ray mask that hits every geometry (Debian's Embree is built with ray masks on: a ray
 /// whose mask shares no bit with the geometry's mask, which is all ones, hits nothing).
 pub const RAY_MASK_ALL: u32 = u32::MAX;
+
+/// A packet of 8 rays with every lane empty (zero origin, direction and interval), to be
+/// filled lane by lane.
+#[must_use]
+#[inline]
+pub fn empty_ray8() -> RTCRay8 {
+    RTCRay8 {
+        org_x: [0.0; 8],
+        org_y: [0.0; 8],
+        org_z: [0.0; 8],
+        tnear: [0.0; 8],
+        dir_x: [0.0; 8],
+        dir_y: [0.0; 8],
+        dir_z: [0.0; 8],
+        time: [0.0; 8],
+        tfar: [0.0; 8],
+        mask: [RAY_MASK_ALL; 8],
+        id: [0; 8],
+        flags: [0; 8],
+    }
+}
+
+/// [`empty_ray8`] with its hits invalid (`geomID`, `primID` and `instID` all
+/// [`INVALID_GEOMETRY_ID`]).
+#[must_use]
+#[inline]
+pub fn empty_ray_hit8() -> RTCRayHit8 {
+    RTCRayHit8 {
+        ray: empty_ray8(),
+        hit: RTCHit8 {
+            Ng_x: [0.0; 8],
+            Ng_y: [0.0; 8],
+            Ng_z: [0.0; 8],
+            u: [0.0; 8],
+            v: [0.0; 8],
+            primID: [INVALID_GEOMETRY_ID; 8],
+            geomID: [INVALID_GEOMETRY_ID; 8],
+            instID: [[INVALID_GEOMETRY_ID; 8]; 1],
+        },
+    }
+}
 
 /// The intersect context a query passes to Embree (what `rtcInitIntersectContext`, an
 /// inline header function and so no symbol, would fill in): incoherent rays, no filter
@@ -114,6 +156,59 @@ pub unsafe fn occluded1(scene: RTCScene, ray: &mut RTCRay) {
             occluded: None,
         };
         rtcOccluded1(scene, ray, &mut arguments);
+    }
+}
+
+/// `rtcIntersect8` on a packet with a freshly filled coherent context: lane `i` is traced
+/// when `valid[i]` is −1 and left alone when it is 0.
+///
+/// # Safety
+/// `scene` must be a live, committed scene; every valid lane of `rayhit` initialised as for
+/// [`intersect1`].
+#[inline]
+pub unsafe fn intersect8(valid: &[i32; 8], scene: RTCScene, rayhit: &mut RTCRayHit8) {
+    let mut context = incoherent_context();
+    #[cfg(not(feature = "embree4"))]
+    {
+        context.flags = RTCIntersectContextFlags::COHERENT;
+        rtcIntersect8(valid.as_ptr(), scene, &mut context, rayhit);
+    }
+    #[cfg(feature = "embree4")]
+    {
+        let mut arguments = RTCIntersectArguments {
+            flags: RTCRayQueryFlags::COHERENT,
+            feature_mask: RTCFeatureFlags::RTC_FEATURE_FLAG_ALL,
+            context: &mut context,
+            filter: None,
+            intersect: None,
+        };
+        rtcIntersect8(valid.as_ptr(), scene, rayhit, &mut arguments);
+    }
+}
+
+/// `rtcOccluded8` on a packet with a freshly filled coherent context, lanes as for
+/// [`intersect8`]. On return a valid lane's `tfar` is −∞ if something was hit.
+///
+/// # Safety
+/// As for [`intersect8`].
+#[inline]
+pub unsafe fn occluded8(valid: &[i32; 8], scene: RTCScene, ray: &mut RTCRay8) {
+    let mut context = incoherent_context();
+    #[cfg(not(feature = "embree4"))]
+    {
+        context.flags = RTCIntersectContextFlags::COHERENT;
+        rtcOccluded8(valid.as_ptr(), scene, &mut context, ray);
+    }
+    #[cfg(feature = "embree4")]
+    {
+        let mut arguments = RTCOccludedArguments {
+            flags: RTCRayQueryFlags::COHERENT,
+            feature_mask: RTCFeatureFlags::RTC_FEATURE_FLAG_ALL,
+            context: &mut context,
+            filter: None,
+            occluded: None,
+        };
+        rtcOccluded8(valid.as_ptr(), scene, ray, &mut arguments);
     }
 }
 
@@ -198,3 +293,4 @@ const _: () = assert!(std::mem::size_of::<RTCRay>() == 12 * 4);
 const _: () = assert!(std::mem::size_of::<RTCHit>() == 8 * 4);
 const _: () = assert!(std::mem::size_of::<RTCRayHit>() == 20 * 4);
 const _: () = assert!(std::mem::align_of::<RTCRayHit>() == 16);
+const _: () = assert!(std::mem::size_of::<RTCRayHit8>() == 20 * 4 * 8 && std::mem::align_of::<RTCRayHit8>() == 32);

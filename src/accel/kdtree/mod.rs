@@ -19,6 +19,7 @@
 mod build;
 mod bundle;
 mod node;
+mod packet;
 mod traverse;
 
 use std::collections::HashSet;
@@ -28,7 +29,9 @@ use glam::Vec3;
 
 pub use node::Node;
 
-use crate::accel::Accelerator;
+use arrayvec::ArrayVec;
+
+use crate::accel::{Accelerator, PACKET_LANES};
 use crate::geometry::triangle::{self, ProjectionTriangle, WatertightRay, BLOCK_LANES};
 use crate::geometry::{sphere, Geometry, Hit, Object, PrimitiveId, Shape};
 use crate::math::{Aabb, Ray};
@@ -674,6 +677,32 @@ fn shrink(cell: &Aabb) -> Aabb {
     shrunk
 }
 
+impl KdTree {
+    /// [`Self::search_packet`] over `rays` in packets of [`PACKET_LANES`], with the tree's
+    /// triangle test, into `hits`.
+    fn packets<const ANY: bool>(&self, rays: &[Ray], hits: &mut [Option<Hit>]) {
+        for (rays, hits) in rays.chunks(PACKET_LANES).zip(hits[..rays.len()].chunks_mut(PACKET_LANES)) {
+            match self.options.triangle_test {
+                TriangleTest::Watertight => {
+                    let k: ArrayVec<WatertightRay, PACKET_LANES> = rays.iter().map(|r| WatertightRay::new(r.direction)).collect();
+                    self.search_packet::<ANY>(
+                        rays,
+                        Some(&k),
+                        |lane, slot, r| {
+                            let [a, b, c] = self.corners[slot];
+                            triangle::intersect_watertight_prepared(r, &k[lane], a, b, c)
+                        },
+                        hits,
+                    );
+                }
+                TriangleTest::Projection => {
+                    self.search_packet::<ANY>(rays, None, |_, slot, r| triangle::intersect_projection(r, &self.projection[slot]), hits);
+                }
+            }
+        }
+    }
+}
+
 impl Accelerator for KdTree {
     fn intersect(&self, ray: &Ray) -> Option<Hit> {
         match self.options.triangle_test {
@@ -702,6 +731,20 @@ impl Accelerator for KdTree {
             }
             TriangleTest::Projection => {
                 self.search::<true>(ray, None, |slot, r| triangle::intersect_projection(r, &self.projection[slot])).is_some()
+            }
+        }
+    }
+
+    fn intersect_packet(&self, rays: &[Ray], hits: &mut [Option<Hit>]) {
+        self.packets::<false>(rays, hits);
+    }
+
+    fn occluded_packet(&self, rays: &[Ray], occluded: &mut [bool]) {
+        let mut hits = [None; PACKET_LANES];
+        for (rays, out) in rays.chunks(PACKET_LANES).zip(occluded[..rays.len()].chunks_mut(PACKET_LANES)) {
+            self.packets::<true>(rays, &mut hits);
+            for (o, h) in out.iter_mut().zip(&hits) {
+                *o = h.is_some();
             }
         }
     }

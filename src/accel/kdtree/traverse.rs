@@ -16,7 +16,7 @@
 use arrayvec::ArrayVec;
 use glam::Vec3;
 
-use super::{block_layout, KdTree, MovingRayCache, MAX_DEPTH};
+use super::{block_layout, KdTree, MovingRayCache, Node, MAX_DEPTH};
 use crate::geometry::triangle::{self, TriangleBlock, WatertightRay, BLOCK_LANES};
 use crate::geometry::Hit;
 use crate::math::Ray;
@@ -59,7 +59,7 @@ impl KdTree {
     /// The conservative parametric interval of `ray` in the root box, within
     /// (`t_min`, `t_max`).
     #[inline]
-    fn clip_root(&self, ray: &Ray, inverse: Vec3) -> Option<(f32, f32)> {
+    pub(super) fn clip_root(&self, ray: &Ray, inverse: Vec3) -> Option<(f32, f32)> {
         let mut t0 = ray.t_min;
         let mut t1 = ray.t_max;
         for axis in 0..3 {
@@ -102,7 +102,6 @@ impl KdTree {
         }
         let inverse = Vec3::ONE / ray.direction;
         let (mut t_near, mut t_far) = self.clip_root(ray, inverse)?;
-        let triangle_count = self.triangle_ids.len();
         let mut local = *ray;
         let mut best: Option<Hit> = None;
         let mut moving_cache = MovingRayCache::EMPTY;
@@ -143,36 +142,8 @@ impl KdTree {
                 }
                 continue;
             }
-            let offset = node.primitive_offset();
-            let mut scalar = &self.references[offset..offset + node.primitive_count()];
-            if let Some(k) = blocks.filter(|_| scalar.len() >= self.options.block_leaves_from) {
-                // By value: `best` and `local` stay in registers in this loop.
-                match self.block_leaf::<ANY>(offset, scalar.len(), ray, k, local.t_max, best) {
-                    BlockLeaf::None => {}
-                    BlockLeaf::Tested { triangles, best: b, t_max } => {
-                        scalar = &scalar[triangles..];
-                        best = b;
-                        local.t_max = t_max;
-                    }
-                    BlockLeaf::Hit(hit) => return Some(hit),
-                }
-            }
-            for &reference in scalar {
-                let slot = reference as usize;
-                let (hit, primitive) = if slot < triangle_count {
-                    (test_triangle(slot, &local), self.triangle_ids[slot])
-                } else {
-                    self.intersect_other(slot, &local, &mut moving_cache)
-                };
-                if let Some((t, u, v)) = hit {
-                    if ANY {
-                        return Some(Hit { t, primitive, u, v });
-                    }
-                    if best.is_none_or(|b| t < b.t || (t == b.t && primitive < b.primitive)) {
-                        best = Some(Hit { t, primitive, u, v });
-                        local.t_max = next_up(t).min(ray.t_max);
-                    }
-                }
+            if let Some(hit) = self.test_leaf::<ANY>(node, ray, blocks, &test_triangle, &mut local, &mut best, &mut moving_cache) {
+                return Some(hit);
             }
             // Next cell: the nearest stacked one that begins before the best hit.
             let limit = best.map_or(f32::INFINITY, |b| widen(b.t).1);
@@ -188,6 +159,56 @@ impl KdTree {
                 }
             }
         }
+    }
+
+    /// Tests the primitives of leaf `node` for `ray` (the search's state: `local`, whose
+    /// `t_max` is just above the best hit so far, `best` and the moving-object cache), as
+    /// [`Self::search`] does: blocks first when it has them, then one at a time. With `ANY`
+    /// returns the first hit found; otherwise `None`, `best` and `local.t_max` updated.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    pub(super) fn test_leaf<const ANY: bool>(
+        &self,
+        node: Node,
+        ray: &Ray,
+        blocks: Option<&WatertightRay>,
+        test_triangle: &impl Fn(usize, &Ray) -> Option<(f32, f32, f32)>,
+        local: &mut Ray,
+        best: &mut Option<Hit>,
+        moving_cache: &mut MovingRayCache,
+    ) -> Option<Hit> {
+        let offset = node.primitive_offset();
+        let mut scalar = &self.references[offset..offset + node.primitive_count()];
+        if let Some(k) = blocks.filter(|_| scalar.len() >= self.options.block_leaves_from) {
+            match self.block_leaf::<ANY>(offset, scalar.len(), ray, k, local.t_max, *best) {
+                BlockLeaf::None => {}
+                BlockLeaf::Tested { triangles, best: b, t_max } => {
+                    scalar = &scalar[triangles..];
+                    *best = b;
+                    local.t_max = t_max;
+                }
+                BlockLeaf::Hit(hit) => return Some(hit),
+            }
+        }
+        let triangle_count = self.triangle_ids.len();
+        for &reference in scalar {
+            let slot = reference as usize;
+            let (hit, primitive) = if slot < triangle_count {
+                (test_triangle(slot, local), self.triangle_ids[slot])
+            } else {
+                self.intersect_other(slot, local, moving_cache)
+            };
+            if let Some((t, u, v)) = hit {
+                if ANY {
+                    return Some(Hit { t, primitive, u, v });
+                }
+                if best.is_none_or(|b| t < b.t || (t == b.t && primitive < b.primitive)) {
+                    *best = Some(Hit { t, primitive, u, v });
+                    local.t_max = next_up(t).min(ray.t_max);
+                }
+            }
+        }
+        None
     }
 
     /// Tests the triangles of the leaf of `count` references at reference `offset` in
