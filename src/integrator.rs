@@ -5,7 +5,7 @@ use glam::{Vec2, Vec3};
 
 use crate::accel::{Accelerator, Prediction};
 use crate::aov::AovAccumulator;
-use crate::geometry::SurfacePoint;
+use crate::geometry::{Hit, SurfacePoint};
 use crate::light::LightSampler;
 use crate::material::Material;
 use crate::math::{spawn_ray, Ray, ShadowRayOrigins};
@@ -424,8 +424,14 @@ impl<'a, A: Accelerator> Integrator<'a, A> {
 
     /// The radiance arriving along a primary ray; `key` seeds every random choice below it.
     pub fn trace_primary(&self, ray: &Ray, key: &SampleKey, counts: &mut RayCounts) -> Vec3 {
+        self.shade_primary(ray, self.accelerator.intersect(ray), key, counts)
+    }
+
+    /// [`Self::trace_primary`] given the ray's closest hit, `hit` (as the accelerator's
+    /// `intersect` finds it, e.g. by [`Accelerator::intersect_packet`]).
+    pub fn shade_primary(&self, ray: &Ray, hit: Option<Hit>, key: &SampleKey, counts: &mut RayCounts) -> Vec3 {
         counts.primary += 1;
-        match self.accelerator.intersect(ray) {
+        match hit {
             None => self.scene.settings.background,
             Some(hit) => {
                 let surface = self.scene.geometry.surface(ray, &hit);
@@ -437,8 +443,20 @@ impl<'a, A: Accelerator> Integrator<'a, A> {
     /// [`Self::trace_primary`] that also adds what the ray first meets to `aov` (the same
     /// radiance: the AOVs only read the first hit).
     pub fn trace_primary_recording(&self, ray: &Ray, key: &SampleKey, counts: &mut RayCounts, aov: &mut AovAccumulator) -> Vec3 {
+        self.shade_primary_recording(ray, self.accelerator.intersect(ray), key, counts, aov)
+    }
+
+    /// [`Self::trace_primary_recording`] given the ray's closest hit, `hit`.
+    pub fn shade_primary_recording(
+        &self,
+        ray: &Ray,
+        hit: Option<Hit>,
+        key: &SampleKey,
+        counts: &mut RayCounts,
+        aov: &mut AovAccumulator,
+    ) -> Vec3 {
         counts.primary += 1;
-        match self.accelerator.intersect(ray) {
+        match hit {
             None => {
                 aov.add_miss(self.scene.settings.background);
                 self.scene.settings.background

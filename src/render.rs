@@ -9,9 +9,12 @@ use std::time::Instant;
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 
-use crate::accel::Accelerator;
+use arrayvec::ArrayVec;
+
+use crate::accel::{Accelerator, PACKET_LANES};
 use crate::aov::{AovAccumulator, AovImages, AovPixel};
 use crate::film::Film;
+use crate::geometry::Hit;
 use crate::integrator::{Integrator, RayCounts};
 use crate::math::Ray;
 use crate::sampling::dimensions::{
@@ -210,16 +213,31 @@ impl PixelEstimate {
 /// ([`AovSamples`]). The sampling code is generic over it, so a render without AOVs runs
 /// exactly the code it ran before they existed.
 pub trait PrimarySink: Default {
-    /// Traces the primary ray `ray` (random numbers from `key`) and adds its sample.
-    fn trace<A: Accelerator>(&mut self, integrator: &Integrator<'_, A>, ray: &Ray, key: &SampleKey, counts: &mut RayCounts);
+    /// Shades the primary ray `ray`, whose closest hit is `hit` (random numbers from `key`),
+    /// and adds its sample.
+    fn add_traced<A: Accelerator>(
+        &mut self,
+        integrator: &Integrator<'_, A>,
+        ray: &Ray,
+        hit: Option<Hit>,
+        key: &SampleKey,
+        counts: &mut RayCounts,
+    );
     /// The colour statistics of the samples so far.
     fn estimate(&self) -> &PixelEstimate;
 }
 
 impl PrimarySink for PixelEstimate {
     #[inline]
-    fn trace<A: Accelerator>(&mut self, integrator: &Integrator<'_, A>, ray: &Ray, key: &SampleKey, counts: &mut RayCounts) {
-        self.add(integrator.trace_primary(ray, key, counts));
+    fn add_traced<A: Accelerator>(
+        &mut self,
+        integrator: &Integrator<'_, A>,
+        ray: &Ray,
+        hit: Option<Hit>,
+        key: &SampleKey,
+        counts: &mut RayCounts,
+    ) {
+        self.add(integrator.shade_primary(ray, hit, key, counts));
     }
 
     fn estimate(&self) -> &PixelEstimate {
@@ -236,12 +254,61 @@ pub struct AovSamples {
 
 impl PrimarySink for AovSamples {
     #[inline]
-    fn trace<A: Accelerator>(&mut self, integrator: &Integrator<'_, A>, ray: &Ray, key: &SampleKey, counts: &mut RayCounts) {
-        self.estimate.add(integrator.trace_primary_recording(ray, key, counts, &mut self.aov));
+    fn add_traced<A: Accelerator>(
+        &mut self,
+        integrator: &Integrator<'_, A>,
+        ray: &Ray,
+        hit: Option<Hit>,
+        key: &SampleKey,
+        counts: &mut RayCounts,
+    ) {
+        self.estimate.add(integrator.shade_primary_recording(ray, hit, key, counts, &mut self.aov));
     }
 
     fn estimate(&self) -> &PixelEstimate {
         &self.estimate
+    }
+}
+
+/// A pixel's primary rays gathered into packets of [`PACKET_LANES`], traced together
+/// ([`Accelerator::intersect_packet`]: the same hits as one by one), then shaded and added to
+/// the sink in the order they came: the same samples, in the same order, as tracing each ray
+/// alone. [`PrimaryPacket::finish`] traces what is left.
+struct PrimaryPacket<'s, S> {
+    sink: &'s mut S,
+    rays: ArrayVec<Ray, PACKET_LANES>,
+    keys: ArrayVec<SampleKey, PACKET_LANES>,
+}
+
+impl<'s, S: PrimarySink> PrimaryPacket<'s, S> {
+    fn new(sink: &'s mut S) -> Self {
+        Self { sink, rays: ArrayVec::new(), keys: ArrayVec::new() }
+    }
+
+    /// Adds the primary ray `ray` (random numbers from `key`), tracing the packet when it is
+    /// full.
+    #[inline]
+    fn push<A: Accelerator>(&mut self, integrator: &Integrator<'_, A>, ray: Ray, key: SampleKey, counts: &mut RayCounts) {
+        self.rays.push(ray);
+        self.keys.push(key);
+        if self.rays.is_full() {
+            self.trace(integrator, counts);
+        }
+    }
+
+    /// Traces the rays gathered so far.
+    fn finish<A: Accelerator>(mut self, integrator: &Integrator<'_, A>, counts: &mut RayCounts) {
+        self.trace(integrator, counts);
+    }
+
+    fn trace<A: Accelerator>(&mut self, integrator: &Integrator<'_, A>, counts: &mut RayCounts) {
+        let mut hits = [None; PACKET_LANES];
+        integrator.accelerator.intersect_packet(&self.rays, &mut hits);
+        for ((ray, key), hit) in self.rays.iter().zip(&self.keys).zip(hits) {
+            self.sink.add_traced(integrator, ray, hit, key, counts);
+        }
+        self.rays.clear();
+        self.keys.clear();
     }
 }
 
@@ -266,13 +333,15 @@ fn sample_batch_5d<A: Accelerator>(
     let settings = &integrator.scene.settings;
     let pixel_key = SampleKey::new(settings.seed, x, y, PIXEL_KEY_SAMPLE);
     let (lens_permutation, time_permutation) = (pixel_key.bits(LENS_PERMUTATION), pixel_key.bits(TIME_PERMUTATION));
+    let mut packet = PrimaryPacket::new(estimate);
     for i in 0..n {
         let key = SampleKey::new(settings.seed, x, y, i);
         let offset = jittered_grid(i, n, Vec2::new(key.get(PIXEL_JITTER), key.get(PIXEL_JITTER + 1)));
         let lens = jittered_grid(permute(i, n, lens_permutation), n, Vec2::new(key.get(LENS), key.get(LENS + 1)));
         let time = (permute(i, n, time_permutation) as f32 + key.get(TIME)) / n as f32;
-        trace_5d(integrator, x, y, [offset, lens], time, &key, counts, estimate);
+        trace_5d(integrator, x, y, [offset, lens], time, &key, counts, &mut packet);
     }
+    packet.finish(integrator, counts);
 }
 
 /// The uniform 5-D pixel by [`Sampler5d::Sobol`]: the first `n` points of the pixel's
@@ -299,11 +368,13 @@ fn sample_batch_5d_sobol<A: Accelerator>(
     } else {
         2
     };
+    let mut packet = PrimaryPacket::new(estimate);
     for i in 0..n {
         let key = SampleKey::new(settings.seed, x, y, i);
         let p = sequence.leading_coordinates(i, used);
-        trace_5d(integrator, x, y, [Vec2::new(p[0], p[1]), Vec2::new(p[2], p[3])], p[4], &key, counts, estimate);
+        trace_5d(integrator, x, y, [Vec2::new(p[0], p[1]), Vec2::new(p[2], p[3])], p[4], &key, counts, &mut packet);
     }
+    packet.finish(integrator, counts);
 }
 
 /// Batch `batch` of an adaptive 5-D pixel: the samples `batch·n .. (batch+1)·n` of three
@@ -325,15 +396,17 @@ fn sample_batch_5d_progressive<A: Accelerator>(
     let pixel_key = SampleKey::new(settings.seed, x, y, PIXEL_KEY_SAMPLE);
     let stream = |d: u32| Sobol02 { shuffle: pixel_key.bits(d), scramble_x: pixel_key.bits(d + 1), scramble_y: pixel_key.bits(d + 2) };
     let (area, lens, time) = (stream(SOBOL_PIXEL), stream(SOBOL_LENS), stream(SOBOL_TIME));
+    let mut packet = PrimaryPacket::new(estimate);
     for i in batch * n..(batch + 1) * n {
         let key = SampleKey::new(settings.seed, x, y, i);
-        trace_5d(integrator, x, y, [area.point(i), lens.point(i)], time.first(i), &key, counts, estimate);
+        trace_5d(integrator, x, y, [area.point(i), lens.point(i)], time.first(i), &key, counts, &mut packet);
     }
+    packet.finish(integrator, counts);
 }
 
 /// One 5-D sample: the primary ray through pixel offset `uv[0]` ∈ [0, 1)², lens point `uv[1]`
 /// (ignored without a lens) and shutter position `u` ∈ [0, 1) (ignored without motion blur),
-/// added to `estimate`.
+/// added to `packet`.
 #[allow(clippy::too_many_arguments)]
 #[inline]
 fn trace_5d<A: Accelerator>(
@@ -344,13 +417,13 @@ fn trace_5d<A: Accelerator>(
     u: f32,
     key: &SampleKey,
     counts: &mut RayCounts,
-    estimate: &mut impl PrimarySink,
+    packet: &mut PrimaryPacket<'_, impl PrimarySink>,
 ) {
     let scene = integrator.scene;
     let lens = if scene.camera.has_lens() { uv[1] } else { Vec2::ZERO };
     let time = scene.settings.motion_blur.map_or(0.0, |(_, shutter)| shutter.sample_inverse(u));
     let ray = scene.camera.lens_ray(x as f32 + uv[0].x, y as f32 + uv[0].y, lens).at_time(time);
-    estimate.trace(integrator, &ray, &key.child(STREAM_PRIMARY, 0), counts);
+    packet.push(integrator, ray, key.child(STREAM_PRIMARY, 0), counts);
 }
 
 /// Bundle `bundle` of a pixel in nested mode: the whole antialiasing bundle with, for each of
@@ -374,6 +447,7 @@ fn sample_bundle_nested<A: Accelerator>(
     let aa = if settings.antialiasing { settings.antialiasing_samples.max(1) } else { 1 };
     let lenses = if has_lens { settings.lens_samples } else { 1 };
     let first = bundle * aa * times * lenses;
+    let mut packet = PrimaryPacket::new(estimate);
     for cell in 0..aa {
         let (fx, fy) = if settings.antialiasing {
             let jitter = if settings.jitter {
@@ -404,10 +478,11 @@ fn sample_bundle_nested<A: Accelerator>(
                 } else {
                     camera.primary_ray(fx, fy)
                 };
-                estimate.trace(integrator, &ray.at_time(time), &key.child(STREAM_PRIMARY, 0), counts);
+                packet.push(integrator, ray.at_time(time), key.child(STREAM_PRIMARY, 0), counts);
             }
         }
     }
+    packet.finish(integrator, counts);
 }
 
 /// Renders batch `b` of a pixel into the sink.

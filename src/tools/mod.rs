@@ -13,21 +13,31 @@ pub mod speed_chapter;
 pub mod timing;
 pub mod tradeoff;
 
-use crate::accel::Accelerator;
+use crate::accel::{Accelerator, PACKET_LANES};
 use crate::math::{spawn_ray_to, Ray};
 use crate::sampling::SampleKey;
 use crate::scene::Scene;
 
+/// Pixels per packet tile of [`camera_rays`]: 4 × 2 ([`PACKET_LANES`] = 8).
+pub const PACKET_TILE: (u32, u32) = (4, PACKET_LANES as u32 / 4);
+
 /// The scene camera's pinhole rays through every pixel centre, at times spread over the
-/// shutter when something moves.
+/// shutter when something moves, in tiles of [`PACKET_TILE`] pixels (row by row within a tile,
+/// tiles row by row; cut at the image's edges): every [`PACKET_LANES`] consecutive rays are a
+/// packet of neighbouring pixels.
 #[must_use]
 pub fn camera_rays(scene: &Scene, seed: u64) -> Vec<Ray> {
     let (w, h) = (scene.settings.width, scene.settings.height);
+    let (tile_width, tile_height) = PACKET_TILE;
     let mut rays = Vec::with_capacity(w as usize * h as usize);
-    for y in 0..h {
-        for x in 0..w {
-            let ray = scene.camera.primary_ray(x as f32 + 0.5, y as f32 + 0.5);
-            rays.push(ray.at_time(ray_time(scene, seed, x, y)));
+    for tile_y in (0..h).step_by(tile_height as usize) {
+        for tile_x in (0..w).step_by(tile_width as usize) {
+            for y in tile_y..(tile_y + tile_height).min(h) {
+                for x in tile_x..(tile_x + tile_width).min(w) {
+                    let ray = scene.camera.primary_ray(x as f32 + 0.5, y as f32 + 0.5);
+                    rays.push(ray.at_time(ray_time(scene, seed, x, y)));
+                }
+            }
         }
     }
     rays
