@@ -4,7 +4,8 @@
 //! `cargo run --release --example kd_ladder [scene names]` (default every scene). Settings from
 //! the environment: `KD_TRAV`, `KD_ISECT`, `KD_EMPTY`, `KD_BLOCK_FROM`, `KD_BLOCK_COST` (0 =
 //! the classic SAH); `WIDTH` (camera rays, default 200 × ¾). With `PROFILE=p|s|i` only the
-//! kd-tree traces its camera, shadow or incoherent rays `LOOPS` times (for `perf`, `valgrind`).
+//! kd-tree traces its camera, shadow or incoherent rays `LOOPS` times (for `perf`, `valgrind`);
+//! `P` and `S` the camera and shadow rays in packets.
 use turboray::accel::backend::Backend;
 use turboray::accel::kdtree::{KdTree, KdTreeOptions};
 use turboray::accel::{Accelerator, AcceleratorKind};
@@ -41,16 +42,25 @@ fn main() {
         let s = kd.stats();
         if let Ok(which) = std::env::var("PROFILE") {
             let set = match which.as_str() {
-                "p" => &primary,
-                "s" => &shadow,
+                "p" | "P" => &primary,
+                "s" | "S" => &shadow,
                 _ => &random,
             };
             let mut n = 0;
+            let mut hits = vec![None; set.len()];
+            let mut occluded = vec![false; set.len()];
             for _ in 0..env("LOOPS").unwrap_or(30.0) as usize {
-                n += if which == "s" {
-                    set.iter().filter(|r| kd.occluded(r)).count()
-                } else {
-                    set.iter().filter(|r| kd.intersect(r).is_some()).count()
+                n += match which.as_str() {
+                    "s" => set.iter().filter(|r| kd.occluded(r)).count(),
+                    "S" => {
+                        kd.occluded_packet(set, &mut occluded);
+                        occluded.iter().filter(|&&o| o).count()
+                    }
+                    "P" => {
+                        kd.intersect_packet(set, &mut hits);
+                        hits.iter().filter(|h| h.is_some()).count()
+                    }
+                    _ => set.iter().filter(|r| kd.intersect(r).is_some()).count(),
                 };
             }
             println!("{n}");

@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use crate::accel::backend::Backend;
 use crate::accel::kdtree::{KdTreeOptions, KdTreeStats};
-use crate::accel::{Accelerator, AcceleratorKind};
+use crate::accel::{Accelerator, AcceleratorKind, PACKET_LANES};
 use crate::math::Ray;
 use crate::scene::Scene;
 use crate::testkit::ladder::LadderScene;
@@ -38,6 +38,11 @@ pub struct BenchRow {
     pub primary: Throughput,
     pub shadow: Throughput,
     pub incoherent: Throughput,
+    /// The primary rays in packets of [`PACKET_LANES`] neighbouring pixels
+    /// ([`Accelerator::intersect_packet`]).
+    pub primary_packets: Throughput,
+    /// The shadow rays in packets of [`PACKET_LANES`] ([`Accelerator::occluded_packet`]).
+    pub shadow_packets: Throughput,
 }
 
 /// What `bench` measured: one row per backend, in the order asked.
@@ -51,8 +56,9 @@ pub struct BenchResult {
 impl BenchResult {
     /// The table `turboray bench` prints, one line per `\n`: the scene (`scene` names it) and
     /// the ray counts, a header, then one line per backend with its build time and Mrays/s per
-    /// ray set (with more than one backend, each followed by its ratio to the first backend's),
-    /// and for a kd-tree a line of its statistics.
+    /// ray set, one ray at a time and (primary and shadow rays) in packets (with more than one
+    /// backend, each followed by its ratio to the first backend's), and for a kd-tree a line of
+    /// its statistics.
     #[must_use]
     pub fn table(&self, scene: &Path) -> String {
         let rows = &self.rows;
@@ -67,8 +73,17 @@ impl BenchResult {
             rows.first().map_or(0, |r| r.incoherent.rays),
             self.repeats
         );
-        let _ =
-            writeln!(out, "{:<13} {:>10} {:>16} {:>16} {:>16}", "accel", "build s", "primary Mrays/s", "shadow Mrays/s", "incoh. Mrays/s");
+        let _ = writeln!(
+            out,
+            "{:<13} {:>10} {:>16} {:>16} {:>16} {:>16} {:>16}",
+            "accel",
+            "build s",
+            "primary Mrays/s",
+            "shadow Mrays/s",
+            "incoh. Mrays/s",
+            format!("primary ×{PACKET_LANES}"),
+            format!("shadow ×{PACKET_LANES}")
+        );
         let Some(first) = rows.first() else { return out };
         let rate = |row: &BenchRow, set: fn(&BenchRow) -> &Throughput| {
             let ratio = if rows.len() > 1 {
@@ -81,12 +96,14 @@ impl BenchResult {
         for row in rows {
             let _ = writeln!(
                 out,
-                "{:<13} {:>10.4} {:>16} {:>16} {:>16}",
+                "{:<13} {:>10.4} {:>16} {:>16} {:>16} {:>16} {:>16}",
                 row.kind.name(),
                 row.build_seconds,
                 rate(row, |r| &r.primary),
                 rate(row, |r| &r.shadow),
                 rate(row, |r| &r.incoherent),
+                rate(row, |r| &r.primary_packets),
+                rate(row, |r| &r.shadow_packets),
             );
             if let Some(s) = &row.kdtree {
                 let _ = writeln!(
@@ -106,8 +123,9 @@ impl BenchResult {
     }
 
     /// One JSON object per backend (`turboray bench --json`): `accel`, `primitives`, `build_s`,
-    /// `primary_mrays_s`, `shadow_mrays_s`, `incoherent_mrays_s`, `primary_rays`, `shadow_rays`,
-    /// `incoherent_rays`, and for a kd-tree `kdtree` (an object of its statistics).
+    /// `primary_mrays_s`, `shadow_mrays_s`, `incoherent_mrays_s`, `primary_packets_mrays_s`,
+    /// `shadow_packets_mrays_s`, `primary_rays`, `shadow_rays`, `incoherent_rays`, and for a
+    /// kd-tree `kdtree` (an object of its statistics).
     #[must_use]
     pub fn json_lines(&self) -> Vec<serde_json::Value> {
         self.rows
@@ -120,6 +138,8 @@ impl BenchResult {
                     "primary_mrays_s": row.primary.mrays_per_second(),
                     "shadow_mrays_s": row.shadow.mrays_per_second(),
                     "incoherent_mrays_s": row.incoherent.mrays_per_second(),
+                    "primary_packets_mrays_s": row.primary_packets.mrays_per_second(),
+                    "shadow_packets_mrays_s": row.shadow_packets.mrays_per_second(),
                     "primary_rays": row.primary.rays,
                     "shadow_rays": row.shadow.rays,
                     "incoherent_rays": row.incoherent.rays,
@@ -169,10 +189,14 @@ pub const SHORTEST_TIMING: f64 = 0.25;
 /// [`super::timing::timed`]: other processes' load on a shared machine inflates the wall
 /// clock, much less a thread's own time), in passes of at least [`SHORTEST_TIMING`] in all.
 fn time_passes(rays: &[Ray], trace: impl Fn(&Ray) -> bool) -> Throughput {
+    time_whole_passes(rays, || rays.iter().filter(|ray| trace(ray)).count())
+}
+
+/// [`time_passes`] with `pass` tracing all of `rays` (and counting its hits).
+fn time_whole_passes(rays: &[Ray], pass: impl Fn() -> usize) -> Throughput {
     if rays.is_empty() {
         return Throughput::default();
     }
-    let pass = || rays.iter().filter(|ray| trace(ray)).count();
     let start = Instant::now();
     std::hint::black_box(pass());
     let once = start.elapsed().as_secs_f64().max(1e-9);
@@ -190,6 +214,27 @@ pub fn time_closest(backend: &dyn Accelerator, rays: &[Ray]) -> Throughput {
 /// Occlusion of `rays`, timed by [`time_passes`].
 pub fn time_occluded(backend: &dyn Accelerator, rays: &[Ray]) -> Throughput {
     time_passes(rays, |ray| backend.occluded(ray))
+}
+
+/// Closest hits of `rays` by [`Accelerator::intersect_packet`] (packets of [`PACKET_LANES`]
+/// consecutive rays), timed as [`time_passes`].
+pub fn time_closest_packets(backend: &dyn Accelerator, rays: &[Ray]) -> Throughput {
+    let hits = std::cell::RefCell::new(vec![None; rays.len()]);
+    time_whole_passes(rays, || {
+        let mut hits = hits.borrow_mut();
+        backend.intersect_packet(rays, &mut hits);
+        hits.iter().filter(|h| h.is_some()).count()
+    })
+}
+
+/// Occlusion of `rays` by [`Accelerator::occluded_packet`], timed as [`time_passes`].
+pub fn time_occluded_packets(backend: &dyn Accelerator, rays: &[Ray]) -> Throughput {
+    let occluded = std::cell::RefCell::new(vec![false; rays.len()]);
+    time_whole_passes(rays, || {
+        let mut occluded = occluded.borrow_mut();
+        backend.occluded_packet(rays, &mut occluded);
+        occluded.iter().filter(|&&o| o).count()
+    })
 }
 
 /// Builds every backend of `kinds` and traces, on the calling thread, the scene camera's
@@ -226,6 +271,8 @@ pub fn bench(scene: &Scene, kinds: &[AcceleratorKind], incoherent: usize, repeat
             primary: best(&|| time_closest(&backend, &primary)),
             shadow: best(&|| time_occluded(&backend, shadow)),
             incoherent: best(&|| time_closest(&backend, &random)),
+            primary_packets: best(&|| time_closest_packets(&backend, &primary)),
+            shadow_packets: best(&|| time_occluded_packets(&backend, shadow)),
         });
     }
     Ok(BenchResult { repeats, rows })
@@ -313,24 +360,31 @@ pub fn ladder(
 }
 
 /// The ladder's summary table (markdown): per scene the triangles, build times, the
-/// kd-tree's bytes per triangle and Mrays/s, and per ray set the kd-tree's rate over
-/// `embree`'s and over `embree-native`'s (> 1: the kd-tree is faster).
+/// kd-tree's bytes per triangle and Mrays/s, per ray set the kd-tree's rate over `embree`'s
+/// and over `embree-native`'s (> 1: the kd-tree is faster), and for the packets of primary and
+/// shadow rays the kd-tree's rate over `embree`'s packets and over its own rays one by one.
 #[must_use]
 pub fn ladder_table(rows: &[LadderRow]) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "| scene | triangles | build s kd / embree | kd B/tri | kd Mrays/s prim / shad / inc | kd ÷ embree prim / shad / inc | kd ÷ embree-native prim / shad / inc |"
+        "| scene | triangles | build s kd / embree | kd B/tri | kd Mrays/s prim / shad / inc | kd ÷ embree prim / shad / inc | kd ÷ embree-native prim / shad / inc | packets ×{PACKET_LANES}: kd ÷ embree prim / shad | kd packets ÷ kd rays prim / shad |"
     );
-    let _ = writeln!(out, "|---|---:|---|---:|---|---|---|");
+    let _ = writeln!(out, "|---|---:|---|---:|---|---|---|---|---|");
     let sets: [fn(&BenchRow) -> &Throughput; 3] = [|r| &r.primary, |r| &r.shadow, |r| &r.incoherent];
     for row in rows {
         let kd = &row.result.rows[0];
         let build = |kind| row.result.rows.iter().find(|r| r.kind == kind).map_or("–".to_string(), |r| format!("{:.2}", r.build_seconds));
         let ratios = |kind| sets.map(|set| row.ratio(kind, set).map_or("–".to_string(), |x| format!("{x:.2}"))).join(" / ");
+        let packets: [fn(&BenchRow) -> &Throughput; 2] = [|r| &r.primary_packets, |r| &r.shadow_packets];
+        let packet_ratios =
+            packets.map(|set| row.ratio(AcceleratorKind::Embree, set).map_or("–".to_string(), |x| format!("{x:.2}"))).join(" / ");
+        let gains = [(packets[0], sets[0]), (packets[1], sets[1])]
+            .map(|(p, one)| format!("{:.2}", p(kd).mrays_per_second() / one(kd).mrays_per_second().max(1e-12)))
+            .join(" / ");
         let _ = writeln!(
             out,
-            "| {} | {} | {} / {} | {:.0} | {} | {} | {} |",
+            "| {} | {} | {} / {} | {:.0} | {} | {} | {} | {} | {} |",
             row.name,
             row.triangles,
             build(AcceleratorKind::KdTree),
@@ -339,6 +393,8 @@ pub fn ladder_table(rows: &[LadderRow]) -> String {
             sets.map(|set| format!("{:.2}", set(kd).mrays_per_second())).join(" / "),
             ratios(AcceleratorKind::Embree),
             ratios(AcceleratorKind::EmbreeNative),
+            packet_ratios,
+            gains,
         );
     }
     out
@@ -366,7 +422,7 @@ mod tests {
         assert!(lines[2].starts_with("list ") && lines[2].contains("(1.00×)"), "{table}");
         assert!(lines[3].starts_with("kdtree ") && lines[4].starts_with("         kd-tree: 17 nodes"), "{table}");
         let alone = bench(&scene, &[AcceleratorKind::List], 50, 1, 1).unwrap().table(&path);
-        assert!(!alone.contains('×'), "{alone}");
+        assert!(!alone.contains("×)"), "no ratio without another backend: {alone}");
         let json = both.json_lines();
         assert_eq!(json.len(), 2);
         assert_eq!((&json[0]["accel"], &json[1]["accel"]), (&"list".into(), &"kdtree".into()));
@@ -413,6 +469,6 @@ mod tests {
         let lines: Vec<&str> = table.lines().collect();
         assert_eq!(lines.len(), 3, "{table}");
         assert!(lines[2].starts_with("| tiny | 128 | "), "{table}");
-        assert_eq!(lines[2].matches(" / ").count(), 1 + 2 + 2 + 2, "{table}");
+        assert_eq!(lines[2].matches(" / ").count(), 1 + 2 + 2 + 2 + 1 + 1, "{table}");
     }
 }
