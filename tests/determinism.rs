@@ -116,3 +116,84 @@ fn a_subset_of_tiles_with_the_motion_mask_renders_those_tiles_bit_for_bit() {
         }
     }
 }
+
+/// Answers packets one by one through its own single-ray methods (the trait's defaults) when
+/// `packets` is false, else by the inner accelerator's packets; counts the rays that came in
+/// packets.
+struct Packets<'a, A> {
+    inner: &'a A,
+    packets: bool,
+    packet_rays: std::sync::atomic::AtomicUsize,
+}
+
+impl<A: turboray::accel::Accelerator> turboray::accel::Accelerator for Packets<'_, A> {
+    fn intersect(&self, ray: &turboray::math::Ray) -> Option<turboray::geometry::Hit> {
+        self.inner.intersect(ray)
+    }
+    fn occluded(&self, ray: &turboray::math::Ray) -> bool {
+        self.inner.occluded(ray)
+    }
+    fn occluded_toward_light(&self, ray: &turboray::math::Ray, light: usize) -> bool {
+        self.inner.occluded_toward_light(ray, light)
+    }
+    fn occluded_bundle(&self, rays: &[turboray::math::Ray], light: (glam::Vec3, f32), occluded: &mut [bool]) {
+        self.inner.occluded_bundle(rays, light, occluded);
+    }
+    fn occluded_bundle_predicted(
+        &self,
+        rays: &[turboray::math::Ray],
+        probes: usize,
+        light: (glam::Vec3, f32),
+        occluded: &mut [bool],
+    ) -> turboray::accel::Prediction {
+        self.inner.occluded_bundle_predicted(rays, probes, light, occluded)
+    }
+    fn intersect_packet(&self, rays: &[turboray::math::Ray], hits: &mut [Option<turboray::geometry::Hit>]) {
+        self.packet_rays.fetch_add(rays.len(), std::sync::atomic::Ordering::Relaxed);
+        if self.packets {
+            self.inner.intersect_packet(rays, hits);
+        } else {
+            for (ray, hit) in rays.iter().zip(hits.iter_mut()) {
+                *hit = self.inner.intersect(ray);
+            }
+        }
+    }
+}
+
+#[test]
+fn primary_rays_in_packets_give_the_image_of_rays_traced_one_by_one() {
+    use turboray::accel::kdtree::{KdTree, KdTreeOptions};
+    use turboray::accel::with_motion::WithMotion;
+    use turboray::render::{render_with, RenderOptions};
+    let scene_at = |name: &str| {
+        let mut scene = Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes").join(name)).unwrap();
+        scene.set_resolution(40, 30);
+        scene
+    };
+    let mut five_d = billiard(40, false, 3);
+    five_d.settings.raytrace5d = true;
+    five_d.settings.samples_5d = 16;
+    let scenes = [
+        ("billiard", billiard(40, true, 3)),
+        ("billiard 5D", five_d),
+        ("bunny", scene_at("bunny.ray")),
+        ("depth of field", scene_at("depth_of_field.ray")),
+        ("motion blur", scene_at("motion_blur.ray")),
+    ];
+    for (name, scene) in &scenes {
+        let accelerator = WithMotion::build(&scene.geometry, |g| Ok::<_, ()>(KdTree::build(g, &KdTreeOptions::default()))).unwrap();
+        let mut images = Vec::new();
+        for packets in [false, true] {
+            let wrapper = Packets { inner: &accelerator, packets, packet_rays: 0.into() };
+            let (film, statistics) = render_with(scene, &wrapper, &RenderOptions { threads: 2, ..RenderOptions::default() }).unwrap();
+            let rays = wrapper.packet_rays.into_inner();
+            assert!(
+                rays > 0 && rays as u64 == statistics.rays.primary,
+                "{name}: every primary ray comes in a packet ({rays} of {})",
+                statistics.rays.primary
+            );
+            images.push(film.pixels.iter().map(|p| p.to_array().map(f32::to_bits)).collect::<Vec<_>>());
+        }
+        assert!(images[0] == images[1], "{name}: the packets' image differs from the one-by-one image");
+    }
+}
