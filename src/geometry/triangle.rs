@@ -231,6 +231,51 @@ fn block_kernel(ray: &Ray, k: &WatertightRay, block: &TriangleBlock) -> BlockHit
             y[vertex][i] = (py[i] - oy) - sy * rz;
         }
     }
+    let (mut hits, zero_mask) = sheared_lanes(&x, &y, &z, &[sz; N], &[ray.t_min; N], &[ray.t_max; N], !0);
+    hits.decide_by_scalar_test(zero_mask, |lane| {
+        let [a, b, c] = block.triangle(lane);
+        intersect_watertight_prepared(ray, k, a, b, c)
+    });
+    hits
+}
+
+impl BlockHits {
+    /// Sets lanes of `lanes` (bits) to `test(lane)`'s hit, where it has one: the scalar test
+    /// of the lanes the vectorised one cannot decide.
+    #[inline(always)]
+    fn decide_by_scalar_test(&mut self, lanes: u32, test: impl Fn(usize) -> Option<(f32, f32, f32)>) {
+        let mut rest = lanes;
+        while rest != 0 {
+            let lane = rest.trailing_zeros() as usize;
+            rest &= rest - 1;
+            if let Some((t, u, v)) = test(lane) {
+                self.mask |= 1 << lane;
+                self.t[lane] = t;
+                self.u[lane] = u;
+                self.v[lane] = v;
+            }
+        }
+    }
+}
+
+/// The second half of the watertight test on [`BLOCK_LANES`] lanes, shared by the block and
+/// the packet kernels: from each lane's sheared vertices (`x`, `y`, and `z` relative to the
+/// origin, `[vertex][lane]`), its `sz` and its interval (`t_min`, `t_max`), the hits of the
+/// lanes of `active` whose edge functions are all non-zero, and the mask of the lanes of
+/// `active` where one is exactly zero, which the caller decides by the scalar test. Each lane
+/// computes exactly what [`intersect_watertight_prepared`] does.
+#[inline(always)]
+#[allow(clippy::needless_range_loop)] // lane loops over parallel arrays, meant to vectorise
+fn sheared_lanes(
+    x: &[[f32; BLOCK_LANES]; 3],
+    y: &[[f32; BLOCK_LANES]; 3],
+    z: &[[f32; BLOCK_LANES]; 3],
+    sz: &[f32; BLOCK_LANES],
+    t_min: &[f32; BLOCK_LANES],
+    t_max: &[f32; BLOCK_LANES],
+    active: u32,
+) -> (BlockHits, u32) {
+    const N: usize = BLOCK_LANES;
     let [ax, bx, cx] = x;
     let [ay, by, cy] = y;
     let mut u = [0.0f32; N];
@@ -250,38 +295,25 @@ fn block_kernel(ray: &Ray, k: &WatertightRay, block: &TriangleBlock) -> BlockHit
         zero_mask |= u32::from(zero) << i;
         inside_mask |= u32::from(!zero & !(negative & positive)) << i;
     }
+    let zero_mask = zero_mask & active;
+    let inside_mask = inside_mask & active;
     let mut hits = BlockHits::default();
-    if zero_mask | inside_mask == 0 {
-        return hits;
-    }
     if inside_mask != 0 {
         let [az, bz, cz] = z;
         let mut ok = 0u32;
         for i in 0..N {
             let det = u[i] + v[i] + w[i];
-            let t_scaled = u[i] * (sz * az[i]) + v[i] * (sz * bz[i]) + w[i] * (sz * cz[i]);
+            let t_scaled = u[i] * (sz[i] * az[i]) + v[i] * (sz[i] * bz[i]) + w[i] * (sz[i] * cz[i]);
             let inv_det = 1.0 / det;
             let t = t_scaled * inv_det;
             hits.t[i] = t;
             hits.u[i] = v[i] * inv_det;
             hits.v[i] = w[i] * inv_det;
-            ok |= u32::from((det != 0.0) & (t > ray.t_min) & (t < ray.t_max)) << i;
+            ok |= u32::from((det != 0.0) & (t > t_min[i]) & (t < t_max[i])) << i;
         }
         hits.mask = ok & inside_mask;
     }
-    let mut rest = zero_mask;
-    while rest != 0 {
-        let lane = rest.trailing_zeros() as usize;
-        rest &= rest - 1;
-        let [a, b, c] = block.triangle(lane);
-        if let Some((t, hu, hv)) = intersect_watertight_prepared(ray, k, a, b, c) {
-            hits.mask |= 1 << lane;
-            hits.t[lane] = t;
-            hits.u[lane] = hu;
-            hits.v[lane] = hv;
-        }
-    }
-    hits
+    (hits, zero_mask)
 }
 
 /// Up to [`BLOCK_LANES`] rays sharing the watertight test's axis permutation, in
@@ -389,59 +421,11 @@ fn packet_kernel(packet: &WatertightPacket, active: u32, triangle: [Vec3; 3]) ->
             y[vertex][i] = (py - oy[i]) - packet.sy[i] * rz;
         }
     }
-    let [ax, bx, cx] = x;
-    let [ay, by, cy] = y;
-    let mut u = [0.0f32; N];
-    let mut v = [0.0f32; N];
-    let mut w = [0.0f32; N];
-    // Masks built in the lane loop itself (a compare and a move-mask), not from arrays of
-    // `bool`.
-    let mut zero_mask = 0u32;
-    let mut inside_mask = 0u32;
-    for i in 0..N {
-        u[i] = cx[i] * by[i] - cy[i] * bx[i];
-        v[i] = ax[i] * cy[i] - ay[i] * cx[i];
-        w[i] = bx[i] * ay[i] - by[i] * ax[i];
-        let zero = (u[i] == 0.0) | (v[i] == 0.0) | (w[i] == 0.0);
-        let negative = (u[i] < 0.0) | (v[i] < 0.0) | (w[i] < 0.0);
-        let positive = (u[i] > 0.0) | (v[i] > 0.0) | (w[i] > 0.0);
-        zero_mask |= u32::from(zero) << i;
-        inside_mask |= u32::from(!zero & !(negative & positive)) << i;
-    }
-    let zero_mask = zero_mask & active;
-    let inside_mask = inside_mask & active;
-    let mut hits = BlockHits::default();
-    if zero_mask | inside_mask == 0 {
-        return hits;
-    }
-    if inside_mask != 0 {
-        let [az, bz, cz] = z;
-        let mut ok = 0u32;
-        for i in 0..N {
-            let det = u[i] + v[i] + w[i];
-            let sz = packet.sz[i];
-            let t_scaled = u[i] * (sz * az[i]) + v[i] * (sz * bz[i]) + w[i] * (sz * cz[i]);
-            let inv_det = 1.0 / det;
-            let t = t_scaled * inv_det;
-            hits.t[i] = t;
-            hits.u[i] = v[i] * inv_det;
-            hits.v[i] = w[i] * inv_det;
-            ok |= u32::from((det != 0.0) & (t > packet.t_min[i]) & (t < packet.t_max[i])) << i;
-        }
-        hits.mask = ok & inside_mask;
-    }
-    let mut rest = zero_mask;
-    while rest != 0 {
-        let lane = rest.trailing_zeros() as usize;
-        rest &= rest - 1;
+    let (mut hits, zero_mask) = sheared_lanes(&x, &y, &z, &packet.sz, &packet.t_min, &packet.t_max, active);
+    hits.decide_by_scalar_test(zero_mask, |lane| {
         let (ray, k) = packet.lane(lane);
-        if let Some((t, hu, hv)) = intersect_watertight_prepared(&ray, &k, triangle[0], triangle[1], triangle[2]) {
-            hits.mask |= 1 << lane;
-            hits.t[lane] = t;
-            hits.u[lane] = hu;
-            hits.v[lane] = hv;
-        }
-    }
+        intersect_watertight_prepared(&ray, &k, triangle[0], triangle[1], triangle[2])
+    });
     hits
 }
 
