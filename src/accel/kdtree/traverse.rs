@@ -101,7 +101,30 @@ impl KdTree {
             return None;
         }
         let inverse = Vec3::ONE / ray.direction;
+        if inverse.is_finite() {
+            self.search_from::<ANY, false>(ray, inverse, blocks, test_triangle)
+        } else {
+            self.search_from::<ANY, true>(ray, inverse, blocks, test_triangle)
+        }
+    }
+
+    /// [`Self::search`] for a non-empty tree and interval, given `1 / ray.direction`. With
+    /// `PARALLEL` false every component of `inverse` must be finite (the ray is parallel to
+    /// no plane), so the per-node test for it is left out.
+    #[inline(always)]
+    fn search_from<const ANY: bool, const PARALLEL: bool>(
+        &self,
+        ray: &Ray,
+        inverse: Vec3,
+        blocks: Option<&WatertightRay>,
+        test_triangle: impl Fn(usize, &Ray) -> Option<(f32, f32, f32)>,
+    ) -> Option<Hit> {
         let (mut t_near, mut t_far) = self.clip_root(ray, inverse)?;
+        // Indexed by the node's axis (0, 1, 2; 3 is never read): loads instead of a branch on
+        // the axis, which varies from node to node and is poorly predicted.
+        let origin = [ray.origin.x, ray.origin.y, ray.origin.z, 0.0];
+        let inverse4 = [inverse.x, inverse.y, inverse.z, 0.0];
+        let positive = [ray.direction.x > 0.0, ray.direction.y > 0.0, ray.direction.z > 0.0, false];
         let mut local = *ray;
         let mut best: Option<Hit> = None;
         let mut moving_cache = MovingRayCache::EMPTY;
@@ -111,13 +134,13 @@ impl KdTree {
         loop {
             let node = self.nodes[index];
             if !node.is_leaf() {
-                let axis = node.axis();
+                let axis = node.axis() & 3;
                 let split = node.split();
-                let o = ray.origin[axis];
+                let o = origin[axis];
                 let below = index + 1;
                 let above = node.right_child();
-                let inv = inverse[axis];
-                if !inv.is_finite() {
+                let inv = inverse4[axis];
+                if PARALLEL && !inv.is_finite() {
                     // Parallel to the plane.
                     if o < split {
                         index = below;
@@ -129,16 +152,20 @@ impl KdTree {
                     }
                     continue;
                 }
-                let (near, far) = if ray.direction[axis] > 0.0 { (below, above) } else { (above, below) };
+                let (near, far) = if positive[axis] { (below, above) } else { (above, below) };
                 let (lo, hi) = widen((split - o) * inv);
                 if lo > t_far {
                     index = near;
                 } else if hi < t_near {
                     index = far;
                 } else {
-                    stack.push(Entry { node: far as u32, t_near: t_near.max(lo), t_far });
+                    // As `max` and `min`: a NaN bound fails the comparison and keeps the
+                    // cell's own.
+                    stack.push(Entry { node: far as u32, t_near: if lo > t_near { lo } else { t_near }, t_far });
                     index = near;
-                    t_far = t_far.min(hi);
+                    if hi < t_far {
+                        t_far = hi;
+                    }
                 }
                 continue;
             }
