@@ -3,7 +3,8 @@
 //! 3) rounds with the two backends alternated:
 //! `cargo run --release --example kd_ladder [scene names]` (default every scene). Settings from
 //! the environment: `KD_TRAV`, `KD_ISECT`, `KD_EMPTY`, `KD_BLOCK_FROM`, `KD_BLOCK_COST` (0 =
-//! the classic SAH); `WIDTH` (camera rays, default 200 × ¾). With `PROFILE=p|s|i` only the
+//! the classic SAH), `KD_DEPTH` (the maximum depth), `KD_BUDGET`
+//! (references per primitive, 0 = unbounded); `WIDTH` (camera rays, default 200 × ¾). With `PROFILE=p|s|i` only the
 //! kd-tree traces its camera, shadow or incoherent rays `LOOPS` times (for `perf`, `valgrind`);
 //! `P` and `S` the camera and shadow rays in packets.
 use turboray::accel::backend::Backend;
@@ -24,6 +25,8 @@ fn main() {
         empty_bonus: env("KD_EMPTY").unwrap_or(d.empty_bonus),
         block_leaves_from: env("KD_BLOCK_FROM").map_or(d.block_leaves_from, |x| x as usize),
         block_intersection_cost: env("KD_BLOCK_COST").map_or(d.block_intersection_cost, |c| (c > 0.0).then_some(c)),
+        max_depth: env("KD_DEPTH").map(|depth| depth as usize).or(d.max_depth),
+        reference_budget: env("KD_BUDGET").map_or(d.reference_budget, |b| (b > 0.0).then_some(b)),
         ..d
     };
     let repeats = env("REPEATS").unwrap_or(3.0) as usize;

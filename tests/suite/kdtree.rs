@@ -231,13 +231,14 @@ fn bin_counts_out_of_range_are_errors() {
 
 /// The bench ladder's meshes, small: the tree's heap (nodes, references, corners, ids, block
 /// tables) stays within 100 bytes per triangle (it was 150–175 when block leaves kept copies
-/// of their triangles), and its closest hits and occlusion equal the list's on rays through
-/// the bounds and the mesh's vertices.
+/// of their triangles, and 250 on the slivers before the reference budget), and its closest
+/// hits and occlusion equal the list's on rays through the bounds and the mesh's vertices.
 #[test]
 fn ladder_meshes_take_at_most_100_bytes_per_triangle_and_agree_with_the_list() {
     let meshes = [ladder::displaced_icosphere(5, 1), ladder::terrain(64, 2), ladder::lattice_cubes(1000, 14, 3)];
-    for m in meshes {
-        let g = scenes::geometry_from_meshes(vec![m]);
+    // The slivers, each crossing many cells, are kept within it by the reference budget.
+    let slivers = [scenes::thin_diagonal_triangles(4000, 4), scenes::thin_diagonal_triangles(2500, 9)];
+    for g in meshes.into_iter().map(|m| scenes::geometry_from_meshes(vec![m])).chain(slivers) {
         let tree = KdTree::build(&g, &KdTreeOptions::default());
         let s = tree.stats();
         let per_triangle = s.memory_bytes as f64 / s.primitives as f64;
@@ -246,4 +247,30 @@ fn ladder_meshes_take_at_most_100_bytes_per_triangle_and_agree_with_the_list() {
         let report = conformance::compare_backends(&g, &ListAccelerator::new(&g), &tree, &rays);
         assert!(report.is_clean(), "{report}\n{:?}", report.examples);
     }
+}
+
+/// The reference budget bounds the leaves' references by budget × primitives on slivers, which
+/// without it hold many times that, and the bounded tree still answers as the list does; on
+/// a closed mesh, whose triangles cross few cells, it changes nothing.
+#[test]
+fn the_reference_budget_bounds_the_references_and_binds_only_where_they_pile_up() {
+    let g = scenes::thin_diagonal_triangles(3000, 5);
+    let unbounded = KdTree::build(&g, &KdTreeOptions { reference_budget: None, ..KdTreeOptions::default() }).stats();
+    assert!(unbounded.references > 12 * unbounded.primitives, "{unbounded:?}");
+    // The exact sweep, the binned build to the leaves, and large binned nodes above the sweep.
+    for (budget, binned_to_leaves, binned_above) in
+        [(12.0, false, 65_536), (4.0, false, 65_536), (1.0, false, 65_536), (4.0, true, 65_536), (4.0, false, 256)]
+    {
+        let options = KdTreeOptions { reference_budget: Some(budget), binned_to_leaves, binned_above, ..KdTreeOptions::default() };
+        let tree = KdTree::build(&g, &options);
+        let s = tree.stats();
+        assert!(s.references as f64 <= f64::from(budget) * s.primitives as f64, "budget {budget}: {s:?}");
+        let rays = conformance::random_rays(&tree.bounds(), 5_000, 3);
+        let report = conformance::compare_backends(&g, &ListAccelerator::new(&g), &tree, &rays);
+        assert!(report.is_clean(), "budget {budget}: {report}\n{:?}", report.examples);
+    }
+    let closed = scenes::geometry_from_meshes(vec![ladder::displaced_icosphere(4, 2)]);
+    let with = KdTree::build(&closed, &KdTreeOptions::default()).stats();
+    let without = KdTree::build(&closed, &KdTreeOptions { reference_budget: None, ..KdTreeOptions::default() }).stats();
+    assert_eq!((with.nodes, with.references), (without.nodes, without.references));
 }

@@ -67,6 +67,11 @@ pub enum TriangleTest {
     Projection,
 }
 
+/// The default [`KdTreeOptions::reference_budget`]: references per primitive. With the
+/// corners and ids (44 bytes per triangle) and the nodes, it keeps a tree of triangles near
+/// or below 100 bytes per triangle (docs/kdtree.md, section "A memory bound").
+pub const REFERENCE_BUDGET: f32 = 12.0;
+
 /// Build settings of a [`KdTree`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct KdTreeOptions {
@@ -114,6 +119,18 @@ pub struct KdTreeOptions {
     /// price, and so does every node when blocks start above 65,536 triangles. `None`: the
     /// classic SAH, every primitive one test.
     pub block_intersection_cost: Option<f32>,
+    /// At most this many references (≥ 1) per primitive in the leaves, all leaves together:
+    /// the tree's memory bound. The root may hold this many times its primitives; a split
+    /// whose children would hold more references than their node may becomes a leaf, and a
+    /// node's allowance is shared between its children in proportion to their references
+    /// (so no child holds more than its share, and the sum never exceeds the root's). The
+    /// exact sweep checks a split by the SAH's counts; a binned node (large nodes, the
+    /// binned-to-the-leaves build, the spatial median) splits only while its allowance is at
+    /// least twice its references, the most a split can make, and otherwise goes to the exact
+    /// sweep (large nodes) or becomes a leaf. Only long primitives that cross many cells
+    /// (slivers, hair) come near it: ordinary meshes hold 1.5–3 references per triangle.
+    /// `None`: no bound.
+    pub reference_budget: Option<f32>,
 }
 
 impl KdTreeOptions {
@@ -134,6 +151,7 @@ impl KdTreeOptions {
         binned_to_leaves: false,
         block_leaves_from: 8,
         block_intersection_cost: Some(60.0),
+        reference_budget: Some(REFERENCE_BUDGET),
     };
 }
 
@@ -250,6 +268,9 @@ impl KdTree {
         }
         if options.block_leaves_from == 0 {
             return Err(KdTreeError::InvalidOption("block_leaves_from must be at least 1"));
+        }
+        if options.reference_budget.is_some_and(|b| !(b >= 1.0)) {
+            return Err(KdTreeError::InvalidOption("reference_budget must be at least 1"));
         }
         let mut corners = Vec::new();
         let mut triangle_ids = Vec::new();
@@ -804,6 +825,10 @@ mod tests {
         assert!(matches!(KdTree::try_build(&Geometry::default(), &o), Err(KdTreeError::InvalidOption(_))));
         let o = KdTreeOptions { intersection_cost: f32::NAN, ..KdTreeOptions::default() };
         assert!(KdTree::try_build(&Geometry::default(), &o).is_err());
+        for budget in [0.5, f32::NAN] {
+            let o = KdTreeOptions { reference_budget: Some(budget), ..KdTreeOptions::default() };
+            assert!(matches!(KdTree::try_build(&Geometry::default(), &o), Err(KdTreeError::InvalidOption(_))));
+        }
     }
 
     #[test]

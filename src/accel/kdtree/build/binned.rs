@@ -5,7 +5,7 @@
 use glam::{Vec3A, Vec4};
 
 use super::cost_model::{AxisCost, CostModel};
-use super::{partition, Builder, Child, Plane, Reference};
+use super::{partition, Budget, Builder, Child, Plane, Reference};
 use crate::accel::kdtree::node::Node;
 use crate::math::Aabb;
 
@@ -120,10 +120,14 @@ fn bin_indices(x: Vec3A, last: Vec3A) -> [u32; 3] {
 impl Builder<'_> {
     /// Builds a node of the binned-to-the-leaves build whose references are on top of the
     /// arena from `start` on; returns with the arena cut back to `start`.
-    pub(super) fn binned_node(&mut self, start: usize, cell: Aabb, depth: usize) {
+    pub(super) fn binned_node(&mut self, start: usize, cell: Aabb, depth: usize, budget: Budget) {
         let o = self.shared.options;
         let count = self.arena.len() - start;
-        let plane = if depth >= self.shared.max_depth || count <= o.min_leaf_primitives || self.indices_exhausted(count) {
+        let plane = if depth >= self.shared.max_depth
+            || count <= o.min_leaf_primitives
+            || self.indices_exhausted(count)
+            || !budget.allows_any(count)
+        {
             None
         } else {
             // The table covers the subtree's largest node (no child has more references
@@ -150,11 +154,12 @@ impl Builder<'_> {
         let left_start = arena.len();
         arena.extend_from_slice(lefts);
         let (left_cell, right_cell) = plane.children(&cell);
+        let (left_budget, right_budget) = budget.shares(arena.len() - left_start, left_start - start);
         let index = self.nodes.len();
         self.nodes.push(Node::leaf(0, 0)); // replaced below
-        self.binned_node(left_start, left_cell, depth + 1);
+        self.binned_node(left_start, left_cell, depth + 1, left_budget);
         self.nodes[index] = Node::inner(plane.axis, plane.position, self.nodes.len() as u32);
-        self.binned_node(start, right_cell, depth + 1);
+        self.binned_node(start, right_cell, depth + 1, right_budget);
     }
 }
 

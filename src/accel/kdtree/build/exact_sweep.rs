@@ -8,14 +8,14 @@ use rayon::prelude::*;
 use super::clipping::straddler_parts;
 use super::cost_model::{mostly_triangles, with_empty_bonus, AxisCost, CostModel};
 use super::events::{event_kind, event_position, event_primitive, from_order_bits, push_events, sort_events, END, PRIMITIVE_BITS, START};
-use super::{next_stalled, spatial_median_plane, BuildPrimitive, Builder, Plane, Reference, Side, PARALLEL_PRIMITIVES};
+use super::{next_stalled, spatial_median_plane, Budget, BuildPrimitive, Builder, Plane, Reference, Side, PARALLEL_PRIMITIVES};
 use crate::accel::kdtree::node::Node;
 use crate::accel::kdtree::SplitMethod;
 use crate::math::Aabb;
 
 impl Builder<'_> {
     /// Builds the subtree of `references` by the exact sweep.
-    pub(super) fn exact_subtree(&mut self, references: &[Reference], cell: Aabb, depth: usize, stalled: usize) {
+    pub(super) fn exact_subtree(&mut self, references: &[Reference], cell: Aabb, depth: usize, stalled: usize, budget: Budget) {
         debug_assert!(self.events.iter().all(Vec::is_empty));
         self.globals.clear();
         self.globals.extend(references.iter().map(|r| r.primitive));
@@ -39,13 +39,13 @@ impl Builder<'_> {
         } else {
             self.events.iter_mut().for_each(sort_events);
         }
-        self.node([0; 3], references.len(), cell, depth, stalled);
+        self.node([0; 3], references.len(), cell, depth, stalled, budget);
     }
 
     /// The plane to split an exact-phase node at (with the children's primitive counts when
     /// known), or `None` for a leaf. The node's events
     /// are `events[axis][starts[axis]..]`. `stalled` counts the levels above whose split
-    /// kept every primitive on both sides.
+    /// kept every primitive on both sides; a split must fit in `budget`.
     fn choose_plane(
         &mut self,
         starts: [usize; 3],
@@ -53,6 +53,7 @@ impl Builder<'_> {
         cell: &Aabb,
         depth: usize,
         stalled: usize,
+        budget: Budget,
     ) -> Option<(Plane, Option<[usize; 2]>)> {
         let o = self.shared.options;
         if depth >= self.shared.max_depth || count <= o.min_leaf_primitives || count == 0 || self.indices_exhausted(count) {
@@ -62,12 +63,16 @@ impl Builder<'_> {
                 SplitMethod::Sah => {
                     let Self { events, model, chunks, .. } = self;
                     let lists: [&[u64]; 3] = std::array::from_fn(|axis| &events[axis][starts[axis]..]);
-                    sah_plane(lists, count, cell, model, chunks).map(|(p, counts)| (p, Some(counts)))
+                    // The SAH's counts are the children's references (or more: a straddler
+                    // whose clipped part misses a child goes to one side only).
+                    sah_plane(lists, count, cell, model, chunks)
+                        .filter(|&(_, [left, right])| budget.allows(left, right))
+                        .map(|(p, counts)| (p, Some(counts)))
                 }
                 // Three useless splits in a row (one per axis, each cutting through at least
                 // half of the primitives): they overlap most of the cell (e.g. moving
                 // objects' boxes); more splits would mostly copy them.
-                SplitMethod::SpatialMedian if stalled >= 3 => None,
+                SplitMethod::SpatialMedian if stalled >= 3 || !budget.allows_any(count) => None,
                 SplitMethod::SpatialMedian => spatial_median_plane(cell, depth).map(|p| (p, None)),
             }
         }
@@ -75,8 +80,8 @@ impl Builder<'_> {
 
     /// Builds the exact-phase node whose events are on top of the stacks from `starts` on;
     /// returns with the stacks cut back to `starts`.
-    fn node(&mut self, starts: [usize; 3], count: usize, cell: Aabb, depth: usize, stalled: usize) {
-        let Some((plane, counts)) = self.choose_plane(starts, count, &cell, depth, stalled) else {
+    fn node(&mut self, starts: [usize; 3], count: usize, cell: Aabb, depth: usize, stalled: usize, budget: Budget) {
+        let Some((plane, counts)) = self.choose_plane(starts, count, &cell, depth, stalled, budget) else {
             self.leaf(starts);
             return;
         };
@@ -90,10 +95,10 @@ impl Builder<'_> {
                 if left_count == 0 {
                     self.nodes.push(Node::inner(plane.axis, plane.position, index as u32 + 2));
                     self.nodes.push(Node::leaf(self.references.len() as u32, 0));
-                    self.node(starts, count, right_cell, depth + 1, stalled);
+                    self.node(starts, count, right_cell, depth + 1, stalled, budget);
                 } else {
                     self.nodes.push(Node::leaf(0, 0)); // replaced below
-                    self.node(starts, count, left_cell, depth + 1, stalled);
+                    self.node(starts, count, left_cell, depth + 1, stalled, budget);
                     self.nodes[index] = Node::inner(plane.axis, plane.position, self.nodes.len() as u32);
                     self.nodes.push(Node::leaf(self.references.len() as u32, 0));
                 }
@@ -105,10 +110,11 @@ impl Builder<'_> {
         let index = self.nodes.len();
         self.nodes.push(Node::leaf(0, 0)); // replaced below
         let stalled = next_stalled(stalled, count, left_count, right_count);
+        let (left_budget, right_budget) = budget.shares(left_count, right_count);
         // The left child's events are on top; the right child's lie below them, from `starts`.
-        self.node(left_starts, left_count, left_cell, depth + 1, stalled);
+        self.node(left_starts, left_count, left_cell, depth + 1, stalled, left_budget);
         self.nodes[index] = Node::inner(plane.axis, plane.position, self.nodes.len() as u32);
-        self.node(starts, right_count, right_cell, depth + 1, stalled);
+        self.node(starts, right_count, right_cell, depth + 1, stalled, right_budget);
     }
 
     fn leaf(&mut self, starts: [usize; 3]) {

@@ -153,6 +153,30 @@ struct Shared<'a> {
     all_triangles: bool,
 }
 
+/// A node's allowance of references ([`KdTreeOptions::reference_budget`]): never below
+/// the node's own references.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Budget(f64);
+
+impl Budget {
+    /// Whether a split into children of `left` and `right` references stays within it.
+    fn allows(self, left: usize, right: usize) -> bool {
+        (left + right) as f64 <= self.0
+    }
+
+    /// Whether any split of a node of `count` references stays within it: a split makes at
+    /// most twice the references.
+    fn allows_any(self, count: usize) -> bool {
+        self.allows(count, count)
+    }
+
+    /// The children's shares, in proportion to their references.
+    fn shares(self, left: usize, right: usize) -> (Budget, Budget) {
+        let total = (left + right).max(1) as f64;
+        (Budget(self.0 * left as f64 / total), Budget(self.0 * right as f64 / total))
+    }
+}
+
 impl Shared<'_> {
     /// [`mostly_triangles`] of a node's references (without counting when every primitive
     /// is a triangle).
@@ -175,7 +199,8 @@ pub(super) fn build(primitives: &[BuildPrimitive], root: Aabb, options: &KdTreeO
         .filter_map(|(index, p)| p.clipped_bounds(&root).map(|bounds| Reference { bounds, primitive: index as u32 }))
         .collect();
     let all_triangles = primitives.iter().all(|p| matches!(p, BuildPrimitive::Triangle(_)));
-    let mut built = build_subtree(&Shared { primitives, options, max_depth, all_triangles }, references, root, 0, 0);
+    let budget = Budget(options.reference_budget.map_or(f64::INFINITY, |b| f64::from(b) * references.len() as f64));
+    let mut built = build_subtree(&Shared { primitives, options, max_depth, all_triangles }, references, root, 0, 0, budget);
     built.nodes.shrink_to_fit();
     built.references.shrink_to_fit();
     built
@@ -187,25 +212,26 @@ const PARALLEL_PRIMITIVES: usize = 20_000;
 const PARALLEL_DEPTH: usize = 6;
 
 /// Builds the subtree of a node with local node and reference indices.
-fn build_subtree(shared: &Shared<'_>, references: Vec<Reference>, cell: Aabb, depth: usize, stalled: usize) -> Built {
+fn build_subtree(shared: &Shared<'_>, references: Vec<Reference>, cell: Aabb, depth: usize, stalled: usize, budget: Budget) -> Built {
     let parallel = references.len() > PARALLEL_PRIMITIVES && depth < PARALLEL_DEPTH && rayon::current_num_threads() > 1;
-    let plane = if parallel { large_plane(shared, &references, &cell, depth, stalled) } else { None };
+    let plane = if parallel { large_plane(shared, &references, &cell, depth, stalled, budget) } else { None };
     let Some(plane) = plane else {
         let mut builder = Builder::new(shared);
         // Room for about what the SAH builds (nodes and references about 2× and 3× the
         // primitives; reserved, not touched), so that the arrays are not moved as they grow.
         builder.nodes.reserve(2 * references.len());
         builder.references.reserve(3 * references.len());
-        builder.large_node(references, cell, depth, stalled);
+        builder.large_node(references, cell, depth, stalled, budget);
         return Built { nodes: builder.nodes, references: builder.references };
     };
     let count = references.len();
     let (left_references, right_references) = split_references(shared.primitives, references, &cell, plane);
     let (left_cell, right_cell) = plane.children(&cell);
     let stalled = next_stalled(stalled, count, left_references.len(), right_references.len());
+    let (left_budget, right_budget) = budget.shares(left_references.len(), right_references.len());
     let (left, right) = rayon::join(
-        || build_subtree(shared, left_references, left_cell, depth + 1, stalled),
-        || build_subtree(shared, right_references, right_cell, depth + 1, stalled),
+        || build_subtree(shared, left_references, left_cell, depth + 1, stalled, left_budget),
+        || build_subtree(shared, right_references, right_cell, depth + 1, stalled, right_budget),
     );
     // Concatenate: this node, the left subtree, the right subtree, with indices shifted.
     let mut nodes = Vec::with_capacity(1 + left.nodes.len() + right.nodes.len());
@@ -227,10 +253,15 @@ fn build_subtree(shared: &Shared<'_>, references: Vec<Reference>, cell: Aabb, de
 
 /// The plane of a large node, or `None` to hand the node to the exact phase (which makes
 /// the final choice, leaves included): at most [`KdTreeOptions::binned_above`] primitives,
-/// a leaf by depth or count, or no binned plane cheaper than a leaf.
-fn large_plane(shared: &Shared<'_>, references: &[Reference], cell: &Aabb, depth: usize, stalled: usize) -> Option<Plane> {
+/// a leaf by depth or count, an allowance that not every split fits in, or no binned plane
+/// cheaper than a leaf.
+fn large_plane(shared: &Shared<'_>, references: &[Reference], cell: &Aabb, depth: usize, stalled: usize, budget: Budget) -> Option<Plane> {
     let o = shared.options;
-    if references.len() <= o.binned_above || references.len() <= o.min_leaf_primitives || depth >= shared.max_depth {
+    if references.len() <= o.binned_above
+        || references.len() <= o.min_leaf_primitives
+        || depth >= shared.max_depth
+        || !budget.allows_any(references.len())
+    {
         return None;
     }
     match o.split {
@@ -370,16 +401,16 @@ impl<'a> Builder<'a> {
     }
 
     /// Builds the subtree of a node of the large-node phase.
-    fn large_node(&mut self, references: Vec<Reference>, cell: Aabb, depth: usize, stalled: usize) {
-        let Some(plane) = large_plane(self.shared, &references, &cell, depth, stalled) else {
+    fn large_node(&mut self, references: Vec<Reference>, cell: Aabb, depth: usize, stalled: usize, budget: Budget) {
+        let Some(plane) = large_plane(self.shared, &references, &cell, depth, stalled, budget) else {
             if self.shared.options.binned_to_leaves && self.shared.options.split == SplitMethod::Sah {
                 self.model = CostModel::covering(self.shared.options, self.shared.mostly_triangles(&references), references.len());
                 debug_assert!(self.arena.is_empty());
                 self.arena.extend_from_slice(&references);
                 drop(references);
-                self.binned_node(0, cell, depth);
+                self.binned_node(0, cell, depth, budget);
             } else {
-                self.exact_subtree(&references, cell, depth, stalled);
+                self.exact_subtree(&references, cell, depth, stalled, budget);
             }
             return;
         };
@@ -387,11 +418,12 @@ impl<'a> Builder<'a> {
         let (left, right) = split_references(self.shared.primitives, references, &cell, plane);
         let (left_cell, right_cell) = plane.children(&cell);
         let stalled = next_stalled(stalled, count, left.len(), right.len());
+        let (left_budget, right_budget) = budget.shares(left.len(), right.len());
         let index = self.nodes.len();
         self.nodes.push(Node::leaf(0, 0)); // replaced below
-        self.large_node(left, left_cell, depth + 1, stalled);
+        self.large_node(left, left_cell, depth + 1, stalled, left_budget);
         self.nodes[index] = Node::inner(plane.axis, plane.position, self.nodes.len() as u32);
-        self.large_node(right, right_cell, depth + 1, stalled);
+        self.large_node(right, right_cell, depth + 1, stalled, right_budget);
     }
 }
 
