@@ -231,15 +231,18 @@ fn bin_counts_out_of_range_are_errors() {
 
 /// The bench ladder's meshes, small: the tree's heap (nodes, references, corners, ids, block
 /// tables) stays within 100 bytes per triangle (it was 150–175 when block leaves kept copies
-/// of their triangles, and 250 on the slivers before the reference budget), and its closest
-/// hits and occlusion equal the list's on rays through the bounds and the mesh's vertices.
+/// of their triangles), the slivers' too with a reference budget of 12 (250 bytes without
+/// one), and its closest hits and occlusion equal the list's on rays through the bounds and
+/// the mesh's vertices.
 #[test]
 fn ladder_meshes_take_at_most_100_bytes_per_triangle_and_agree_with_the_list() {
     let meshes = [ladder::displaced_icosphere(5, 1), ladder::terrain(64, 2), ladder::lattice_cubes(1000, 14, 3)];
-    // The slivers, each crossing many cells, are kept within it by the reference budget.
+    // The slivers, each crossing many cells, are kept within it by a reference budget of 12.
     let slivers = [scenes::thin_diagonal_triangles(4000, 4), scenes::thin_diagonal_triangles(2500, 9)];
-    for g in meshes.into_iter().map(|m| scenes::geometry_from_meshes(vec![m])).chain(slivers) {
-        let tree = KdTree::build(&g, &KdTreeOptions::default());
+    let budget = KdTreeOptions { reference_budget: Some(12.0), ..KdTreeOptions::default() };
+    let cases = meshes.into_iter().map(|m| (scenes::geometry_from_meshes(vec![m]), KdTreeOptions::default()));
+    for (g, options) in cases.chain(slivers.into_iter().map(|g| (g, budget))) {
+        let tree = KdTree::build(&g, &options);
         let s = tree.stats();
         let per_triangle = s.memory_bytes as f64 / s.primitives as f64;
         assert!(per_triangle <= 100.0, "{per_triangle:.1} bytes per triangle: {s:?}");
@@ -270,7 +273,7 @@ fn the_reference_budget_bounds_the_references_and_binds_only_where_they_pile_up(
         assert!(report.is_clean(), "budget {budget}: {report}\n{:?}", report.examples);
     }
     let closed = scenes::geometry_from_meshes(vec![ladder::displaced_icosphere(4, 2)]);
-    let with = KdTree::build(&closed, &KdTreeOptions::default()).stats();
+    let with = KdTree::build(&closed, &KdTreeOptions { reference_budget: Some(12.0), ..KdTreeOptions::default() }).stats();
     let without = KdTree::build(&closed, &KdTreeOptions { reference_budget: None, ..KdTreeOptions::default() }).stats();
     assert_eq!((with.nodes, with.references), (without.nodes, without.references));
 }

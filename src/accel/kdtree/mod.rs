@@ -67,11 +67,6 @@ pub enum TriangleTest {
     Projection,
 }
 
-/// The default [`KdTreeOptions::reference_budget`]: references per primitive. With the
-/// corners and ids (44 bytes per triangle) and the nodes, it keeps a tree of triangles near
-/// or below 100 bytes per triangle (docs/kdtree.md, section "A memory bound").
-pub const REFERENCE_BUDGET: f32 = 12.0;
-
 /// Build settings of a [`KdTree`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct KdTreeOptions {
@@ -129,7 +124,9 @@ pub struct KdTreeOptions {
     /// least twice its references, the most a split can make, and otherwise goes to the exact
     /// sweep (large nodes) or becomes a leaf. Only long primitives that cross many cells
     /// (slivers, hair) come near it: ordinary meshes hold 1.5–3 references per triangle.
-    /// `None`: no bound.
+    /// `None` (the default): no bound. 12 keeps a tree of triangles under 100 bytes per
+    /// triangle (36 bytes of corners, 8 of ids, 48 of references), at a cost in speed on long
+    /// thin triangles measured in docs/kdtree.md, section "A memory bound".
     pub reference_budget: Option<f32>,
 }
 
@@ -151,7 +148,7 @@ impl KdTreeOptions {
         binned_to_leaves: false,
         block_leaves_from: 8,
         block_intersection_cost: Some(60.0),
-        reference_budget: Some(REFERENCE_BUDGET),
+        reference_budget: None,
     };
 }
 
