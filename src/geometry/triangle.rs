@@ -147,16 +147,14 @@ impl TriangleBlock {
     #[inline]
     pub fn gather(corners: &[[Vec3; 3]], slots: &[u32]) -> Self {
         assert!(!slots.is_empty() && slots.len() <= BLOCK_LANES, "1..=8 triangles per block");
-        let mut block = Self { corners: [[[0.0; BLOCK_LANES]; 3]; 3] };
-        for lane in 0..BLOCK_LANES {
-            let t = corners[slots[lane.min(slots.len() - 1)] as usize];
-            for (vertex, p) in t.iter().enumerate() {
-                block.corners[vertex][0][lane] = p.x;
-                block.corners[vertex][1][lane] = p.y;
-                block.corners[vertex][2][lane] = p.z;
+        let lanes: [&[Vec3; 3]; BLOCK_LANES] = std::array::from_fn(|lane| &corners[slots[lane.min(slots.len() - 1)] as usize]);
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx") {
+                return gather_avx(&lanes);
             }
         }
-        block
+        gather_portable(&lanes)
     }
 
     /// The corners of the triangle in `lane`.
@@ -166,6 +164,79 @@ impl TriangleBlock {
         let c = &self.corners;
         [0, 1, 2].map(|v| Vec3::new(c[v][0][lane], c[v][1][lane], c[v][2][lane]))
     }
+}
+
+/// [`TriangleBlock::gather`] lane by lane.
+fn gather_portable(lanes: &[&[Vec3; 3]; BLOCK_LANES]) -> TriangleBlock {
+    let mut block = TriangleBlock { corners: [[[0.0; BLOCK_LANES]; 3]; 3] };
+    for (lane, t) in lanes.iter().enumerate() {
+        for (vertex, p) in t.iter().enumerate() {
+            block.corners[vertex][0][lane] = p.x;
+            block.corners[vertex][1][lane] = p.y;
+            block.corners[vertex][2][lane] = p.z;
+        }
+    }
+    block
+}
+
+/// [`TriangleBlock::gather`] with AVX: each triangle's first eight coordinates in one
+/// unaligned load, the 8 × 8 transpose in registers (unpack, shuffle, swap of halves), the
+/// ninth coordinates lane by lane, and the block written by whole-vector stores. The stores
+/// matter as much as the loads: the block kernel reads the block by vector loads, which a
+/// processor cannot forward from the 72 scalar stores of a lane-by-lane gather, so it waits
+/// for them to reach the cache.
+#[cfg(target_arch = "x86_64")]
+#[allow(unsafe_code)]
+fn gather_avx(lanes: &[&[Vec3; 3]; BLOCK_LANES]) -> TriangleBlock {
+    use std::arch::x86_64::{
+        __m256, _mm256_loadu_ps, _mm256_permute2f128_ps, _mm256_setr_ps, _mm256_shuffle_ps, _mm256_store_ps, _mm256_unpackhi_ps,
+        _mm256_unpacklo_ps,
+    };
+    #[target_feature(enable = "avx")]
+    unsafe fn kernel(lanes: &[&[Vec3; 3]; BLOCK_LANES]) -> TriangleBlock {
+        // Row `i`: triangle `i`'s a.x, a.y, a.z, b.x, b.y, b.z, c.x, c.y.
+        // SAFETY: a `[Vec3; 3]` is nine contiguous `f32`s (`Vec3` is `repr(C)` of three
+        // `f32`), so its first eight are in bounds; `loadu` takes any alignment.
+        let r: [__m256; BLOCK_LANES] = std::array::from_fn(|i| unsafe { _mm256_loadu_ps(lanes[i].as_ptr().cast::<f32>()) });
+        let unpacked: [__m256; BLOCK_LANES] = std::array::from_fn(|i| {
+            let (a, b) = (r[i / 2 * 2], r[i / 2 * 2 + 1]);
+            if i % 2 == 0 {
+                _mm256_unpacklo_ps(a, b)
+            } else {
+                _mm256_unpackhi_ps(a, b)
+            }
+        });
+        // Quarter `q` of rows 4h..4h+4: columns q and q + 4 of those rows.
+        let quarter = |h: usize, q: usize| {
+            let (low, high) = (unpacked[4 * h + q / 2], unpacked[4 * h + 2 + q / 2]);
+            if q % 2 == 0 {
+                _mm256_shuffle_ps::<0x44>(low, high)
+            } else {
+                _mm256_shuffle_ps::<0xee>(low, high)
+            }
+        };
+        let quarters: [[__m256; 4]; 2] = std::array::from_fn(|h| std::array::from_fn(|q| quarter(h, q)));
+        let column = |j: usize| {
+            let (first, second) = (quarters[0][j % 4], quarters[1][j % 4]);
+            if j < 4 {
+                _mm256_permute2f128_ps::<0x20>(first, second)
+            } else {
+                _mm256_permute2f128_ps::<0x31>(first, second)
+            }
+        };
+        let c = |i: usize| lanes[i][2].z;
+        let last = _mm256_setr_ps(c(0), c(1), c(2), c(3), c(4), c(5), c(6), c(7));
+        let mut block = TriangleBlock { corners: [[[0.0; BLOCK_LANES]; 3]; 3] };
+        for j in 0..9 {
+            let value = if j < 8 { column(j) } else { last };
+            // SAFETY: `corners[j / 3][j % 3]` is eight `f32`s at a 32-byte boundary
+            // (`TriangleBlock` is `align(32)` and each row is 32 bytes).
+            unsafe { _mm256_store_ps(block.corners[j / 3][j % 3].as_mut_ptr(), value) };
+        }
+        block
+    }
+    // SAFETY: only called after `is_x86_feature_detected!("avx")`.
+    unsafe { kernel(lanes) }
 }
 
 /// The hits of one [`intersect_watertight_block`]: bit `i` of `mask` set when lane `i` is
@@ -690,10 +761,21 @@ mod tests {
     fn a_gathered_block_is_the_block_of_its_triangles() {
         let mut rng = crate::testkit::scenes::TestRng::new(9);
         let corners: Vec<[Vec3; 3]> = (0..40).map(|_| [rng.point_in_cube(1.0), rng.point_in_cube(1.0), rng.point_in_cube(1.0)]).collect();
-        for count in 1..=BLOCK_LANES {
-            let slots: Vec<u32> = (0..count).map(|_| rng.below(corners.len()) as u32).collect();
+        for round in 0..200 {
+            let count = round % BLOCK_LANES + 1;
+            // The last triangle too: its ninth coordinate ends the array.
+            let slots: Vec<u32> =
+                (0..count).map(|lane| if lane == 0 && round % 3 == 0 { 39 } else { rng.below(corners.len()) as u32 }).collect();
             let triangles: Vec<[Vec3; 3]> = slots.iter().map(|&s| corners[s as usize]).collect();
-            assert_eq!(TriangleBlock::gather(&corners, &slots), TriangleBlock::new(&triangles), "{slots:?}");
+            let expected = TriangleBlock::new(&triangles);
+            assert_eq!(TriangleBlock::gather(&corners, &slots), expected, "{slots:?}");
+            // Each implementation, whichever `gather` picks here.
+            let lanes: [&[Vec3; 3]; BLOCK_LANES] = std::array::from_fn(|lane| &corners[slots[lane.min(count - 1)] as usize]);
+            assert_eq!(gather_portable(&lanes), expected, "{slots:?}");
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx") {
+                assert_eq!(gather_avx(&lanes), expected, "{slots:?}");
+            }
         }
     }
 
