@@ -65,9 +65,7 @@ impl Builder<'_> {
                     let lists: [&[u64]; 3] = std::array::from_fn(|axis| &events[axis][starts[axis]..]);
                     // The SAH's counts are the children's references (or more: a straddler
                     // whose clipped part misses a child goes to one side only).
-                    sah_plane(lists, count, cell, model, chunks)
-                        .filter(|&(_, [left, right])| budget.allows(left, right))
-                        .map(|(p, counts)| (p, Some(counts)))
+                    sah_plane(lists, count, cell, model, chunks, budget.limit()).map(|(p, counts)| (p, Some(counts)))
                 }
                 // Three useless splits in a row (one per axis, each cutting through at least
                 // half of the primitives): they overlap most of the cell (e.g. moving
@@ -255,15 +253,18 @@ fn sah_plane(
     cell: &Aabb,
     model: &CostModel,
     chunks: &mut Vec<SweepChunk>,
+    limit: u32,
 ) -> Option<(Plane, [usize; 2])> {
     // Block prices of a node whose every count is in the table (each exact subtree's table
     // covers its size) are read from it directly, the same arithmetic as
     // `CostModel::split_before_bonus` without its branches; every other node takes that rule.
     if let Some(prices) = model.table.get(..=count).filter(|_| model.blocks_from != u32::MAX) {
         let t = model.traversal;
-        sah_plane_with(lists, count, cell, model, chunks, |(pl, pr), nl, nr| t + (pl * prices[nl as usize] + pr * prices[nr as usize]))
+        sah_plane_with(lists, count, cell, model, chunks, limit, |(pl, pr), nl, nr| {
+            t + (pl * prices[nl as usize] + pr * prices[nr as usize])
+        })
     } else {
-        sah_plane_with(lists, count, cell, model, chunks, |probabilities, nl, nr| model.split_before_bonus(probabilities, nl, nr))
+        sah_plane_with(lists, count, cell, model, chunks, limit, |probabilities, nl, nr| model.split_before_bonus(probabilities, nl, nr))
     }
 }
 
@@ -305,6 +306,7 @@ fn sah_plane_with(
     cell: &Aabb,
     model: &CostModel,
     chunks: &mut Vec<SweepChunk>,
+    limit: u32,
     split: impl Fn((f32, f32), u32, u32) -> f32,
 ) -> Option<(Plane, [usize; 2])> {
     let leaf = model.leaf(count as u32);
@@ -313,7 +315,7 @@ fn sah_plane_with(
     if count < BOUNDED_SWEEP_FROM {
         for (axis, list) in lists.iter().enumerate() {
             if let Some(cost) = &costs[axis] {
-                sweep_axis(list, (0, count as u32), cost, axis, model.empty_bonus, &mut best, &split);
+                sweep_axis(list, (0, count as u32), cost, axis, model.empty_bonus, limit, &mut best, &split);
             }
         }
         return best.plane(leaf);
@@ -356,7 +358,7 @@ fn sah_plane_with(
     let sweep = |chunk: &SweepChunk, best: &mut Candidate| {
         let Some(cost) = &costs[chunk.axis] else { return };
         let events = &lists[chunk.axis][chunk.start..chunk.end];
-        sweep_axis(events, (chunk.left, chunk.right), cost, chunk.axis, model.empty_bonus, best, &split);
+        sweep_axis(events, (chunk.left, chunk.right), cost, chunk.axis, model.empty_bonus, limit, best, &split);
     };
     sweep(&chunks[first], &mut best);
     for (index, chunk) in chunks.iter().enumerate() {
@@ -389,15 +391,18 @@ impl Candidate {
 /// Sweeps a run of one axis' sorted events (whole positions; `(left, right)` are the counts
 /// before it): every distinct position inside the cell is a candidate plane, priced by
 /// `split` (the SAH of the child probabilities and counts, before the empty bonus) with the
-/// planar primitives on the cheaper side (left on a tie); a candidate replaces `best` when
+/// planar primitives on the cheaper side (left on a tie), except candidates whose children
+/// would hold more than `limit` references together; a candidate replaces `best` when
 /// cheaper, or as cheap on a lower axis or at a lower position.
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn sweep_axis(
     list: &[u64],
     (left, right): (u32, u32),
     cost: &AxisCost,
     axis: usize,
     empty_bonus: f32,
+    limit: u32,
     best: &mut Candidate,
     split: &impl Fn((f32, f32), u32, u32) -> f32,
 ) {
@@ -416,7 +421,7 @@ fn sweep_axis(
         let [ends, planars, starts, _] = counts;
         let position = from_order_bits(key as u32);
         right -= planars + ends;
-        if position > cost.lo && position < cost.hi {
+        if position > cost.lo && position < cost.hi && left + planars + right <= limit {
             let probabilities = cost.probabilities(position);
             let with_left = price(probabilities, left + planars, right);
             let (c, planar_left) = if planars == 0 {
@@ -461,7 +466,7 @@ mod tests {
             CostModel::covering(&base, false, 3000),
             CostModel::new(&base, true),
         ];
-        let (mut splits, mut leaves) = (0, 0);
+        let (mut splits, mut leaves, mut limited_splits) = (0, 0, 0);
         for round in 0..300 {
             let count = [BOUNDED_SWEEP_FROM, 100, 700, 3000][round % 4] + rng.below(50);
             let grid = [4, 32, 1000][round % 3] as f32;
@@ -473,25 +478,40 @@ mod tests {
             }
             events.iter_mut().for_each(|list| list.sort_unstable());
             let lists: [&[u64]; 3] = std::array::from_fn(|axis| events[axis].as_slice());
+            // Unbounded, and with a reference limit the best plane often exceeds.
             for model in &models {
-                let bounded = sah_plane(lists, count, &cell, model, &mut Vec::new());
-                // The full sweep, axes in order, the first of equal costs kept.
-                let mut best = Candidate { cost: f32::INFINITY, axis: usize::MAX, key: 0, planar_left: true, counts: [0; 2] };
-                for (axis, list) in lists.iter().enumerate() {
-                    let cost = AxisCost::all(&cell).into_iter().nth(axis).flatten().unwrap();
-                    let split = |probabilities, nl, nr| model.split_before_bonus(probabilities, nl, nr);
-                    sweep_axis(list, (0, count as u32), &cost, axis, model.empty_bonus, &mut best, &split);
-                }
-                let full = best.plane(model.leaf(count as u32));
-                let key = |r: Option<(Plane, [usize; 2])>| r.map(|(p, c)| (p.axis, p.position.to_bits(), p.planar_left, c));
-                assert_eq!(key(bounded), key(full), "round {round}, {count} boxes, grid {grid}");
-                if full.is_some() {
-                    splits += 1;
-                } else {
-                    leaves += 1;
+                let mut unbounded_total = usize::MAX;
+                for limit in [u32::MAX, (count + count / 8) as u32] {
+                    let bounded = sah_plane(lists, count, &cell, model, &mut Vec::new(), limit);
+                    // The full sweep, axes in order, the first of equal costs kept.
+                    let mut best = Candidate { cost: f32::INFINITY, axis: usize::MAX, key: 0, planar_left: true, counts: [0; 2] };
+                    for (axis, list) in lists.iter().enumerate() {
+                        let cost = AxisCost::all(&cell).into_iter().nth(axis).flatten().unwrap();
+                        let split = |probabilities, nl, nr| model.split_before_bonus(probabilities, nl, nr);
+                        sweep_axis(list, (0, count as u32), &cost, axis, model.empty_bonus, limit, &mut best, &split);
+                    }
+                    let full = best.plane(model.leaf(count as u32));
+                    let key = |r: Option<(Plane, [usize; 2])>| r.map(|(p, c)| (p.axis, p.position.to_bits(), p.planar_left, c));
+                    assert_eq!(key(bounded), key(full), "round {round}, {count} boxes, grid {grid}, limit {limit}");
+                    match full {
+                        Some((_, [left, right])) => {
+                            assert!(left + right <= limit as usize, "round {round}: {left} + {right} references over the limit {limit}");
+                            splits += 1;
+                            if limit == u32::MAX {
+                                unbounded_total = left + right;
+                            } else if unbounded_total > limit as usize {
+                                // The unbounded plane did not fit: another one was found.
+                                limited_splits += 1;
+                            }
+                        }
+                        None => leaves += 1,
+                    }
                 }
             }
         }
-        assert!(splits > 100 && leaves > 10, "{splits} splits, {leaves} leaves: both outcomes covered");
+        assert!(
+            splits > 100 && leaves > 10 && limited_splits > 300,
+            "{splits} splits ({limited_splits} by another plane under the limit), {leaves} leaves: every outcome covered"
+        );
     }
 }

@@ -170,6 +170,11 @@ impl Budget {
         self.allows(count, count)
     }
 
+    /// The most references a split's children may hold together.
+    fn limit(self) -> u32 {
+        self.0.min(f64::from(u32::MAX)) as u32
+    }
+
     /// The children's shares, in proportion to their references.
     fn shares(self, left: usize, right: usize) -> (Budget, Budget) {
         let total = (left + right).max(1) as f64;
