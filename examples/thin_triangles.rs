@@ -1,6 +1,7 @@
 //! Long thin triangles, where perfect splits pay off and BVHs suffer: kd-tree against Embree
 //! on one thread, the same random rays through the scene's bounds.
-//! `cargo run --release --example thin_triangles [rays] [rounds]` (default 20,000 rays, 5 rounds).
+//! `cargo run --release --example thin_triangles [rays] [rounds]` (default 20,000 rays, 5 rounds);
+//! `KD_BUDGET=B` builds the kd-trees with a reference budget of B (`KdTreeOptions::reference_budget`).
 //!
 //! Four backends: `kdtree`, `kdtree-binned`, `embree` (Embree's BVH with turboray's watertight test in
 //! user-geometry callbacks) and `embree-native` (Embree's own triangles: Embree's real speed).
@@ -29,22 +30,23 @@ fn main() {
     let ray_count: usize = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(20_000);
     let rounds: usize = std::env::args().nth(2).and_then(|a| a.parse().ok()).unwrap_or(5).max(1);
     let scenes: [(&str, SceneMaker); 2] = [("crossing", thin_crossing_triangles), ("diagonal", thin_diagonal_triangles)];
+    let options = KdTreeOptions {
+        reference_budget: std::env::var("KD_BUDGET").ok().map(|b| b.parse().expect("KD_BUDGET: a number")),
+        ..KdTreeOptions::default()
+    };
     let kinds = [AcceleratorKind::KdTree, AcceleratorKind::KdTreeBinned, AcceleratorKind::Embree, AcceleratorKind::EmbreeNative];
     for (scene, make) in scenes {
         for count in [1_000usize, 10_000, 50_000] {
             let geometry = make(count, 7);
             let rays = random_rays(&geometry.bounds(), ray_count, 3);
-            let backends: Vec<(AcceleratorKind, Backend)> = kinds
-                .into_iter()
-                .filter(|k| k.is_built())
-                .map(|k| (k, Backend::build(k, &geometry, &KdTreeOptions::default()).expect("builds")))
-                .collect();
+            let backends: Vec<(AcceleratorKind, Backend)> =
+                kinds.into_iter().filter(|k| k.is_built()).map(|k| (k, Backend::build(k, &geometry, &options).expect("builds"))).collect();
             for (_, backend) in &backends {
                 if let Backend::KdTree(tree) = backend {
                     let s = tree.static_part().stats();
                     eprintln!(
                         "{scene} {count}: {} built in {:.2} s, {} leaves ({} empty), depth max {} mean {:.1}, \
-                         {:.1} primitives per leaf (at most {})",
+                         {:.1} primitives per leaf (at most {}), {:.0} bytes per triangle",
                         backend.kind(),
                         s.build_seconds,
                         s.leaves,
@@ -52,7 +54,8 @@ fn main() {
                         s.max_depth,
                         s.mean_depth,
                         s.mean_primitives_per_leaf,
-                        s.max_primitives_per_leaf
+                        s.max_primitives_per_leaf,
+                        s.memory_bytes as f64 / count as f64
                     );
                 }
             }

@@ -277,3 +277,39 @@ fn the_reference_budget_bounds_the_references_and_binds_only_where_they_pile_up(
     let without = KdTree::build(&closed, &KdTreeOptions { reference_budget: None, ..KdTreeOptions::default() }).stats();
     assert_eq!((with.nodes, with.references), (without.nodes, without.references));
 }
+
+/// The largest leaves keep their blocks stored, at most one stored triangle per triangle of
+/// the tree: the knot of crossing slivers (every one of them in one leaf) is stored; where the
+/// large leaves hold more than the triangles (a shallow tree) the limit binds and the rest
+/// gather; ordinary meshes have no leaf that large; a reference budget stores none. Every
+/// tree answers as the list does.
+#[test]
+fn the_largest_leaves_store_their_blocks_within_one_triangle_per_triangle() {
+    let knot = scenes::thin_crossing_triangles(1000, 7);
+    let soup = scenes::random_soup(3000, 0.3, 2);
+    let mesh = scenes::geometry_from_meshes(vec![ladder::displaced_icosphere(4, 1)]);
+    let shallow = KdTreeOptions { max_depth: Some(3), ..KdTreeOptions::default() };
+    let budget = KdTreeOptions { reference_budget: Some(12.0), ..KdTreeOptions::default() };
+    for (name, g, options) in [
+        ("knot", &knot, KdTreeOptions::default()),
+        ("knot, budget", &knot, budget),
+        ("shallow soup", &soup, shallow),
+        ("mesh", &mesh, KdTreeOptions::default()),
+    ] {
+        let tree = KdTree::build(g, &options);
+        tree.assert_consistent();
+        let s = tree.stats();
+        assert!(s.stored_triangles <= s.primitives, "{name}: {s:?}");
+        match name {
+            "knot" => assert!(s.stored_triangles >= 1000 && s.gathered_large_leaves == 0, "{name}: {s:?}"),
+            "knot, budget" => assert!(s.stored_triangles == 0 && s.gathered_large_leaves >= 1, "{name}: {s:?}"),
+            "shallow soup" => {
+                assert!(s.references > s.primitives && s.stored_triangles > 0 && s.gathered_large_leaves >= 1, "{name}: {s:?}")
+            }
+            _ => assert!(s.stored_triangles == 0 && s.gathered_large_leaves == 0, "{name}: {s:?}"),
+        }
+        let rays = conformance::random_rays(&tree.bounds(), 5_000, 11);
+        let report = conformance::compare_backends(g, &ListAccelerator::new(g), &tree, &rays);
+        assert!(report.is_clean(), "{name}: {report}\n{:?}", report.examples);
+    }
+}

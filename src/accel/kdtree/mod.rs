@@ -32,7 +32,7 @@ pub use node::Node;
 use arrayvec::ArrayVec;
 
 use crate::accel::{Accelerator, PACKET_LANES};
-use crate::geometry::triangle::{self, ProjectionTriangle, WatertightRay, BLOCK_LANES};
+use crate::geometry::triangle::{self, ProjectionTriangle, TriangleBlock, WatertightRay, BLOCK_LANES};
 use crate::geometry::{sphere, Geometry, Hit, Object, PrimitiveId, Shape};
 use crate::math::{Aabb, Ray};
 use build::BuildPrimitive;
@@ -115,15 +115,16 @@ pub struct KdTreeOptions {
     /// classic SAH, every primitive one test.
     pub block_intersection_cost: Option<f32>,
     /// At most this many references (≥ 1) per primitive in the leaves, all leaves together:
-    /// the tree's memory bound. The root may hold this many times its primitives; a split
-    /// whose children would hold more references than their node may becomes a leaf, and a
-    /// node's allowance is shared between its children in proportion to their references
-    /// (so no child holds more than its share, and the sum never exceeds the root's). The
-    /// exact sweep checks a split by the SAH's counts; a binned node (large nodes, the
+    /// the tree's memory bound. The root may hold this many times its primitives; a node
+    /// splits only where its children hold at most its allowance, and a node's allowance is
+    /// shared between its children in proportion to their references (so no child holds more
+    /// than its share, and the sum never exceeds the root's). The exact sweep takes the best
+    /// plane whose SAH counts fit (a leaf if none beats one); a binned node (large nodes, the
     /// binned-to-the-leaves build, the spatial median) splits only while its allowance is at
     /// least twice its references, the most a split can make, and otherwise goes to the exact
     /// sweep (large nodes) or becomes a leaf. Only long primitives that cross many cells
     /// (slivers, hair) come near it: ordinary meshes hold 1.5–3 references per triangle.
+    /// With a budget no leaf stores its blocks (see `STORED_BLOCKS_FROM`).
     /// `None` (the default): no bound. 12 keeps a tree of triangles under 100 bytes per
     /// triangle (36 bytes of corners, 8 of ids, 48 of references), at a cost in speed on long
     /// thin triangles measured in docs/kdtree.md, section "A memory bound".
@@ -190,8 +191,12 @@ pub struct KdTreeStats {
     pub references: usize,
     /// Primitives in the tree.
     pub primitives: usize,
-    /// Heap bytes owned by the tree (nodes, references, primitive data, ids).
+    /// Heap bytes owned by the tree (nodes, references, primitive data, ids, stored blocks).
     pub memory_bytes: usize,
+    /// Triangles in stored blocks (the largest leaves', at most one per triangle of the tree).
+    pub stored_triangles: usize,
+    /// Leaves of [`STORED_BLOCKS_FROM`] or more triangles that gather their blocks instead.
+    pub gathered_large_leaves: usize,
     /// Wall-clock time of [`KdTree::build`].
     pub build_seconds: f64,
 }
@@ -202,8 +207,14 @@ pub struct KdTree {
     /// Per leaf, its references from its offset on. In a leaf of at least
     /// [`KdTreeOptions::block_leaves_from`] references (with the watertight test) the
     /// triangles come first: the traversal finds how many by the leaf's last reference,
-    /// without a table, and tests them in [`TriangleBlock`]s gathered from `corners`.
+    /// without a table, and tests them in [`TriangleBlock`]s gathered from `corners` (or
+    /// stored, in `stored_blocks`).
     references: Vec<u32>,
+    /// The blocks of the largest leaves (see [`store_blocks`]), leaf after leaf (each leaf's
+    /// blocks in the order `block_layout` tests them).
+    stored_blocks: Vec<TriangleBlock>,
+    /// Per such leaf, in depth-first order: (its reference offset, its first stored block).
+    stored_leaves: Vec<(u32, u32)>,
     bounds: Aabb,
     /// Triangle corners, by slot (triangle slots come first in `references`), numbered in the
     /// order of their first reference in the depth-first leaf order: a leaf's triangles are
@@ -329,8 +340,11 @@ impl KdTree {
             build::build(&primitives, bounds, options, max_depth)
         };
         renumber_triangles(&mut built.references, &mut corners, &mut triangle_ids);
+        let (mut stored_blocks, mut stored_leaves) = (Vec::new(), Vec::new());
         if options.triangle_test == TriangleTest::Watertight {
             triangles_first(&built.nodes, &mut built.references, corners.len(), options.block_leaves_from);
+            let limit = stored_triangles_limit(options, corners.len());
+            (stored_blocks, stored_leaves) = store_blocks(&built.nodes, &built.references, &corners, options.block_leaves_from, limit);
         }
         // The heap holds capacity, not length: grown vectors are trimmed.
         built.nodes.shrink_to_fit();
@@ -344,6 +358,8 @@ impl KdTree {
         Ok(Self {
             nodes: built.nodes,
             references: built.references,
+            stored_blocks,
+            stored_leaves,
             bounds,
             corners,
             projection,
@@ -419,8 +435,24 @@ impl KdTree {
                 stack.push((n.right_child(), depth + 1));
             }
         }
+        let (mut stored_triangles, mut gathered_large_leaves) = (0, 0);
+        if self.options.triangle_test == TriangleTest::Watertight {
+            for n in self.nodes.iter().filter(|n| n.is_leaf() && n.primitive_count() >= self.options.block_leaves_from) {
+                let refs = &self.references[n.primitive_offset()..n.primitive_offset() + n.primitive_count()];
+                let triangles = leaf_triangles(refs, self.triangle_ids.len() as u32);
+                if triangles >= STORED_BLOCKS_FROM {
+                    if self.stored_leaves.binary_search_by_key(&(n.primitive_offset() as u32), |&(o, _)| o).is_ok() {
+                        stored_triangles += block_layout(triangles).1;
+                    } else {
+                        gathered_large_leaves += 1;
+                    }
+                }
+            }
+        }
         let memory_bytes = self.nodes.capacity() * std::mem::size_of::<Node>()
             + self.references.capacity() * 4
+            + self.stored_blocks.capacity() * std::mem::size_of::<TriangleBlock>()
+            + self.stored_leaves.capacity() * std::mem::size_of::<(u32, u32)>()
             + self.corners.capacity() * std::mem::size_of::<[Vec3; 3]>()
             + self.projection.capacity() * std::mem::size_of::<ProjectionTriangle>()
             + (self.triangle_ids.capacity() + self.sphere_ids.capacity()) * std::mem::size_of::<PrimitiveId>()
@@ -445,6 +477,8 @@ impl KdTree {
             references: self.references.len(),
             primitives: self.primitive_count(),
             memory_bytes,
+            stored_triangles,
+            gathered_large_leaves,
             build_seconds: self.build_seconds,
         }
     }
@@ -523,6 +557,17 @@ impl KdTree {
         let end = self.check_node(0, self.bounds, 0, &all, &mut next_reference);
         assert_eq!(end, self.nodes.len(), "nodes not reached from the root");
         assert_eq!(next_reference, self.references.len(), "references not owned by any leaf");
+        // The stored blocks are the blocks of exactly the leaves that store them.
+        if self.options.triangle_test == TriangleTest::Watertight {
+            let limit = stored_triangles_limit(&self.options, self.corners.len());
+            let (blocks, leaves) = store_blocks(&self.nodes, &self.references, &self.corners, self.options.block_leaves_from, limit);
+            let stored: usize = blocks.len() * BLOCK_LANES;
+            assert!(stored <= limit + BLOCK_LANES * leaves.len(), "{stored} stored lanes over the limit {limit}");
+            assert_eq!(leaves, self.stored_leaves, "leaves with stored blocks");
+            assert!(blocks == self.stored_blocks, "stored blocks differ from their leaves' triangles");
+        } else {
+            assert!(self.stored_blocks.is_empty() && self.stored_leaves.is_empty());
+        }
     }
 
     /// Checks the subtree at `index`; returns the index just after it.
@@ -619,6 +664,76 @@ fn renumber_triangles(references: &mut [u32], corners: &mut Vec<[Vec3; 3]>, tria
     }
     *corners = new_corners;
     *triangle_ids = new_ids;
+}
+
+/// Leaves of at least this many triangles (and of at least
+/// [`KdTreeOptions::block_leaves_from`] references) may keep their blocks stored instead of
+/// gathering them at each test. Such leaves are few where the SAH can separate the triangles
+/// (ordinary meshes' leaves hold 8–16 references) and hot where it cannot (a knot of long
+/// triangles through one point: every ray through it tests them all), and there a stored
+/// block is 1.3–1.4× faster than a gathered one (see docs/kdtree.md, section "Stored blocks
+/// for large leaves").
+pub(crate) const STORED_BLOCKS_FROM: usize = 64;
+
+/// The number of triangles of a block leaf's `references` (triangles first, as
+/// [`triangles_first`] leaves them).
+#[must_use]
+#[inline]
+pub(crate) fn leaf_triangles(references: &[u32], triangle_count: u32) -> usize {
+    // Triangles first: the last reference tells whether the leaf holds anything else.
+    if references.last().is_some_and(|&r| r < triangle_count) {
+        references.len()
+    } else {
+        references.partition_point(|&r| r < triangle_count)
+    }
+}
+
+/// The stored blocks, and per leaf that has them its (offset, first block) in depth-first
+/// order: block leaves (at least `from` references) of at least [`STORED_BLOCKS_FROM`]
+/// triangles, the largest first, while their blocked triangles total at most `limit`. A
+/// stored triangle takes 36 bytes, so a limit of the triangle count bounds them at 36 bytes
+/// per triangle whatever the tree.
+fn store_blocks(
+    nodes: &[Node],
+    references: &[u32],
+    corners: &[[Vec3; 3]],
+    from: usize,
+    limit: usize,
+) -> (Vec<TriangleBlock>, Vec<(u32, u32)>) {
+    let mut candidates: Vec<(usize, usize)> = nodes
+        .iter()
+        .filter(|n| n.is_leaf() && n.primitive_count() >= from.max(STORED_BLOCKS_FROM))
+        .map(|n| {
+            let offset = n.primitive_offset();
+            (offset, block_layout(leaf_triangles(&references[offset..offset + n.primitive_count()], corners.len() as u32)).1)
+        })
+        .filter(|&(_, blocked)| blocked >= from.max(STORED_BLOCKS_FROM))
+        .collect();
+    // The largest first (then by offset: one order for every build).
+    candidates.sort_unstable_by_key(|&(offset, blocked)| (std::cmp::Reverse(blocked), offset));
+    let mut total = 0;
+    candidates.retain(|&(_, blocked)| {
+        let fits = total + blocked <= limit;
+        total += if fits { blocked } else { 0 };
+        fits
+    });
+    candidates.sort_unstable();
+    let (mut blocks, mut leaves) = (Vec::new(), Vec::new());
+    for (offset, blocked) in candidates {
+        leaves.push((offset as u32, blocks.len() as u32));
+        blocks.extend(references[offset..offset + blocked].chunks(BLOCK_LANES).map(|chunk| TriangleBlock::gather(corners, chunk)));
+    }
+    (blocks, leaves)
+}
+
+/// The limit of [`store_blocks`] for a tree of `triangles` triangles built with `options`:
+/// the triangle count, or none with a reference budget (which asks for memory first).
+fn stored_triangles_limit(options: &KdTreeOptions, triangles: usize) -> usize {
+    if options.reference_budget.is_some() {
+        0
+    } else {
+        triangles
+    }
 }
 
 /// Puts the triangle references first in every leaf of at least `from` references, in their

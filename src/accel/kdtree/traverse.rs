@@ -16,7 +16,7 @@
 use arrayvec::ArrayVec;
 use glam::Vec3;
 
-use super::{block_layout, KdTree, MovingRayCache, Node, MAX_DEPTH};
+use super::{block_layout, leaf_triangles, KdTree, MovingRayCache, Node, MAX_DEPTH, STORED_BLOCKS_FROM};
 use crate::geometry::triangle::{self, TriangleBlock, WatertightRay, BLOCK_LANES};
 use crate::geometry::Hit;
 use crate::math::Ray;
@@ -238,6 +238,13 @@ impl KdTree {
         None
     }
 
+    /// The index of the first stored block of the leaf whose references start at `offset`, if
+    /// it has stored blocks: a binary search of the few leaves that have them.
+    fn first_stored_block(&self, offset: usize) -> Option<usize> {
+        let index = self.stored_leaves.partition_point(|&(o, _)| (o as usize) < offset);
+        self.stored_leaves.get(index).filter(|&&(o, _)| o as usize == offset).map(|&(_, first)| first as usize)
+    }
+
     /// Tests the triangles of the leaf of `count` references at reference `offset` in
     /// blocks, if it has [`KdTreeOptions::block_leaves_from`] or more (they come first in such
     /// a leaf), from the search state `t_max`, `best`, updating them as the
@@ -257,24 +264,26 @@ impl KdTree {
         mut best: Option<Hit>,
     ) -> BlockLeaf {
         let references = &self.references[offset..offset + count];
-        let triangle_count = self.triangle_ids.len() as u32;
-        // Triangles first: the last reference tells whether the leaf holds anything else.
-        let triangles = if references.last().is_some_and(|&r| r < triangle_count) {
-            count
-        } else {
-            references.partition_point(|&r| r < triangle_count)
-        };
+        let triangles = leaf_triangles(references, self.triangle_ids.len() as u32);
         if triangles < self.options.block_leaves_from {
             return BlockLeaf::None;
         }
         let blocked = block_layout(triangles).1;
+        let stored = if triangles >= STORED_BLOCKS_FROM { self.first_stored_block(offset) } else { None };
         let mut local = Ray { t_max, ..*ray };
-        for chunk in references[..blocked].chunks(BLOCK_LANES) {
+        for (index, chunk) in references[..blocked].chunks(BLOCK_LANES).enumerate() {
             // Every lane was tested against the same `t_max`; a lane beyond a closer hit of
             // the same block fails the comparison with `best`, so the result is that of
             // testing the lanes one by one.
-            let block = TriangleBlock::gather(&self.corners, chunk);
-            let hits = triangle::intersect_watertight_block(&local, k, &block);
+            let gathered;
+            let block = match stored {
+                Some(first) => &self.stored_blocks[first + index],
+                None => {
+                    gathered = TriangleBlock::gather(&self.corners, chunk);
+                    &gathered
+                }
+            };
+            let hits = triangle::intersect_watertight_block(&local, k, block);
             let mut mask = hits.mask;
             while mask != 0 {
                 let lane = mask.trailing_zeros() as usize;
