@@ -671,8 +671,8 @@ fn renumber_triangles(references: &mut [u32], corners: &mut Vec<[Vec3; 3]>, tria
 /// gathering them at each test. Such leaves are few where the SAH can separate the triangles
 /// (ordinary meshes' leaves hold 8–16 references) and hot where it cannot (a knot of long
 /// triangles through one point: every ray through it tests them all), and there a stored
-/// block is 1.3–1.4× faster than a gathered one (see docs/kdtree.md, section "Stored blocks
-/// for large leaves").
+/// block makes the rays about 1.3× faster than a gathered one (see docs/kdtree.md, section
+/// "Stored blocks for large leaves").
 pub(crate) const STORED_BLOCKS_FROM: usize = 64;
 
 /// The number of triangles of a block leaf's `references` (triangles first, as
