@@ -437,15 +437,11 @@ impl KdTree {
         }
         let (mut stored_triangles, mut gathered_large_leaves) = (0, 0);
         if self.options.triangle_test == TriangleTest::Watertight {
-            for n in self.nodes.iter().filter(|n| n.is_leaf() && n.primitive_count() >= self.options.block_leaves_from) {
-                let refs = &self.references[n.primitive_offset()..n.primitive_offset() + n.primitive_count()];
-                let triangles = leaf_triangles(refs, self.triangle_ids.len() as u32);
-                if triangles >= STORED_BLOCKS_FROM {
-                    if self.stored_leaves.binary_search_by_key(&(n.primitive_offset() as u32), |&(o, _)| o).is_ok() {
-                        stored_triangles += block_layout(triangles).1;
-                    } else {
-                        gathered_large_leaves += 1;
-                    }
+            for (offset, blocked) in large_block_leaves(&self.nodes, &self.references, self.corners.len(), self.options.block_leaves_from) {
+                if self.stored_leaves.binary_search_by_key(&(offset as u32), |&(o, _)| o).is_ok() {
+                    stored_triangles += blocked;
+                } else {
+                    gathered_large_leaves += 1;
                 }
             }
         }
@@ -688,6 +684,23 @@ pub(crate) fn leaf_triangles(references: &[u32], triangle_count: u32) -> usize {
     }
 }
 
+/// The (offset, blocked triangles) of every block leaf (at least `from` references) of at
+/// least [`STORED_BLOCKS_FROM`] triangles, in depth-first order: the leaves that may store
+/// their blocks.
+fn large_block_leaves<'a>(
+    nodes: &'a [Node],
+    references: &'a [u32],
+    triangle_count: usize,
+    from: usize,
+) -> impl Iterator<Item = (usize, usize)> + 'a {
+    let least = from.max(STORED_BLOCKS_FROM);
+    nodes.iter().filter(move |n| n.is_leaf() && n.primitive_count() >= least).filter_map(move |n| {
+        let offset = n.primitive_offset();
+        let blocked = block_layout(leaf_triangles(&references[offset..offset + n.primitive_count()], triangle_count as u32)).1;
+        (blocked >= least).then_some((offset, blocked))
+    })
+}
+
 /// The stored blocks, and per leaf that has them its (offset, first block) in depth-first
 /// order: block leaves (at least `from` references) of at least [`STORED_BLOCKS_FROM`]
 /// triangles, the largest first, while their blocked triangles total at most `limit`. A
@@ -700,15 +713,7 @@ fn store_blocks(
     from: usize,
     limit: usize,
 ) -> (Vec<TriangleBlock>, Vec<(u32, u32)>) {
-    let mut candidates: Vec<(usize, usize)> = nodes
-        .iter()
-        .filter(|n| n.is_leaf() && n.primitive_count() >= from.max(STORED_BLOCKS_FROM))
-        .map(|n| {
-            let offset = n.primitive_offset();
-            (offset, block_layout(leaf_triangles(&references[offset..offset + n.primitive_count()], corners.len() as u32)).1)
-        })
-        .filter(|&(_, blocked)| blocked >= from.max(STORED_BLOCKS_FROM))
-        .collect();
+    let mut candidates: Vec<(usize, usize)> = large_block_leaves(nodes, references, corners.len(), from).collect();
     // The largest first (then by offset: one order for every build).
     candidates.sort_unstable_by_key(|&(offset, blocked)| (std::cmp::Reverse(blocked), offset));
     let mut total = 0;

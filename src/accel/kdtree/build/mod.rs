@@ -159,15 +159,10 @@ struct Shared<'a> {
 pub(super) struct Budget(f64);
 
 impl Budget {
-    /// Whether a split into children of `left` and `right` references stays within it.
-    fn allows(self, left: usize, right: usize) -> bool {
-        (left + right) as f64 <= self.0
-    }
-
     /// Whether any split of a node of `count` references stays within it: a split makes at
     /// most twice the references.
     fn allows_any(self, count: usize) -> bool {
-        self.allows(count, count)
+        (2 * count) as f64 <= self.0
     }
 
     /// The most references a split's children may hold together.
