@@ -78,10 +78,12 @@ fn main() {
             }
         }
         println!(
-            "{:10} nodes {:8} leaves {:8} B/tri {:5.1}  kd s {:.3} {:.3} {:.3}  kd/em {:.2} {:.2} {:.2}",
+            "{:10} nodes {:8} leaves {:8} refs/tri {:5.2} stored {:6} B/tri {:5.1}  kd s {:.3} {:.3} {:.3}  kd/em {:.2} {:.2} {:.2}",
             entry.name,
             s.nodes,
             s.leaves,
+            s.references as f64 / s.primitives as f64,
+            s.stored_triangles,
             s.memory_bytes as f64 / scene.geometry.primitive_count() as f64,
             best[0][0],
             best[0][1],
