@@ -126,7 +126,7 @@ pub struct KdTreeOptions {
     /// (slivers, hair) come near it: ordinary meshes hold 1.5–3 references per triangle.
     /// With a budget no leaf stores its blocks (see `STORED_BLOCKS_FROM`).
     /// `None` (the default): no bound. 12 keeps a tree of triangles under 100 bytes per
-    /// triangle (36 bytes of corners, 8 of ids, 48 of references), at a cost in speed on long
+    /// triangle (36 bytes of corners, 4 of ids, 48 of references), at a cost in speed on long
     /// thin triangles measured in docs/kdtree.md, section "A memory bound".
     pub reference_budget: Option<f32>,
 }
@@ -222,7 +222,7 @@ pub struct KdTree {
     corners: Vec<[Vec3; 3]>,
     /// The projection test's coefficients by slot (empty with the watertight test).
     projection: Vec<ProjectionTriangle>,
-    triangle_ids: Vec<PrimitiveId>,
+    triangle_ids: TriangleIds,
     /// (centre, radius) by sphere slot (reference − triangle count).
     spheres: Vec<(Vec3, f32)>,
     sphere_ids: Vec<PrimitiveId>,
@@ -281,7 +281,7 @@ impl KdTree {
             return Err(KdTreeError::InvalidOption("reference_budget must be at least 1"));
         }
         let mut corners = Vec::new();
-        let mut triangle_ids = Vec::new();
+        let mut triangle_ids = TriangleIds::default();
         let mut spheres = Vec::new();
         let mut sphere_ids = Vec::new();
         let mut moving_objects = Vec::new();
@@ -306,11 +306,12 @@ impl KdTree {
             }
             match &object.shape {
                 Shape::Mesh(mesh) => {
+                    let first = triangle_ids.add_mesh(object_index as u32, mesh.triangles.len())?;
                     for index in 0..mesh.triangles.len() as u32 {
                         let c = mesh.corners(index);
                         if c.iter().all(|p| p.is_finite()) {
                             corners.push(c);
-                            triangle_ids.push(PrimitiveId { object: object_index as u32, index });
+                            triangle_ids.numbers.push(first + index);
                         }
                     }
                 }
@@ -339,7 +340,7 @@ impl KdTree {
         } else {
             build::build(&primitives, bounds, options, max_depth)
         };
-        renumber_triangles(&mut built.references, &mut corners, &mut triangle_ids);
+        renumber_triangles(&mut built.references, &mut corners, &mut triangle_ids.numbers);
         let (mut stored_blocks, mut stored_leaves) = (Vec::new(), Vec::new());
         if options.triangle_test == TriangleTest::Watertight {
             triangles_first(&built.nodes, &mut built.references, corners.len(), options.block_leaves_from);
@@ -350,7 +351,8 @@ impl KdTree {
         built.nodes.shrink_to_fit();
         built.references.shrink_to_fit();
         corners.shrink_to_fit();
-        triangle_ids.shrink_to_fit();
+        triangle_ids.numbers.shrink_to_fit();
+        triangle_ids.meshes.shrink_to_fit();
         let projection = match options.triangle_test {
             TriangleTest::Watertight => Vec::new(),
             TriangleTest::Projection => corners.iter().map(|&[a, b, c]| ProjectionTriangle::new(a, b, c)).collect(),
@@ -451,7 +453,8 @@ impl KdTree {
             + self.stored_leaves.capacity() * std::mem::size_of::<(u32, u32)>()
             + self.corners.capacity() * std::mem::size_of::<[Vec3; 3]>()
             + self.projection.capacity() * std::mem::size_of::<ProjectionTriangle>()
-            + (self.triangle_ids.capacity() + self.sphere_ids.capacity()) * std::mem::size_of::<PrimitiveId>()
+            + self.triangle_ids.memory_bytes()
+            + self.sphere_ids.capacity() * std::mem::size_of::<PrimitiveId>()
             + self.spheres.capacity() * std::mem::size_of::<(Vec3, f32)>()
             + self.moving.capacity() * std::mem::size_of::<(u32, PrimitiveId, Aabb)>()
             + self
@@ -631,7 +634,7 @@ pub(crate) fn block_layout(triangles: usize) -> (usize, usize) {
 /// depth-first leaf order), so that the triangles a leaf tests are mostly contiguous in
 /// `corners`; unreferenced triangles keep their relative order after the others. Slots of
 /// other primitives (at or beyond the triangle count) are unchanged.
-fn renumber_triangles(references: &mut [u32], corners: &mut Vec<[Vec3; 3]>, triangle_ids: &mut Vec<PrimitiveId>) {
+fn renumber_triangles(references: &mut [u32], corners: &mut Vec<[Vec3; 3]>, triangle_numbers: &mut Vec<u32>) {
     let count = corners.len();
     let mut new_slot = vec![u32::MAX; count];
     let mut next = 0u32;
@@ -653,13 +656,13 @@ fn renumber_triangles(references: &mut [u32], corners: &mut Vec<[Vec3; 3]>, tria
         }
     }
     let mut new_corners = vec![[Vec3::ZERO; 3]; count];
-    let mut new_ids = vec![PrimitiveId { object: 0, index: 0 }; count];
+    let mut new_numbers = vec![0; count];
     for (old, &new) in new_slot.iter().enumerate() {
         new_corners[new as usize] = corners[old];
-        new_ids[new as usize] = triangle_ids[old];
+        new_numbers[new as usize] = triangle_numbers[old];
     }
     *corners = new_corners;
-    *triangle_ids = new_ids;
+    *triangle_numbers = new_numbers;
 }
 
 /// Leaves of at least this many triangles (and of at least
@@ -753,6 +756,52 @@ fn triangles_first(nodes: &[Node], references: &mut [u32], triangle_count: usize
         if refs.iter().any(|&r| r >= triangle_count) {
             refs.sort_by_key(|&r| r >= triangle_count);
         }
+    }
+}
+
+/// Each triangle slot's [`PrimitiveId`], in four bytes a slot: the triangle's number among
+/// the static meshes' triangles (mesh after mesh in object order, each mesh's triangles in
+/// order, the non-finite ones counted too), and per static mesh its first number and its
+/// object. Numbers rise with (object, index), the order of [`PrimitiveId`], so a mesh is found
+/// by bisection (and without one in a scene of one mesh).
+#[derive(Clone, Debug, Default)]
+struct TriangleIds {
+    /// By slot.
+    numbers: Vec<u32>,
+    /// (first number, object) per static mesh with triangles, by first number.
+    meshes: Vec<(u32, u32)>,
+    /// The next mesh's first number.
+    next: u32,
+}
+
+impl TriangleIds {
+    /// Registers the static mesh of `object` with `triangles` triangles, after the others;
+    /// returns its first number.
+    fn add_mesh(&mut self, object: u32, triangles: usize) -> Result<u32, KdTreeError> {
+        let first = self.next;
+        let end = u64::from(first) + triangles as u64;
+        self.next = u32::try_from(end).map_err(|_| KdTreeError::TooManyPrimitives(end as usize))?;
+        if triangles > 0 {
+            self.meshes.push((first, object));
+        }
+        Ok(first)
+    }
+
+    fn len(&self) -> usize {
+        self.numbers.len()
+    }
+
+    /// The id of the triangle in `slot`.
+    #[inline]
+    fn get(&self, slot: usize) -> PrimitiveId {
+        let number = self.numbers[slot];
+        let mesh = if self.meshes.len() == 1 { 0 } else { self.meshes.partition_point(|&(first, _)| first <= number) - 1 };
+        let (first, object) = self.meshes[mesh];
+        PrimitiveId { object, index: number - first }
+    }
+
+    fn memory_bytes(&self) -> usize {
+        self.numbers.capacity() * 4 + self.meshes.capacity() * 8
     }
 }
 
@@ -917,6 +966,33 @@ mod tests {
     }
 
     #[test]
+    fn every_triangle_slot_is_named_by_its_mesh_and_index() {
+        use crate::geometry::Mesh;
+        use crate::testkit::scenes;
+        // Meshes around an empty one and a sphere, one with a non-finite triangle (left out,
+        // but counted in the numbering).
+        let Shape::Mesh(first) = scenes::random_soup(40, 0.3, 1).objects[0].shape.clone() else { unreachable!() };
+        let Shape::Mesh(mut third) = scenes::random_soup(30, 0.3, 2).objects[0].shape.clone() else { unreachable!() };
+        third.positions[3] = Vec3::new(f32::NAN, 0.0, 0.0);
+        let Shape::Mesh(fourth) = scenes::random_soup(25, 0.3, 3).objects[0].shape.clone() else { unreachable!() };
+        let mut g = scenes::geometry_from_meshes(vec![first, Mesh::default(), third, fourth]);
+        g.objects.insert(2, scenes::random_spheres(1, 0.5, 4).objects[0].clone());
+        let tree = KdTree::build(&g, &KdTreeOptions::default());
+        let mut seen = HashSet::new();
+        for slot in 0..tree.triangle_ids.len() {
+            let id = tree.triangle_ids.get(slot);
+            let Shape::Mesh(m) = &g.objects[id.object as usize].shape else { panic!("slot {slot}: {id:?} is not a mesh's") };
+            assert_eq!(tree.corners[slot], m.corners(id.index), "slot {slot}: {id:?}");
+            assert!(seen.insert(id), "{id:?} twice");
+        }
+        // 40 + 29 + 25 finite triangles, none of the non-finite one's.
+        assert_eq!(seen.len(), 94);
+        assert!(!seen.contains(&PrimitiveId { object: 3, index: 1 }));
+        // Object indices beyond the first mesh's are found by bisection.
+        assert_eq!(seen.iter().map(|id| id.object).collect::<HashSet<_>>(), HashSet::from([0, 3, 4]));
+    }
+
+    #[test]
     fn triangle_slots_follow_the_first_reference_in_leaf_order() {
         let g = crate::testkit::scenes::random_soup(3000, 0.2, 8);
         let tree = KdTree::build(&g, &KdTreeOptions::default());
@@ -931,7 +1007,8 @@ mod tests {
         }
         // Slots are a permutation: each triangle's corners are still its own.
         let crate::geometry::Shape::Mesh(m) = &g.objects[0].shape else { unreachable!() };
-        for (slot, id) in tree.triangle_ids.iter().enumerate() {
+        for slot in 0..tree.triangle_ids.len() {
+            let id = tree.triangle_ids.get(slot);
             assert_eq!(tree.corners[slot], m.corners(id.index));
         }
     }

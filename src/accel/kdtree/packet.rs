@@ -260,12 +260,21 @@ impl KdTree {
             if slot < triangle_count {
                 let [a, b, c] = self.corners[slot];
                 let found_hits = triangle::intersect_watertight_packet(packet, active, a, b, c);
-                let primitive = self.triangle_ids[slot];
                 let mut mask = found_hits.mask;
-                while mask != 0 {
-                    let lane = mask.trailing_zeros() as usize;
-                    mask &= mask - 1;
-                    found(lane, (found_hits.t[lane], found_hits.u[lane], found_hits.v[lane]), primitive, &mut active, &mut packet.t_max);
+                // The id only for a hit: a triangle's takes a lookup.
+                if mask != 0 {
+                    let primitive = self.triangle_ids.get(slot);
+                    while mask != 0 {
+                        let lane = mask.trailing_zeros() as usize;
+                        mask &= mask - 1;
+                        found(
+                            lane,
+                            (found_hits.t[lane], found_hits.u[lane], found_hits.v[lane]),
+                            primitive,
+                            &mut active,
+                            &mut packet.t_max,
+                        );
+                    }
                 }
             } else {
                 let mut rest = active;

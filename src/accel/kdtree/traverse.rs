@@ -220,12 +220,14 @@ impl KdTree {
         let triangle_count = self.triangle_ids.len();
         for &reference in scalar {
             let slot = reference as usize;
-            let (hit, primitive) = if slot < triangle_count {
-                (test_triangle(slot, local), self.triangle_ids[slot])
+            // The id only for a hit: a triangle's takes a lookup.
+            let found = if slot < triangle_count {
+                test_triangle(slot, local).map(|hit| (hit, self.triangle_ids.get(slot)))
             } else {
-                self.intersect_other(slot, local, moving_cache)
+                let (hit, primitive) = self.intersect_other(slot, local, moving_cache);
+                hit.map(|hit| (hit, primitive))
             };
-            if let Some((t, u, v)) = hit {
+            if let Some(((t, u, v), primitive)) = found {
                 if ANY {
                     return Some(Hit { t, primitive, u, v });
                 }
@@ -289,7 +291,7 @@ impl KdTree {
                 let lane = mask.trailing_zeros() as usize;
                 mask &= mask - 1;
                 let (t, u, v) = (hits.t[lane], hits.u[lane], hits.v[lane]);
-                let primitive = self.triangle_ids[chunk[lane.min(chunk.len() - 1)] as usize];
+                let primitive = self.triangle_ids.get(chunk[lane.min(chunk.len() - 1)] as usize);
                 if ANY {
                     return BlockLeaf::Hit(Hit { t, primitive, u, v });
                 }
