@@ -188,55 +188,64 @@ fn gather_portable(lanes: &[&[Vec3; 3]; BLOCK_LANES]) -> TriangleBlock {
 #[cfg(target_arch = "x86_64")]
 #[allow(unsafe_code)]
 fn gather_avx(lanes: &[&[Vec3; 3]; BLOCK_LANES]) -> TriangleBlock {
+    // SAFETY: only called after `is_x86_feature_detected!("avx")`.
+    unsafe { gather_avx_kernel(lanes) }
+}
+
+/// The body of [`gather_avx`], inlined into its callers that have AVX (the fused
+/// [`intersect_watertight_gathered`]).
+///
+/// # Safety
+/// The processor must have AVX.
+#[cfg(target_arch = "x86_64")]
+#[allow(unsafe_code)]
+#[target_feature(enable = "avx")]
+#[inline]
+unsafe fn gather_avx_kernel(lanes: &[&[Vec3; 3]; BLOCK_LANES]) -> TriangleBlock {
     use std::arch::x86_64::{
         __m256, _mm256_loadu_ps, _mm256_permute2f128_ps, _mm256_setr_ps, _mm256_shuffle_ps, _mm256_store_ps, _mm256_unpackhi_ps,
         _mm256_unpacklo_ps,
     };
-    #[target_feature(enable = "avx")]
-    unsafe fn kernel(lanes: &[&[Vec3; 3]; BLOCK_LANES]) -> TriangleBlock {
-        // Row `i`: triangle `i`'s a.x, a.y, a.z, b.x, b.y, b.z, c.x, c.y.
-        // SAFETY: a `[Vec3; 3]` is nine contiguous `f32`s (`Vec3` is `repr(C)` of three
-        // `f32`), so its first eight are in bounds; `loadu` takes any alignment.
-        let r: [__m256; BLOCK_LANES] = std::array::from_fn(|i| unsafe { _mm256_loadu_ps(lanes[i].as_ptr().cast::<f32>()) });
-        let unpacked: [__m256; BLOCK_LANES] = std::array::from_fn(|i| {
-            let (a, b) = (r[i / 2 * 2], r[i / 2 * 2 + 1]);
-            if i % 2 == 0 {
-                _mm256_unpacklo_ps(a, b)
-            } else {
-                _mm256_unpackhi_ps(a, b)
-            }
-        });
-        // Quarter `q` of rows 4h..4h+4: columns q and q + 4 of those rows.
-        let quarter = |h: usize, q: usize| {
-            let (low, high) = (unpacked[4 * h + q / 2], unpacked[4 * h + 2 + q / 2]);
-            if q % 2 == 0 {
-                _mm256_shuffle_ps::<0x44>(low, high)
-            } else {
-                _mm256_shuffle_ps::<0xee>(low, high)
-            }
-        };
-        let quarters: [[__m256; 4]; 2] = std::array::from_fn(|h| std::array::from_fn(|q| quarter(h, q)));
-        let column = |j: usize| {
-            let (first, second) = (quarters[0][j % 4], quarters[1][j % 4]);
-            if j < 4 {
-                _mm256_permute2f128_ps::<0x20>(first, second)
-            } else {
-                _mm256_permute2f128_ps::<0x31>(first, second)
-            }
-        };
-        let c = |i: usize| lanes[i][2].z;
-        let last = _mm256_setr_ps(c(0), c(1), c(2), c(3), c(4), c(5), c(6), c(7));
-        let mut block = TriangleBlock { corners: [[[0.0; BLOCK_LANES]; 3]; 3] };
-        for j in 0..9 {
-            let value = if j < 8 { column(j) } else { last };
-            // SAFETY: `corners[j / 3][j % 3]` is eight `f32`s at a 32-byte boundary
-            // (`TriangleBlock` is `align(32)` and each row is 32 bytes).
-            unsafe { _mm256_store_ps(block.corners[j / 3][j % 3].as_mut_ptr(), value) };
+    // Row `i`: triangle `i`'s a.x, a.y, a.z, b.x, b.y, b.z, c.x, c.y.
+    // SAFETY: a `[Vec3; 3]` is nine contiguous `f32`s (`Vec3` is `repr(C)` of three
+    // `f32`), so its first eight are in bounds; `loadu` takes any alignment.
+    let r: [__m256; BLOCK_LANES] = std::array::from_fn(|i| unsafe { _mm256_loadu_ps(lanes[i].as_ptr().cast::<f32>()) });
+    let unpacked: [__m256; BLOCK_LANES] = std::array::from_fn(|i| {
+        let (a, b) = (r[i / 2 * 2], r[i / 2 * 2 + 1]);
+        if i % 2 == 0 {
+            _mm256_unpacklo_ps(a, b)
+        } else {
+            _mm256_unpackhi_ps(a, b)
         }
-        block
+    });
+    // Quarter `q` of rows 4h..4h+4: columns q and q + 4 of those rows.
+    let quarter = |h: usize, q: usize| {
+        let (low, high) = (unpacked[4 * h + q / 2], unpacked[4 * h + 2 + q / 2]);
+        if q % 2 == 0 {
+            _mm256_shuffle_ps::<0x44>(low, high)
+        } else {
+            _mm256_shuffle_ps::<0xee>(low, high)
+        }
+    };
+    let quarters: [[__m256; 4]; 2] = std::array::from_fn(|h| std::array::from_fn(|q| quarter(h, q)));
+    let column = |j: usize| {
+        let (first, second) = (quarters[0][j % 4], quarters[1][j % 4]);
+        if j < 4 {
+            _mm256_permute2f128_ps::<0x20>(first, second)
+        } else {
+            _mm256_permute2f128_ps::<0x31>(first, second)
+        }
+    };
+    let c = |i: usize| lanes[i][2].z;
+    let last = _mm256_setr_ps(c(0), c(1), c(2), c(3), c(4), c(5), c(6), c(7));
+    let mut block = TriangleBlock { corners: [[[0.0; BLOCK_LANES]; 3]; 3] };
+    for j in 0..9 {
+        let value = if j < 8 { column(j) } else { last };
+        // SAFETY: `corners[j / 3][j % 3]` is eight `f32`s at a 32-byte boundary
+        // (`TriangleBlock` is `align(32)` and each row is 32 bytes).
+        unsafe { _mm256_store_ps(block.corners[j / 3][j % 3].as_mut_ptr(), value) };
     }
-    // SAFETY: only called after `is_x86_feature_detected!("avx")`.
-    unsafe { kernel(lanes) }
+    block
 }
 
 /// The hits of one [`intersect_watertight_block`]: bit `i` of `mask` set when lane `i` is
@@ -277,6 +286,42 @@ fn block_avx2(ray: &Ray, k: &WatertightRay, block: &TriangleBlock) -> BlockHits 
     // SAFETY: only called after `is_x86_feature_detected!("avx2")`; `kernel` is otherwise
     // safe code (the portable kernel, compiled with AVX2 enabled).
     unsafe { kernel(ray, k, block) }
+}
+
+/// [`intersect_watertight_block`] of [`TriangleBlock::gather`]`(corners, slots)`, the same
+/// hits bit for bit, in one function: the gathered block stays in the kernel's frame (no
+/// call, no copy of its 288 bytes, one feature check).
+///
+/// # Panics
+/// As [`TriangleBlock::gather`].
+#[must_use]
+#[inline]
+pub fn intersect_watertight_gathered(ray: &Ray, k: &WatertightRay, corners: &[[Vec3; 3]], slots: &[u32]) -> BlockHits {
+    assert!(!slots.is_empty() && slots.len() <= BLOCK_LANES, "1..=8 triangles per block");
+    let lanes: [&[Vec3; 3]; BLOCK_LANES] = std::array::from_fn(|lane| &corners[slots[lane.min(slots.len() - 1)] as usize]);
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            return gathered_avx2(ray, k, &lanes);
+        }
+    }
+    block_kernel(ray, k, &gather_portable(&lanes))
+}
+
+/// [`intersect_watertight_gathered`] compiled for AVX2: the AVX gather and the block kernel
+/// in one frame.
+#[cfg(target_arch = "x86_64")]
+#[allow(unsafe_code)]
+fn gathered_avx2(ray: &Ray, k: &WatertightRay, lanes: &[&[Vec3; 3]; BLOCK_LANES]) -> BlockHits {
+    #[target_feature(enable = "avx2")]
+    unsafe fn kernel(ray: &Ray, k: &WatertightRay, lanes: &[&[Vec3; 3]; BLOCK_LANES]) -> BlockHits {
+        // SAFETY: AVX2 implies AVX.
+        let block = unsafe { gather_avx_kernel(lanes) };
+        block_kernel(ray, k, &block)
+    }
+    // SAFETY: only called after `is_x86_feature_detected!("avx2")`; `kernel` is otherwise
+    // safe code (the AVX gather and the portable kernel, compiled with AVX2 enabled).
+    unsafe { kernel(ray, k, lanes) }
 }
 
 /// The lane-parallel watertight test, written as loops over the lanes that the compiler
@@ -761,6 +806,7 @@ mod tests {
     fn a_gathered_block_is_the_block_of_its_triangles() {
         let mut rng = crate::testkit::scenes::TestRng::new(9);
         let corners: Vec<[Vec3; 3]> = (0..40).map(|_| [rng.point_in_cube(1.0), rng.point_in_cube(1.0), rng.point_in_cube(1.0)]).collect();
+        let mut hits = 0;
         for round in 0..200 {
             let count = round % BLOCK_LANES + 1;
             // The last triangle too: its ninth coordinate ends the array.
@@ -776,7 +822,26 @@ mod tests {
             if std::arch::is_x86_feature_detected!("avx") {
                 assert_eq!(gather_avx(&lanes), expected, "{slots:?}");
             }
+            // The fused gather and test answers as the test of the gathered block, bit for
+            // bit: rays aimed at a lane's centroid, so that lanes are hit.
+            for aim in 0..count {
+                let target = triangles[aim].iter().copied().sum::<Vec3>() / 3.0;
+                let origin = rng.point_in_cube(3.0);
+                let ray = Ray::new(origin, target - origin);
+                let k = WatertightRay::new(ray.direction);
+                let fused = intersect_watertight_gathered(&ray, &k, &corners, &slots);
+                let (separate, portable) = (intersect_watertight_block(&ray, &k, &expected), block_kernel(&ray, &k, &expected));
+                for other in [separate, portable] {
+                    assert_eq!(fused.mask, other.mask, "{slots:?} {ray:?}");
+                    let bits = |h: &BlockHits, lane: usize| (h.t[lane].to_bits(), h.u[lane].to_bits(), h.v[lane].to_bits());
+                    for lane in (0..BLOCK_LANES).filter(|lane| fused.mask >> lane & 1 == 1) {
+                        assert_eq!(bits(&fused, lane), bits(&other, lane), "lane {lane} of {slots:?}");
+                    }
+                }
+                hits += fused.mask.count_ones();
+            }
         }
+        assert!(hits > 200, "{hits} lanes hit");
     }
 
     #[test]

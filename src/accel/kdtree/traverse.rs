@@ -17,7 +17,7 @@ use arrayvec::ArrayVec;
 use glam::Vec3;
 
 use super::{block_layout, leaf_triangles, KdTree, MovingRayCache, Node, MAX_DEPTH, STORED_BLOCKS_FROM};
-use crate::geometry::triangle::{self, TriangleBlock, WatertightRay, BLOCK_LANES};
+use crate::geometry::triangle::{self, WatertightRay, BLOCK_LANES};
 use crate::geometry::Hit;
 use crate::math::Ray;
 
@@ -277,15 +277,10 @@ impl KdTree {
             // Every lane was tested against the same `t_max`; a lane beyond a closer hit of
             // the same block fails the comparison with `best`, so the result is that of
             // testing the lanes one by one.
-            let gathered;
-            let block = match stored {
-                Some(first) => &self.stored_blocks[first + index],
-                None => {
-                    gathered = TriangleBlock::gather(&self.corners, chunk);
-                    &gathered
-                }
+            let hits = match stored {
+                Some(first) => triangle::intersect_watertight_block(&local, k, &self.stored_blocks[first + index]),
+                None => triangle::intersect_watertight_gathered(&local, k, &self.corners, chunk),
             };
-            let hits = triangle::intersect_watertight_block(&local, k, block);
             let mut mask = hits.mask;
             while mask != 0 {
                 let lane = mask.trailing_zeros() as usize;
