@@ -1,7 +1,7 @@
 //! Long thin triangles, where perfect splits pay off and BVHs suffer: kd-tree against Embree
 //! on one thread, the same random rays through the scene's bounds.
 //! `cargo run --release --example thin_triangles [rays] [rounds]` (default 20,000 rays, 5 rounds);
-//! `KD_BUDGET=B` builds the kd-trees with a reference budget of B (`KdTreeOptions::reference_budget`; 0 = none, as `kd_ladder`).
+//! `KD_BUDGET=B` builds the kd-trees with a reference budget of B (`KdTreeOptions::reference_budget`; 0 = none, unset = the default, as `kd_ladder`).
 //!
 //! Four backends: `kdtree`, `kdtree-binned`, `embree` (Embree's BVH with turboray's watertight test in
 //! user-geometry callbacks) and `embree-native` (Embree's own triangles: Embree's real speed).
@@ -31,7 +31,9 @@ fn main() {
     let rounds: usize = std::env::args().nth(2).and_then(|a| a.parse().ok()).unwrap_or(5).max(1);
     let scenes: [(&str, SceneMaker); 2] = [("crossing", thin_crossing_triangles), ("diagonal", thin_diagonal_triangles)];
     let options = KdTreeOptions {
-        reference_budget: std::env::var("KD_BUDGET").ok().map(|b| b.parse::<f32>().expect("KD_BUDGET: a number")).filter(|&b| b > 0.0),
+        reference_budget: std::env::var("KD_BUDGET")
+            .ok()
+            .map_or(KdTreeOptions::DEFAULT.reference_budget, |b| Some(b.parse::<f32>().expect("KD_BUDGET: a number")).filter(|&b| b > 0.0)),
         ..KdTreeOptions::default()
     };
     let kinds = [AcceleratorKind::KdTree, AcceleratorKind::KdTreeBinned, AcceleratorKind::Embree, AcceleratorKind::EmbreeNative];

@@ -278,10 +278,47 @@ fn the_reference_budget_bounds_the_references_and_binds_only_where_they_pile_up(
     assert_eq!((with.nodes, with.references), (without.nodes, without.references));
 }
 
+/// The default reference budget binds only where references pile up: every scene of the
+/// project and the ladder's meshes build the same tree with it as without one, while the
+/// slivers' is bounded (and answers as the list does).
+#[test]
+fn the_default_budget_changes_no_ordinary_tree() {
+    assert_eq!(KdTreeOptions::default().reference_budget, Some(turboray::accel::kdtree::DEFAULT_REFERENCE_BUDGET));
+    let unbounded = KdTreeOptions { reference_budget: None, ..KdTreeOptions::default() };
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    let mut files: Vec<_> = ["", "speed"]
+        .iter()
+        .flat_map(|dir| std::fs::read_dir(root.join(dir)).unwrap().map(|e| e.unwrap().path()))
+        .filter(|p| p.extension().is_some_and(|e| e == "ray"))
+        .collect();
+    files.sort();
+    assert!(files.len() >= 20, "{files:?}");
+    let scenes = files.iter().map(|f| (f.display().to_string(), turboray::scene::Scene::load(f).unwrap().geometry));
+    let meshes = [ladder::displaced_icosphere(4, 1), ladder::terrain(64, 2), ladder::lattice_cubes(1000, 14, 3)]
+        .into_iter()
+        .enumerate()
+        .map(|(i, m)| (format!("ladder mesh {i}"), scenes::geometry_from_meshes(vec![m])));
+    for (name, g) in scenes.chain(meshes) {
+        let (with, without) = (KdTree::build(&g, &KdTreeOptions::default()), KdTree::build(&g, &unbounded));
+        assert_eq!(with.fingerprint(), without.fingerprint(), "{name}");
+    }
+    let slivers = scenes::thin_diagonal_triangles(3000, 5);
+    let (with, without) = (KdTree::build(&slivers, &KdTreeOptions::default()), KdTree::build(&slivers, &unbounded));
+    let (s, u) = (with.stats(), without.stats());
+    let budget = f64::from(turboray::accel::kdtree::DEFAULT_REFERENCE_BUDGET);
+    assert!(u.references as f64 > budget * u.primitives as f64, "{u:?}");
+    assert!((s.references + 9 * s.stored_triangles) as f64 <= budget * s.primitives as f64, "{s:?}");
+    let rays = conformance::random_rays(&with.bounds(), 5_000, 4);
+    let report = conformance::compare_backends(&slivers, &ListAccelerator::new(&slivers), &with, &rays);
+    assert!(report.is_clean(), "{report}\n{:?}", report.examples);
+}
+
 /// The largest leaves keep their blocks stored, at most one stored triangle per triangle of
 /// the tree: the knot of crossing slivers (every one of them in one leaf) is stored; where the
 /// large leaves hold more than the triangles (a shallow tree) the limit binds and the rest
-/// gather; ordinary meshes have no leaf that large; a reference budget stores none. Every
+/// gather; ordinary meshes have no leaf that large; under a reference budget a stored
+/// triangle counts as nine references, so the knot (1.4 references per triangle) stores as
+/// without one and slivers that spend most of the budget store only what is left. Every
 /// tree answers as the list does.
 #[test]
 fn the_largest_leaves_store_their_blocks_within_one_triangle_per_triangle() {
@@ -289,10 +326,12 @@ fn the_largest_leaves_store_their_blocks_within_one_triangle_per_triangle() {
     let soup = scenes::random_soup(3000, 0.3, 2);
     let mesh = scenes::geometry_from_meshes(vec![ladder::displaced_icosphere(4, 1)]);
     let shallow = KdTreeOptions { max_depth: Some(3), ..KdTreeOptions::default() };
+    let slivers = scenes::thin_diagonal_triangles(3000, 5);
     let budget = KdTreeOptions { reference_budget: Some(12.0), ..KdTreeOptions::default() };
     for (name, g, options) in [
         ("knot", &knot, KdTreeOptions::default()),
         ("knot, budget", &knot, budget),
+        ("slivers, budget", &slivers, budget),
         ("shallow soup", &soup, shallow),
         ("mesh", &mesh, KdTreeOptions::default()),
     ] {
@@ -300,9 +339,13 @@ fn the_largest_leaves_store_their_blocks_within_one_triangle_per_triangle() {
         tree.assert_consistent();
         let s = tree.stats();
         assert!(s.stored_triangles <= s.primitives, "{name}: {s:?}");
+        if let Some(budget) = options.reference_budget {
+            let spent = s.references + 9 * s.stored_triangles;
+            assert!(spent as f64 <= f64::from(budget) * s.primitives as f64, "{name}: {spent} references' worth: {s:?}");
+        }
         match name {
-            "knot" => assert!(s.stored_triangles >= 1000 && s.gathered_large_leaves == 0, "{name}: {s:?}"),
-            "knot, budget" => assert!(s.stored_triangles == 0 && s.gathered_large_leaves >= 1, "{name}: {s:?}"),
+            "knot" | "knot, budget" => assert!(s.stored_triangles >= 1000 && s.gathered_large_leaves == 0, "{name}: {s:?}"),
+            "slivers, budget" => assert!(s.stored_triangles > 0 && s.gathered_large_leaves >= 1, "{name}: {s:?}"),
             "shallow soup" => {
                 assert!(s.references > s.primitives && s.stored_triangles > 0 && s.gathered_large_leaves >= 1, "{name}: {s:?}")
             }

@@ -124,10 +124,12 @@ pub struct KdTreeOptions {
     /// least twice its references, the most a split can make, and otherwise goes to the exact
     /// sweep (large nodes) or becomes a leaf. Only long primitives that cross many cells
     /// (slivers, hair) come near it: ordinary meshes hold 1.5–3 references per triangle.
-    /// With a budget no leaf stores its blocks (see `STORED_BLOCKS_FROM`).
-    /// `None` (the default): no bound. 12 keeps a tree of triangles under 100 bytes per
-    /// triangle (36 bytes of corners, 4 of ids, 48 of references), at a cost in speed on long
-    /// thin triangles measured in docs/kdtree.md, section "A memory bound".
+    /// Large leaves store their blocks (see `STORED_BLOCKS_FROM`) only within what the
+    /// references leave of the budget, a stored triangle counted as nine references.
+    /// The default, [`DEFAULT_REFERENCE_BUDGET`] (13), keeps a tree of triangles near 100
+    /// bytes per triangle at most (36 bytes of corners, 4 of ids, 52 of references or stored
+    /// blocks, and the nodes), at a cost in speed on long thin triangles measured in
+    /// docs/kdtree.md, section "A default budget". `None`: no bound.
     pub reference_budget: Option<f32>,
 }
 
@@ -135,7 +137,8 @@ impl KdTreeOptions {
     /// The settings chosen by measurement (see docs/kdtree.md, section "Defaults"): traversal
     /// 25, intersection 20, empty bonus 0.9, automatic depth, SAH, watertight test, leaves of
     /// at most 1 primitive; the binned SAH (128 bins) above 65,536 primitives, the exact
-    /// sweep below; SIMD blocks in leaves of 8 or more triangles, a block priced at 60.
+    /// sweep below; SIMD blocks in leaves of 8 or more triangles, a block priced at 60; a
+    /// reference budget of 13.
     pub const DEFAULT: Self = Self {
         traversal_cost: 25.0,
         intersection_cost: 20.0,
@@ -149,9 +152,12 @@ impl KdTreeOptions {
         binned_to_leaves: false,
         block_leaves_from: 8,
         block_intersection_cost: Some(60.0),
-        reference_budget: None,
+        reference_budget: Some(DEFAULT_REFERENCE_BUDGET),
     };
 }
+
+/// [`KdTreeOptions::reference_budget`] by default: references per primitive.
+pub const DEFAULT_REFERENCE_BUDGET: f32 = 13.0;
 
 impl Default for KdTreeOptions {
     /// [`KdTreeOptions::DEFAULT`].
@@ -344,7 +350,7 @@ impl KdTree {
         let (mut stored_blocks, mut stored_leaves) = (Vec::new(), Vec::new());
         if options.triangle_test == TriangleTest::Watertight {
             triangles_first(&built.nodes, &mut built.references, corners.len(), options.block_leaves_from);
-            let limit = stored_triangles_limit(options, corners.len());
+            let limit = stored_triangles_limit(options, corners.len(), count, built.references.len());
             (stored_blocks, stored_leaves) = store_blocks(&built.nodes, &built.references, &corners, options.block_leaves_from, limit);
         }
         // The heap holds capacity, not length: grown vectors are trimmed.
@@ -353,6 +359,8 @@ impl KdTree {
         corners.shrink_to_fit();
         triangle_ids.numbers.shrink_to_fit();
         triangle_ids.meshes.shrink_to_fit();
+        stored_blocks.shrink_to_fit();
+        stored_leaves.shrink_to_fit();
         let projection = match options.triangle_test {
             TriangleTest::Watertight => Vec::new(),
             TriangleTest::Projection => corners.iter().map(|&[a, b, c]| ProjectionTriangle::new(a, b, c)).collect(),
@@ -558,7 +566,7 @@ impl KdTree {
         assert_eq!(next_reference, self.references.len(), "references not owned by any leaf");
         // The stored blocks are the blocks of exactly the leaves that store them.
         if self.options.triangle_test == TriangleTest::Watertight {
-            let limit = stored_triangles_limit(&self.options, self.corners.len());
+            let limit = stored_triangles_limit(&self.options, self.corners.len(), self.primitive_count(), self.references.len());
             let (blocks, leaves) = store_blocks(&self.nodes, &self.references, &self.corners, self.options.block_leaves_from, limit);
             let stored: usize = blocks.len() * BLOCK_LANES;
             assert!(stored <= limit + BLOCK_LANES * leaves.len(), "{stored} stored lanes over the limit {limit}");
@@ -734,13 +742,19 @@ fn store_blocks(
     (blocks, leaves)
 }
 
-/// The limit of [`store_blocks`] for a tree of `triangles` triangles built with `options`:
-/// the triangle count, or none with a reference budget (which asks for memory first).
-fn stored_triangles_limit(options: &KdTreeOptions, triangles: usize) -> usize {
-    if options.reference_budget.is_some() {
-        0
-    } else {
-        triangles
+/// The limit of [`store_blocks`] for a tree of `triangles` triangles among `primitives`
+/// whose leaves hold `references`, built with `options`: the triangle count, and with a
+/// reference budget at most what the references left unspent would have taken (a stored
+/// triangle's 36 bytes are nine references' 4), so that the budget bounds the references
+/// and the stored blocks together.
+fn stored_triangles_limit(options: &KdTreeOptions, triangles: usize, primitives: usize, references: usize) -> usize {
+    const REFERENCES_PER_STORED_TRIANGLE: f64 = (9 * std::mem::size_of::<f32>() / std::mem::size_of::<u32>()) as f64;
+    match options.reference_budget {
+        None => triangles,
+        Some(budget) => {
+            let unspent = (f64::from(budget) * primitives as f64 - references as f64).max(0.0);
+            triangles.min((unspent / REFERENCES_PER_STORED_TRIANGLE) as usize)
+        }
     }
 }
 
