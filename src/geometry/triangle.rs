@@ -824,8 +824,8 @@ mod tests {
             }
             // The fused gather and test answers as the test of the gathered block, bit for
             // bit: rays aimed at a lane's centroid, so that lanes are hit.
-            for aim in 0..count {
-                let target = triangles[aim].iter().copied().sum::<Vec3>() / 3.0;
+            for triangle in &triangles {
+                let target = triangle.iter().copied().sum::<Vec3>() / 3.0;
                 let origin = rng.point_in_cube(3.0);
                 let ray = Ray::new(origin, target - origin);
                 let k = WatertightRay::new(ray.direction);
