@@ -129,7 +129,8 @@ pub struct KdTreeOptions {
     /// The default, [`DEFAULT_REFERENCE_BUDGET`] (13), keeps a tree of triangles near 100
     /// bytes per triangle at most (36 bytes of corners, 4 of ids, 52 of references or stored
     /// blocks, and the nodes), at a cost in speed on long thin triangles measured in
-    /// docs/kdtree.md, section "A default budget". `None`: no bound.
+    /// docs/kdtree.md, section "The gather fused with the test, and a default budget". `None`:
+    /// no bound.
     pub reference_budget: Option<f32>,
 }
 
