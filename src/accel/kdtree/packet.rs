@@ -16,16 +16,12 @@
 use arrayvec::ArrayVec;
 use glam::Vec3;
 
-use super::traverse::next_up;
-use super::traverse::WIDEN;
+use super::traverse::{next_up, widen};
 use super::{KdTree, MovingRayCache, Node, MAX_DEPTH};
 use crate::accel::PACKET_LANES;
 use crate::geometry::triangle::{self, WatertightPacket, WatertightRay};
 use crate::geometry::Hit;
 use crate::math::Ray;
-
-const LOW: f32 = 1.0 - WIDEN;
-const HIGH: f32 = 1.0 + WIDEN;
 
 /// One value per lane.
 type Lanes = [f32; PACKET_LANES];
@@ -125,9 +121,7 @@ impl KdTree {
                 let mut needs_far = false;
                 for lane in 0..PACKET_LANES {
                     let t = (split - origin[axis][lane]) * inverse[axis][lane];
-                    // `widen`, without a branch: t·LOW and t·HIGH ordered.
-                    lo[lane] = (t * LOW).min(t * HIGH);
-                    hi[lane] = (t * LOW).max(t * HIGH);
+                    (lo[lane], hi[lane]) = widen(t);
                     let active = t_near[lane] <= t_far[lane];
                     needs_near |= active & !(hi[lane] < t_near[lane]);
                     needs_far |= active & !(lo[lane] > t_far[lane]);
@@ -190,8 +184,7 @@ impl KdTree {
                 if !ANY {
                     for lane in 0..lanes {
                         if let Some(b) = &best[lane] {
-                            let t = b.t;
-                            limit[lane] = (t * LOW).max(t * HIGH);
+                            limit[lane] = widen(b.t).1;
                         }
                     }
                 }

@@ -22,7 +22,7 @@ use crate::geometry::Hit;
 use crate::math::Ray;
 
 /// Relative widening of every computed plane distance.
-pub(super) const WIDEN: f32 = 1.0e-6;
+const WIDEN: f32 = 1.0e-6;
 const LOW: f32 = 1.0 - WIDEN;
 const HIGH: f32 = 1.0 + WIDEN;
 
@@ -43,14 +43,14 @@ struct Entry {
     t_far: f32,
 }
 
-/// `[x·(1 − WIDEN), x·(1 + WIDEN)]` ordered, without NaN for infinite `x`.
+/// `x·(1 − WIDEN)` and `x·(1 + WIDEN)`, the smaller first; `(±∞, ±∞)` for `±∞`, NaN for
+/// NaN.
 #[inline]
-fn widen(x: f32) -> (f32, f32) {
-    if x >= 0.0 {
-        (x * LOW, x * HIGH)
-    } else {
-        (x * HIGH, x * LOW)
-    }
+pub(super) fn widen(x: f32) -> (f32, f32) {
+    // Both products ordered by comparisons, not a branch on the sign of `x` (unpredictable
+    // for rays that start among the planes): cheaper, and vectorised in the packet walk.
+    let (a, b) = (x * LOW, x * HIGH);
+    (if a < b { a } else { b }, if a < b { b } else { a })
 }
 
 pub(super) use crate::math::next_up;
@@ -297,5 +297,23 @@ impl KdTree {
             }
         }
         BlockLeaf::Tested { triangles: blocked, best, t_max: local.t_max }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn widen_orders_the_two_products_as_choosing_by_sign_would() {
+        let values = [0.0, -0.0, 1.0, -1.0, 1e-45, -1e-45, 3.0e38, -3.0e38, f32::INFINITY, f32::NEG_INFINITY, 0.1, -7.25e-3];
+        for x in values {
+            let expected = if x >= 0.0 { (x * LOW, x * HIGH) } else { (x * HIGH, x * LOW) };
+            let (lo, hi) = widen(x);
+            assert_eq!((lo.to_bits(), hi.to_bits()), (expected.0.to_bits(), expected.1.to_bits()), "{x}");
+            assert!(lo <= x && x <= hi, "{x}");
+        }
+        let (lo, hi) = widen(f32::NAN);
+        assert!(lo.is_nan() && hi.is_nan());
     }
 }
