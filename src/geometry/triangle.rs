@@ -146,8 +146,7 @@ impl TriangleBlock {
     #[must_use]
     #[inline]
     pub fn gather(corners: &[[Vec3; 3]], slots: &[u32]) -> Self {
-        assert!(!slots.is_empty() && slots.len() <= BLOCK_LANES, "1..=8 triangles per block");
-        let lanes: [&[Vec3; 3]; BLOCK_LANES] = std::array::from_fn(|lane| &corners[slots[lane.min(slots.len() - 1)] as usize]);
+        let lanes = block_lanes(corners, slots);
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx") {
@@ -164,6 +163,17 @@ impl TriangleBlock {
         let c = &self.corners;
         [0, 1, 2].map(|v| Vec3::new(c[v][0][lane], c[v][1][lane], c[v][2][lane]))
     }
+}
+
+/// The triangles of a block's lanes: `corners[slot]` for each of `slots`, the last repeated
+/// to fill the block.
+///
+/// # Panics
+/// When `slots` is empty or longer than [`BLOCK_LANES`], or a slot is out of range.
+#[inline(always)]
+fn block_lanes<'a>(corners: &'a [[Vec3; 3]], slots: &[u32]) -> [&'a [Vec3; 3]; BLOCK_LANES] {
+    assert!(!slots.is_empty() && slots.len() <= BLOCK_LANES, "1..=8 triangles per block");
+    std::array::from_fn(|lane| &corners[slots[lane.min(slots.len() - 1)] as usize])
 }
 
 /// [`TriangleBlock::gather`] lane by lane.
@@ -297,8 +307,7 @@ fn block_avx2(ray: &Ray, k: &WatertightRay, block: &TriangleBlock) -> BlockHits 
 #[must_use]
 #[inline]
 pub fn intersect_watertight_gathered(ray: &Ray, k: &WatertightRay, corners: &[[Vec3; 3]], slots: &[u32]) -> BlockHits {
-    assert!(!slots.is_empty() && slots.len() <= BLOCK_LANES, "1..=8 triangles per block");
-    let lanes: [&[Vec3; 3]; BLOCK_LANES] = std::array::from_fn(|lane| &corners[slots[lane.min(slots.len() - 1)] as usize]);
+    let lanes = block_lanes(corners, slots);
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx2") {

@@ -1,6 +1,6 @@
 //! kd-tree structure: invariants on every test scene, statistics, awkward input.
 
-use turboray::accel::kdtree::{KdTree, KdTreeOptions, SplitMethod, TriangleTest};
+use turboray::accel::kdtree::{KdTree, KdTreeOptions, SplitMethod, TriangleTest, REFERENCES_PER_STORED_TRIANGLE};
 use turboray::accel::list::ListAccelerator;
 use turboray::accel::Accelerator;
 use turboray::geometry::{Geometry, Shape, Sphere};
@@ -307,7 +307,7 @@ fn the_default_budget_changes_no_ordinary_tree() {
     let (s, u) = (with.stats(), without.stats());
     let budget = f64::from(turboray::accel::kdtree::DEFAULT_REFERENCE_BUDGET);
     assert!(u.references as f64 > budget * u.primitives as f64, "{u:?}");
-    assert!((s.references + 9 * s.stored_triangles) as f64 <= budget * s.primitives as f64, "{s:?}");
+    assert!((s.references + REFERENCES_PER_STORED_TRIANGLE * s.stored_triangles) as f64 <= budget * s.primitives as f64, "{s:?}");
     let rays = conformance::random_rays(&with.bounds(), 5_000, 4);
     let report = conformance::compare_backends(&slivers, &ListAccelerator::new(&slivers), &with, &rays);
     assert!(report.is_clean(), "{report}\n{:?}", report.examples);
@@ -340,7 +340,7 @@ fn the_largest_leaves_store_their_blocks_within_one_triangle_per_triangle() {
         let s = tree.stats();
         assert!(s.stored_triangles <= s.primitives, "{name}: {s:?}");
         if let Some(budget) = options.reference_budget {
-            let spent = s.references + 9 * s.stored_triangles;
+            let spent = s.references + REFERENCES_PER_STORED_TRIANGLE * s.stored_triangles;
             assert!(spent as f64 <= f64::from(budget) * s.primitives as f64, "{name}: {spent} references' worth: {s:?}");
         }
         match name {

@@ -125,7 +125,8 @@ pub struct KdTreeOptions {
     /// sweep (large nodes) or becomes a leaf. Only long primitives that cross many cells
     /// (slivers, hair) come near it: ordinary meshes hold 1.5–3 references per triangle.
     /// Large leaves store their blocks (see `STORED_BLOCKS_FROM`) only within what the
-    /// references leave of the budget, a stored triangle counted as nine references.
+    /// references leave of the budget, a stored triangle counted as
+    /// [`REFERENCES_PER_STORED_TRIANGLE`] references.
     /// The default, [`DEFAULT_REFERENCE_BUDGET`] (13), keeps a tree of triangles near 100
     /// bytes per triangle at most (36 bytes of corners, 4 of ids, 52 of references or stored
     /// blocks, and the nodes), at a cost in speed on long thin triangles measured in
@@ -159,6 +160,10 @@ impl KdTreeOptions {
 
 /// [`KdTreeOptions::reference_budget`] by default: references per primitive.
 pub const DEFAULT_REFERENCE_BUDGET: f32 = 13.0;
+
+/// What a triangle whose block is stored costs against [`KdTreeOptions::reference_budget`]:
+/// its corners' bytes in references' (36 / 4 = 9).
+pub const REFERENCES_PER_STORED_TRIANGLE: usize = std::mem::size_of::<[Vec3; 3]>() / std::mem::size_of::<u32>();
 
 impl Default for KdTreeOptions {
     /// [`KdTreeOptions::DEFAULT`].
@@ -746,15 +751,14 @@ fn store_blocks(
 /// The limit of [`store_blocks`] for a tree of `triangles` triangles among `primitives`
 /// whose leaves hold `references`, built with `options`: the triangle count, and with a
 /// reference budget at most what the references left unspent would have taken (a stored
-/// triangle's 36 bytes are nine references' 4), so that the budget bounds the references
-/// and the stored blocks together.
+/// triangle costs [`REFERENCES_PER_STORED_TRIANGLE`]), so that the budget bounds the
+/// references and the stored blocks together.
 fn stored_triangles_limit(options: &KdTreeOptions, triangles: usize, primitives: usize, references: usize) -> usize {
-    const REFERENCES_PER_STORED_TRIANGLE: f64 = (9 * std::mem::size_of::<f32>() / std::mem::size_of::<u32>()) as f64;
     match options.reference_budget {
         None => triangles,
         Some(budget) => {
             let unspent = (f64::from(budget) * primitives as f64 - references as f64).max(0.0);
-            triangles.min((unspent / REFERENCES_PER_STORED_TRIANGLE) as usize)
+            triangles.min((unspent / REFERENCES_PER_STORED_TRIANGLE as f64) as usize)
         }
     }
 }
