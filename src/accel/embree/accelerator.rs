@@ -152,10 +152,7 @@ impl EmbreeAccelerator {
     }
 }
 
-/// The valid lanes of a packet for Embree: −1 traced, 0 not.
-type ValidLanes = [i32; PACKET_LANES];
-
-// Packets go to Embree as `RTCRayHit8` / `RTCRay8`.
+// Packets go to Embree as `RTCRayHit8` / `RTCRay8` with a `ValidMask8`.
 const _: () = assert!(PACKET_LANES == 8);
 
 impl EmbreeAccelerator {
@@ -179,15 +176,15 @@ impl EmbreeAccelerator {
     /// Up to [`PACKET_LANES`] rays by one `rtcIntersect8`, into `hits`; a lane whose closest
     /// hit lies at `t_min` is asked again alone ([`Accelerator::intersect`]).
     fn intersect8(&self, rays: &[Ray], hits: &mut [Option<Hit>]) {
-        let mut valid: ValidLanes = [0; PACKET_LANES];
+        let mut valid = ffi::ValidMask8::default();
         let mut rayhit = ffi::empty_ray_hit8();
         for (lane, ray) in rays.iter().enumerate() {
             if let Some((t_min, t_max)) = Self::segment(ray) {
                 Self::set_lane(&mut rayhit.ray, lane, ray, t_min, t_max);
-                valid[lane] = -1;
+                valid.0[lane] = -1;
             }
         }
-        if valid.iter().any(|&v| v != 0) {
+        if valid.0.iter().any(|&v| v != 0) {
             // SAFETY: a committed scene, kept alive by `self`; a 32-byte aligned packet whose
             // valid lanes are fully initialised with finite origin and direction and
             // 0 ≤ tnear < tfar, hit ids invalid.
@@ -195,7 +192,7 @@ impl EmbreeAccelerator {
         }
         for (lane, (ray, out)) in rays.iter().zip(hits.iter_mut()).enumerate() {
             *out = None;
-            if valid[lane] == 0 || rayhit.hit.geomID[lane] == ffi::INVALID_GEOMETRY_ID {
+            if valid.0[lane] == 0 || rayhit.hit.geomID[lane] == ffi::INVALID_GEOMETRY_ID {
                 continue;
             }
             let Some((t_min, t_max)) = Self::segment(ray) else { continue };
@@ -223,22 +220,22 @@ impl EmbreeAccelerator {
 
     /// Up to [`PACKET_LANES`] rays by one `rtcOccluded8`, into `occluded`.
     fn occluded8(&self, rays: &[Ray], occluded: &mut [bool]) {
-        let mut valid: ValidLanes = [0; PACKET_LANES];
+        let mut valid = ffi::ValidMask8::default();
         let mut packet = ffi::empty_ray8();
         for (lane, ray) in rays.iter().enumerate() {
             let Some((t_min, t_max)) = Self::segment(ray) else { continue };
             let (tnear, tfar) = (next_up(t_min), next_down(t_max));
             if tnear <= tfar {
                 Self::set_lane(&mut packet, lane, ray, tnear, tfar);
-                valid[lane] = -1;
+                valid.0[lane] = -1;
             }
         }
-        if valid.iter().any(|&v| v != 0) {
+        if valid.0.iter().any(|&v| v != 0) {
             // SAFETY: as in `intersect8`.
             unsafe { ffi::occluded8(&valid, self.scene.0, &mut packet) };
         }
         for (lane, out) in occluded[..rays.len()].iter_mut().enumerate() {
-            *out = valid[lane] != 0 && packet.tfar[lane] == f32::NEG_INFINITY;
+            *out = valid.0[lane] != 0 && packet.tfar[lane] == f32::NEG_INFINITY;
         }
     }
 }

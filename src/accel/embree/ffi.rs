@@ -159,6 +159,13 @@ pub unsafe fn occluded1(scene: RTCScene, ray: &mut RTCRay) {
     }
 }
 
+/// The valid lanes of an 8-ray packet for `rtcIntersect8` / `rtcOccluded8`: −1 traced, 0
+/// not. Embree reads the mask with an aligned vector load, so it must be 32-byte aligned as the
+/// packet is (a 16-byte aligned mask faults on processors where Embree runs its AVX-512 code).
+#[repr(C, align(32))]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ValidMask8(pub [i32; 8]);
+
 /// `rtcIntersect8` on a packet with a freshly filled coherent context: lane `i` is traced
 /// when `valid[i]` is −1 and left alone when it is 0.
 ///
@@ -166,12 +173,12 @@ pub unsafe fn occluded1(scene: RTCScene, ray: &mut RTCRay) {
 /// `scene` must be a live, committed scene; every valid lane of `rayhit` initialised as for
 /// [`intersect1`].
 #[inline]
-pub unsafe fn intersect8(valid: &[i32; 8], scene: RTCScene, rayhit: &mut RTCRayHit8) {
+pub unsafe fn intersect8(valid: &ValidMask8, scene: RTCScene, rayhit: &mut RTCRayHit8) {
     let mut context = incoherent_context();
     #[cfg(not(feature = "embree4"))]
     {
         context.flags = RTCIntersectContextFlags::COHERENT;
-        rtcIntersect8(valid.as_ptr(), scene, &mut context, rayhit);
+        rtcIntersect8(valid.0.as_ptr(), scene, &mut context, rayhit);
     }
     #[cfg(feature = "embree4")]
     {
@@ -182,7 +189,7 @@ pub unsafe fn intersect8(valid: &[i32; 8], scene: RTCScene, rayhit: &mut RTCRayH
             filter: None,
             intersect: None,
         };
-        rtcIntersect8(valid.as_ptr(), scene, rayhit, &mut arguments);
+        rtcIntersect8(valid.0.as_ptr(), scene, rayhit, &mut arguments);
     }
 }
 
@@ -192,12 +199,12 @@ pub unsafe fn intersect8(valid: &[i32; 8], scene: RTCScene, rayhit: &mut RTCRayH
 /// # Safety
 /// As for [`intersect8`].
 #[inline]
-pub unsafe fn occluded8(valid: &[i32; 8], scene: RTCScene, ray: &mut RTCRay8) {
+pub unsafe fn occluded8(valid: &ValidMask8, scene: RTCScene, ray: &mut RTCRay8) {
     let mut context = incoherent_context();
     #[cfg(not(feature = "embree4"))]
     {
         context.flags = RTCIntersectContextFlags::COHERENT;
-        rtcOccluded8(valid.as_ptr(), scene, &mut context, ray);
+        rtcOccluded8(valid.0.as_ptr(), scene, &mut context, ray);
     }
     #[cfg(feature = "embree4")]
     {
@@ -208,7 +215,7 @@ pub unsafe fn occluded8(valid: &[i32; 8], scene: RTCScene, ray: &mut RTCRay8) {
             filter: None,
             occluded: None,
         };
-        rtcOccluded8(valid.as_ptr(), scene, ray, &mut arguments);
+        rtcOccluded8(valid.0.as_ptr(), scene, ray, &mut arguments);
     }
 }
 
@@ -294,3 +301,4 @@ const _: () = assert!(std::mem::size_of::<RTCHit>() == 8 * 4);
 const _: () = assert!(std::mem::size_of::<RTCRayHit>() == 20 * 4);
 const _: () = assert!(std::mem::align_of::<RTCRayHit>() == 16);
 const _: () = assert!(std::mem::size_of::<RTCRayHit8>() == 20 * 4 * 8 && std::mem::align_of::<RTCRayHit8>() == 32);
+const _: () = assert!(std::mem::size_of::<ValidMask8>() == 32 && std::mem::align_of::<ValidMask8>() == 32);
