@@ -202,8 +202,8 @@ fn gather_avx(lanes: &[&[Vec3; 3]; BLOCK_LANES]) -> TriangleBlock {
     unsafe { gather_avx_kernel(lanes) }
 }
 
-/// The body of [`gather_avx`], inlined into its callers that have AVX (the fused
-/// [`intersect_watertight_gathered`]).
+/// The nine rows of the block of `lanes` in registers, row `3 · vertex + axis` holding that
+/// coordinate of the eight lanes' triangles: [`gather_avx`]'s loads and transpose.
 ///
 /// # Safety
 /// The processor must have AVX.
@@ -211,10 +211,9 @@ fn gather_avx(lanes: &[&[Vec3; 3]; BLOCK_LANES]) -> TriangleBlock {
 #[allow(unsafe_code)]
 #[target_feature(enable = "avx")]
 #[inline]
-unsafe fn gather_avx_kernel(lanes: &[&[Vec3; 3]; BLOCK_LANES]) -> TriangleBlock {
+unsafe fn gather_avx_rows(lanes: &[&[Vec3; 3]; BLOCK_LANES]) -> [std::arch::x86_64::__m256; 9] {
     use std::arch::x86_64::{
-        __m256, _mm256_loadu_ps, _mm256_permute2f128_ps, _mm256_setr_ps, _mm256_shuffle_ps, _mm256_store_ps, _mm256_unpackhi_ps,
-        _mm256_unpacklo_ps,
+        __m256, _mm256_loadu_ps, _mm256_permute2f128_ps, _mm256_setr_ps, _mm256_shuffle_ps, _mm256_unpackhi_ps, _mm256_unpacklo_ps,
     };
     // Row `i`: triangle `i`'s a.x, a.y, a.z, b.x, b.y, b.z, c.x, c.y.
     // SAFETY: a `[Vec3; 3]` is nine contiguous `f32`s (`Vec3` is `repr(C)` of three
@@ -248,9 +247,23 @@ unsafe fn gather_avx_kernel(lanes: &[&[Vec3; 3]; BLOCK_LANES]) -> TriangleBlock 
     };
     let c = |i: usize| lanes[i][2].z;
     let last = _mm256_setr_ps(c(0), c(1), c(2), c(3), c(4), c(5), c(6), c(7));
+    std::array::from_fn(|j| if j < 8 { column(j) } else { last })
+}
+
+/// The body of [`gather_avx`]: its rows stored into a block.
+///
+/// # Safety
+/// The processor must have AVX.
+#[cfg(target_arch = "x86_64")]
+#[allow(unsafe_code)]
+#[target_feature(enable = "avx")]
+#[inline]
+unsafe fn gather_avx_kernel(lanes: &[&[Vec3; 3]; BLOCK_LANES]) -> TriangleBlock {
+    use std::arch::x86_64::_mm256_store_ps;
+    // SAFETY: the caller has AVX.
+    let rows = unsafe { gather_avx_rows(lanes) };
     let mut block = TriangleBlock { corners: [[[0.0; BLOCK_LANES]; 3]; 3] };
-    for j in 0..9 {
-        let value = if j < 8 { column(j) } else { last };
+    for (j, &value) in rows.iter().enumerate() {
         // SAFETY: `corners[j / 3][j % 3]` is eight `f32`s at a 32-byte boundary
         // (`TriangleBlock` is `align(32)` and each row is 32 bytes).
         unsafe { _mm256_store_ps(block.corners[j / 3][j % 3].as_mut_ptr(), value) };
@@ -271,8 +284,8 @@ pub struct BlockHits {
 /// [`intersect_watertight_prepared`] on every lane of `block`, with bit-identical results:
 /// the lanes run the same single-precision operations in the same order (Rust never fuses
 /// a multiply and an add), and a lane whose `u`, `v` or `w` is exactly zero is decided by the
-/// scalar test itself (its double-precision path). Uses AVX2 when the processor has it,
-/// else the same code for the baseline instruction set (SSE2 on x86-64).
+/// scalar test itself (its double-precision path). Uses AVX2 intrinsics when the processor
+/// has AVX2, else the portable kernel (vectorised for the baseline instruction set).
 #[must_use]
 #[inline]
 pub fn intersect_watertight_block(ray: &Ray, k: &WatertightRay, block: &TriangleBlock) -> BlockHits {
@@ -285,16 +298,20 @@ pub fn intersect_watertight_block(ray: &Ray, k: &WatertightRay, block: &Triangle
     block_kernel(ray, k, block)
 }
 
-/// [`block_kernel`] compiled for AVX2.
+/// [`block_kernel`] in AVX2 intrinsics ([`block_kernel_avx2`]).
 #[cfg(target_arch = "x86_64")]
 #[allow(unsafe_code)]
 fn block_avx2(ray: &Ray, k: &WatertightRay, block: &TriangleBlock) -> BlockHits {
     #[target_feature(enable = "avx2")]
     unsafe fn kernel(ray: &Ray, k: &WatertightRay, block: &TriangleBlock) -> BlockHits {
-        block_kernel(ray, k, block)
+        use std::arch::x86_64::_mm256_load_ps;
+        // SAFETY: `corners[j / 3][j % 3]` is eight `f32`s at a 32-byte boundary
+        // (`TriangleBlock` is `align(32)` and each row is 32 bytes).
+        let rows = std::array::from_fn(|j| unsafe { _mm256_load_ps(block.corners[j / 3][j % 3].as_ptr()) });
+        // SAFETY: the caller has AVX2.
+        unsafe { block_kernel_avx2(ray, k, &rows, |lane| block.triangle(lane)) }
     }
-    // SAFETY: only called after `is_x86_feature_detected!("avx2")`; `kernel` is otherwise
-    // safe code (the portable kernel, compiled with AVX2 enabled).
+    // SAFETY: only called after `is_x86_feature_detected!("avx2")`.
     unsafe { kernel(ray, k, block) }
 }
 
@@ -317,20 +334,94 @@ pub fn intersect_watertight_gathered(ray: &Ray, k: &WatertightRay, corners: &[[V
     block_kernel(ray, k, &gather_portable(&lanes))
 }
 
-/// [`intersect_watertight_gathered`] compiled for AVX2: the AVX gather and the block kernel
-/// in one frame.
+/// [`intersect_watertight_gathered`] compiled for AVX2: the AVX gather and the AVX2 kernel in
+/// one frame, the block in registers.
 #[cfg(target_arch = "x86_64")]
 #[allow(unsafe_code)]
 fn gathered_avx2(ray: &Ray, k: &WatertightRay, lanes: &[&[Vec3; 3]; BLOCK_LANES]) -> BlockHits {
     #[target_feature(enable = "avx2")]
     unsafe fn kernel(ray: &Ray, k: &WatertightRay, lanes: &[&[Vec3; 3]; BLOCK_LANES]) -> BlockHits {
-        // SAFETY: AVX2 implies AVX.
-        let block = unsafe { gather_avx_kernel(lanes) };
-        block_kernel(ray, k, &block)
+        // SAFETY: the caller has AVX2 (which implies AVX).
+        unsafe { block_kernel_avx2(ray, k, &gather_avx_rows(lanes), |lane| *lanes[lane]) }
     }
-    // SAFETY: only called after `is_x86_feature_detected!("avx2")`; `kernel` is otherwise
-    // safe code (the AVX gather and the portable kernel, compiled with AVX2 enabled).
+    // SAFETY: only called after `is_x86_feature_detected!("avx2")`.
     unsafe { kernel(ray, k, lanes) }
+}
+
+/// [`block_kernel`] on a block's rows in registers (row `3 · vertex + axis`), in AVX2
+/// intrinsics: each lane runs the single-precision operations of
+/// [`intersect_watertight_prepared`] in its order (the comparisons ordered where Rust's are,
+/// `!=` unordered), so the hits are [`block_kernel`]'s bit for bit; a lane with an exactly zero
+/// edge function is decided by the scalar test of its `triangle(lane)`. Written out rather
+/// than left to the vectoriser, which kept the sheared vertices in memory and built the lane
+/// masks by horizontal reductions.
+///
+/// # Safety
+/// The processor must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[allow(unsafe_code)]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn block_kernel_avx2(
+    ray: &Ray,
+    k: &WatertightRay,
+    rows: &[std::arch::x86_64::__m256; 9],
+    triangle: impl Fn(usize) -> [Vec3; 3],
+) -> BlockHits {
+    use std::arch::x86_64::{
+        __m256, _mm256_add_ps, _mm256_and_ps, _mm256_cmp_ps, _mm256_div_ps, _mm256_movemask_ps, _mm256_mul_ps, _mm256_or_ps,
+        _mm256_set1_ps, _mm256_setzero_ps, _mm256_storeu_ps, _mm256_sub_ps, _CMP_EQ_OQ, _CMP_GT_OQ, _CMP_LT_OQ, _CMP_NEQ_UQ,
+    };
+    let origin = padded(ray.origin);
+    let (kx, ky, kz) = (k.kx & 3, k.ky & 3, k.kz & 3);
+    let (ox, oy, oz) = (_mm256_set1_ps(origin[kx]), _mm256_set1_ps(origin[ky]), _mm256_set1_ps(origin[kz]));
+    let (sx, sy) = (_mm256_set1_ps(k.sx), _mm256_set1_ps(k.sy));
+    // Indexed by an axis (`& 3`, no bounds check); the fourth row is never read.
+    let zero = _mm256_setzero_ps();
+    let by_axis: [[__m256; 4]; 3] =
+        std::array::from_fn(|vertex| std::array::from_fn(|axis| if axis < 3 { rows[3 * vertex + axis] } else { zero }));
+    // Sheared x and y and the relative z of each vertex.
+    let sheared = |vertex: usize| {
+        let p = &by_axis[vertex];
+        let rz = _mm256_sub_ps(p[kz], oz);
+        (_mm256_sub_ps(_mm256_sub_ps(p[kx], ox), _mm256_mul_ps(sx, rz)), _mm256_sub_ps(_mm256_sub_ps(p[ky], oy), _mm256_mul_ps(sy, rz)), rz)
+    };
+    let ((ax, ay, az), (bx, by, bz), (cx, cy, cz)) = (sheared(0), sheared(1), sheared(2));
+    let u = _mm256_sub_ps(_mm256_mul_ps(cx, by), _mm256_mul_ps(cy, bx));
+    let v = _mm256_sub_ps(_mm256_mul_ps(ax, cy), _mm256_mul_ps(ay, cx));
+    let w = _mm256_sub_ps(_mm256_mul_ps(bx, ay), _mm256_mul_ps(by, ax));
+    let any = |a: __m256, b: __m256, c: __m256| _mm256_movemask_ps(_mm256_or_ps(_mm256_or_ps(a, b), c)) as u32;
+    let zero_mask = any(_mm256_cmp_ps::<_CMP_EQ_OQ>(u, zero), _mm256_cmp_ps::<_CMP_EQ_OQ>(v, zero), _mm256_cmp_ps::<_CMP_EQ_OQ>(w, zero));
+    let negative = any(_mm256_cmp_ps::<_CMP_LT_OQ>(u, zero), _mm256_cmp_ps::<_CMP_LT_OQ>(v, zero), _mm256_cmp_ps::<_CMP_LT_OQ>(w, zero));
+    let positive = any(_mm256_cmp_ps::<_CMP_GT_OQ>(u, zero), _mm256_cmp_ps::<_CMP_GT_OQ>(v, zero), _mm256_cmp_ps::<_CMP_GT_OQ>(w, zero));
+    let inside_mask = !(zero_mask | (negative & positive)) & 0xff;
+    let mut hits = BlockHits::default();
+    if inside_mask != 0 {
+        let det = _mm256_add_ps(_mm256_add_ps(u, v), w);
+        let sz = _mm256_set1_ps(k.sz);
+        let t_scaled = _mm256_add_ps(
+            _mm256_add_ps(_mm256_mul_ps(u, _mm256_mul_ps(sz, az)), _mm256_mul_ps(v, _mm256_mul_ps(sz, bz))),
+            _mm256_mul_ps(w, _mm256_mul_ps(sz, cz)),
+        );
+        let inverse_det = _mm256_div_ps(_mm256_set1_ps(1.0), det);
+        let t = _mm256_mul_ps(t_scaled, inverse_det);
+        let ok = _mm256_and_ps(
+            _mm256_and_ps(_mm256_cmp_ps::<_CMP_NEQ_UQ>(det, zero), _mm256_cmp_ps::<_CMP_GT_OQ>(t, _mm256_set1_ps(ray.t_min))),
+            _mm256_cmp_ps::<_CMP_LT_OQ>(t, _mm256_set1_ps(ray.t_max)),
+        );
+        // SAFETY: each array is eight `f32`s; `storeu` takes any alignment.
+        unsafe {
+            _mm256_storeu_ps(hits.t.as_mut_ptr(), t);
+            _mm256_storeu_ps(hits.u.as_mut_ptr(), _mm256_mul_ps(v, inverse_det));
+            _mm256_storeu_ps(hits.v.as_mut_ptr(), _mm256_mul_ps(w, inverse_det));
+        }
+        hits.mask = _mm256_movemask_ps(ok) as u32 & inside_mask;
+    }
+    hits.decide_by_scalar_test(zero_mask, |lane| {
+        let [a, b, c] = triangle(lane);
+        intersect_watertight_prepared(ray, k, a, b, c)
+    });
+    hits
 }
 
 /// The lane-parallel watertight test, written as loops over the lanes that the compiler
@@ -710,11 +801,15 @@ mod tests {
 
     /// Asserts that every lane of `block` answers `ray` exactly as the scalar test does,
     /// through the dispatching test and the portable kernel; returns the lanes hit.
-    fn assert_block_matches(ray: &Ray, block: &TriangleBlock) -> u32 {
+    /// The block test, its portable kernel and the fused gather and test of `triangles` (the
+    /// block's) all answer lane by lane as the scalar test, bit for bit.
+    fn assert_block_matches(ray: &Ray, block: &TriangleBlock, triangles: &[[Vec3; 3]]) -> u32 {
         let k = WatertightRay::new(ray.direction);
         let simd = intersect_watertight_block(ray, &k, block);
         let portable = block_kernel(ray, &k, block);
-        for hits in [simd, portable] {
+        let slots: Vec<u32> = (0..triangles.len() as u32).collect();
+        let gathered = intersect_watertight_gathered(ray, &k, triangles, &slots);
+        for hits in [simd, portable, gathered] {
             assert_eq!(hits.mask, simd.mask, "{ray:?}");
             for lane in 0..BLOCK_LANES {
                 let [a, b, c] = block.triangle(lane);
@@ -794,7 +889,7 @@ mod tests {
                     ray.t_min = rng.range(0.0, 0.9);
                     ray.t_max = rng.range(0.9, 1.1);
                 }
-                let mask = assert_block_matches(&ray, &block);
+                let mask = assert_block_matches(&ray, &block, &tris);
                 hit_lanes += mask.count_ones() as usize;
                 let k = WatertightRay::new(ray.direction);
                 edge_lanes += (0..BLOCK_LANES)
