@@ -800,9 +800,8 @@ mod tests {
     }
 
     /// Asserts that every lane of `block` answers `ray` exactly as the scalar test does,
-    /// through the dispatching test and the portable kernel; returns the lanes hit.
-    /// The block test, its portable kernel and the fused gather and test of `triangles` (the
-    /// block's) all answer lane by lane as the scalar test, bit for bit.
+    /// through the dispatching test, the portable kernel and the fused gather and test of
+    /// `triangles` (the block's); returns the lanes hit.
     fn assert_block_matches(ray: &Ray, block: &TriangleBlock, triangles: &[[Vec3; 3]]) -> u32 {
         let k = WatertightRay::new(ray.direction);
         let simd = intersect_watertight_block(ray, &k, block);
