@@ -368,25 +368,60 @@ unsafe fn block_kernel_avx2(
     rows: &[std::arch::x86_64::__m256; 9],
     triangle: impl Fn(usize) -> [Vec3; 3],
 ) -> BlockHits {
-    use std::arch::x86_64::{
-        __m256, _mm256_add_ps, _mm256_and_ps, _mm256_cmp_ps, _mm256_div_ps, _mm256_movemask_ps, _mm256_mul_ps, _mm256_or_ps,
-        _mm256_set1_ps, _mm256_setzero_ps, _mm256_storeu_ps, _mm256_sub_ps, _CMP_EQ_OQ, _CMP_GT_OQ, _CMP_LT_OQ, _CMP_NEQ_UQ,
-    };
+    use std::arch::x86_64::{__m256, _mm256_mul_ps, _mm256_set1_ps, _mm256_setzero_ps, _mm256_sub_ps};
     let origin = padded(ray.origin);
     let (kx, ky, kz) = (k.kx & 3, k.ky & 3, k.kz & 3);
     let (ox, oy, oz) = (_mm256_set1_ps(origin[kx]), _mm256_set1_ps(origin[ky]), _mm256_set1_ps(origin[kz]));
     let (sx, sy) = (_mm256_set1_ps(k.sx), _mm256_set1_ps(k.sy));
     // Indexed by an axis (`& 3`, no bounds check); the fourth row is never read.
-    let zero = _mm256_setzero_ps();
     let by_axis: [[__m256; 4]; 3] =
-        std::array::from_fn(|vertex| std::array::from_fn(|axis| if axis < 3 { rows[3 * vertex + axis] } else { zero }));
+        std::array::from_fn(|vertex| std::array::from_fn(|axis| if axis < 3 { rows[3 * vertex + axis] } else { _mm256_setzero_ps() }));
     // Sheared x and y and the relative z of each vertex.
     let sheared = |vertex: usize| {
         let p = &by_axis[vertex];
         let rz = _mm256_sub_ps(p[kz], oz);
         (_mm256_sub_ps(_mm256_sub_ps(p[kx], ox), _mm256_mul_ps(sx, rz)), _mm256_sub_ps(_mm256_sub_ps(p[ky], oy), _mm256_mul_ps(sy, rz)), rz)
     };
-    let ((ax, ay, az), (bx, by, bz), (cx, cy, cz)) = (sheared(0), sheared(1), sheared(2));
+    // SAFETY: the caller has AVX2.
+    let (mut hits, zero_mask) = unsafe {
+        sheared_lanes_avx2(
+            [sheared(0), sheared(1), sheared(2)],
+            _mm256_set1_ps(k.sz),
+            _mm256_set1_ps(ray.t_min),
+            _mm256_set1_ps(ray.t_max),
+            !0,
+        )
+    };
+    hits.decide_by_scalar_test(zero_mask, |lane| {
+        let [a, b, c] = triangle(lane);
+        intersect_watertight_prepared(ray, k, a, b, c)
+    });
+    hits
+}
+
+/// [`sheared_lanes`] in AVX2 intrinsics, on each vertex's sheared (x, y, z) in registers: the
+/// same operations lane by lane, the comparisons ordered (`!=` unordered) as Rust's are, so the
+/// same hits and zero mask bit for bit.
+///
+/// # Safety
+/// The processor must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[allow(unsafe_code)]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn sheared_lanes_avx2(
+    vertices: [(std::arch::x86_64::__m256, std::arch::x86_64::__m256, std::arch::x86_64::__m256); 3],
+    sz: std::arch::x86_64::__m256,
+    t_min: std::arch::x86_64::__m256,
+    t_max: std::arch::x86_64::__m256,
+    active: u32,
+) -> (BlockHits, u32) {
+    use std::arch::x86_64::{
+        __m256, _mm256_add_ps, _mm256_and_ps, _mm256_cmp_ps, _mm256_div_ps, _mm256_movemask_ps, _mm256_mul_ps, _mm256_or_ps,
+        _mm256_set1_ps, _mm256_setzero_ps, _mm256_storeu_ps, _mm256_sub_ps, _CMP_EQ_OQ, _CMP_GT_OQ, _CMP_LT_OQ, _CMP_NEQ_UQ,
+    };
+    let [(ax, ay, az), (bx, by, bz), (cx, cy, cz)] = vertices;
+    let zero = _mm256_setzero_ps();
     let u = _mm256_sub_ps(_mm256_mul_ps(cx, by), _mm256_mul_ps(cy, bx));
     let v = _mm256_sub_ps(_mm256_mul_ps(ax, cy), _mm256_mul_ps(ay, cx));
     let w = _mm256_sub_ps(_mm256_mul_ps(bx, ay), _mm256_mul_ps(by, ax));
@@ -394,11 +429,12 @@ unsafe fn block_kernel_avx2(
     let zero_mask = any(_mm256_cmp_ps::<_CMP_EQ_OQ>(u, zero), _mm256_cmp_ps::<_CMP_EQ_OQ>(v, zero), _mm256_cmp_ps::<_CMP_EQ_OQ>(w, zero));
     let negative = any(_mm256_cmp_ps::<_CMP_LT_OQ>(u, zero), _mm256_cmp_ps::<_CMP_LT_OQ>(v, zero), _mm256_cmp_ps::<_CMP_LT_OQ>(w, zero));
     let positive = any(_mm256_cmp_ps::<_CMP_GT_OQ>(u, zero), _mm256_cmp_ps::<_CMP_GT_OQ>(v, zero), _mm256_cmp_ps::<_CMP_GT_OQ>(w, zero));
-    let inside_mask = !(zero_mask | (negative & positive)) & 0xff;
+    let active = active & ((1 << BLOCK_LANES) - 1);
+    let zero_mask = zero_mask & active;
+    let inside_mask = !(zero_mask | (negative & positive)) & active;
     let mut hits = BlockHits::default();
     if inside_mask != 0 {
         let det = _mm256_add_ps(_mm256_add_ps(u, v), w);
-        let sz = _mm256_set1_ps(k.sz);
         let t_scaled = _mm256_add_ps(
             _mm256_add_ps(_mm256_mul_ps(u, _mm256_mul_ps(sz, az)), _mm256_mul_ps(v, _mm256_mul_ps(sz, bz))),
             _mm256_mul_ps(w, _mm256_mul_ps(sz, cz)),
@@ -406,8 +442,8 @@ unsafe fn block_kernel_avx2(
         let inverse_det = _mm256_div_ps(_mm256_set1_ps(1.0), det);
         let t = _mm256_mul_ps(t_scaled, inverse_det);
         let ok = _mm256_and_ps(
-            _mm256_and_ps(_mm256_cmp_ps::<_CMP_NEQ_UQ>(det, zero), _mm256_cmp_ps::<_CMP_GT_OQ>(t, _mm256_set1_ps(ray.t_min))),
-            _mm256_cmp_ps::<_CMP_LT_OQ>(t, _mm256_set1_ps(ray.t_max)),
+            _mm256_and_ps(_mm256_cmp_ps::<_CMP_NEQ_UQ>(det, zero), _mm256_cmp_ps::<_CMP_GT_OQ>(t, t_min)),
+            _mm256_cmp_ps::<_CMP_LT_OQ>(t, t_max),
         );
         // SAFETY: each array is eight `f32`s; `storeu` takes any alignment.
         unsafe {
@@ -417,11 +453,7 @@ unsafe fn block_kernel_avx2(
         }
         hits.mask = _mm256_movemask_ps(ok) as u32 & inside_mask;
     }
-    hits.decide_by_scalar_test(zero_mask, |lane| {
-        let [a, b, c] = triangle(lane);
-        intersect_watertight_prepared(ray, k, a, b, c)
-    });
-    hits
+    (hits, zero_mask)
 }
 
 /// The lane-parallel watertight test, written as loops over the lanes that the compiler
@@ -603,16 +635,36 @@ pub fn intersect_watertight_packet(packet: &WatertightPacket, active: u32, a: Ve
     packet_kernel(packet, active, [a, b, c])
 }
 
-/// [`packet_kernel`] compiled for AVX2.
+/// [`packet_kernel`] in AVX2 intrinsics ([`sheared_lanes_avx2`]).
 #[cfg(target_arch = "x86_64")]
 #[allow(unsafe_code)]
 fn packet_avx2(packet: &WatertightPacket, active: u32, triangle: [Vec3; 3]) -> BlockHits {
     #[target_feature(enable = "avx2")]
     unsafe fn kernel(packet: &WatertightPacket, active: u32, triangle: [Vec3; 3]) -> BlockHits {
-        packet_kernel(packet, active, triangle)
+        use std::arch::x86_64::{_mm256_loadu_ps, _mm256_mul_ps, _mm256_set1_ps, _mm256_sub_ps};
+        // SAFETY (every load): each array is eight `f32`s; `loadu` takes any alignment.
+        let lanes = |values: &[f32; BLOCK_LANES]| unsafe { _mm256_loadu_ps(values.as_ptr()) };
+        let (kx, ky, kz) = (packet.kx & 3, packet.ky & 3, packet.kz & 3);
+        let (ox, oy, oz) = (lanes(&packet.origin[kx.min(2)]), lanes(&packet.origin[ky.min(2)]), lanes(&packet.origin[kz.min(2)]));
+        let (sx, sy) = (lanes(&packet.sx), lanes(&packet.sy));
+        // As `packet_kernel`: the vertex's coordinate minus each lane's origin.
+        let sheared = |p: Vec3| {
+            let p = padded(p);
+            let rz = _mm256_sub_ps(_mm256_set1_ps(p[kz]), oz);
+            let x = _mm256_sub_ps(_mm256_sub_ps(_mm256_set1_ps(p[kx]), ox), _mm256_mul_ps(sx, rz));
+            let y = _mm256_sub_ps(_mm256_sub_ps(_mm256_set1_ps(p[ky]), oy), _mm256_mul_ps(sy, rz));
+            (x, y, rz)
+        };
+        // SAFETY: the caller has AVX2.
+        let (mut hits, zero_mask) =
+            unsafe { sheared_lanes_avx2(triangle.map(sheared), lanes(&packet.sz), lanes(&packet.t_min), lanes(&packet.t_max), active) };
+        hits.decide_by_scalar_test(zero_mask, |lane| {
+            let (ray, k) = packet.lane(lane);
+            intersect_watertight_prepared(&ray, &k, triangle[0], triangle[1], triangle[2])
+        });
+        hits
     }
-    // SAFETY: only called after `is_x86_feature_detected!("avx2")`; `kernel` is otherwise
-    // safe code (the portable kernel, compiled with AVX2 enabled).
+    // SAFETY: only called after `is_x86_feature_detected!("avx2")`.
     unsafe { kernel(packet, active, triangle) }
 }
 
@@ -819,6 +871,72 @@ mod tests {
             }
         }
         simd.mask
+    }
+
+    #[test]
+    fn the_packet_test_equals_the_scalar_test_bit_for_bit() {
+        let mut rng = crate::testkit::scenes::TestRng::new(4242);
+        let (mut hit_lanes, mut edge_lanes) = (0usize, 0usize);
+        for round in 0..3000 {
+            // Random, integer-cornered (exact zeros) and, now and then, degenerate triangles.
+            let integer = round % 3 == 1;
+            let mut tri = [rng.point_in_cube(2.0), rng.point_in_cube(2.0), rng.point_in_cube(2.0)];
+            if integer {
+                tri = tri.map(|p| (p * 2.0).round());
+            }
+            if round % 97 == 0 {
+                tri[2] = tri[1];
+            }
+            // Up to eight rays from about one point at the triangle's vertices, edges and inside.
+            let base = if integer { rng.point_in_cube(4.0).round() } else { rng.point_in_cube(4.0) };
+            let mut rays = Vec::new();
+            for _ in 0..BLOCK_LANES {
+                let (b1, b2) = (rng.next_f32(), rng.next_f32());
+                let target = match rng.below(4) {
+                    0 => tri[rng.below(3)],
+                    1 => tri[rng.below(3)].lerp(tri[rng.below(3)], (b1 * 8.0).round() / 8.0),
+                    2 => tri[0] + (tri[1] - tri[0]) * b1 * 0.5 + (tri[2] - tri[0]) * b2 * 0.5,
+                    _ => rng.point_in_cube(2.5),
+                };
+                let origin = if integer { base } else { base + rng.point_in_cube(0.01) };
+                let mut ray = Ray::new(origin, target - origin);
+                if rng.below(4) == 0 {
+                    ray.t_min = rng.range(0.0, 0.9);
+                    ray.t_max = rng.range(0.9, 1.1);
+                }
+                if ray.direction != Vec3::ZERO {
+                    rays.push(ray);
+                }
+            }
+            let Some(first) = rays.first().map(|r| WatertightRay::new(r.direction)) else { continue };
+            // The rays that share the first one's permutation.
+            rays.retain(|r| {
+                let k = WatertightRay::new(r.direction);
+                (k.kx, k.ky, k.kz) == (first.kx, first.ky, first.kz)
+            });
+            let k: Vec<WatertightRay> = rays.iter().map(|r| WatertightRay::new(r.direction)).collect();
+            let packet = WatertightPacket::new(&rays, &k).expect("one permutation");
+            let active = (rng.below(256) as u32 | 1) & ((1 << rays.len()) - 1);
+            let [a, b, c] = tri;
+            for hits in [intersect_watertight_packet(&packet, active, a, b, c), packet_kernel(&packet, active, tri)] {
+                assert_eq!(hits.mask & !active, 0, "{rays:?}");
+                for (lane, (ray, k)) in rays.iter().zip(&k).enumerate() {
+                    let scalar = if active >> lane & 1 == 1 { intersect_watertight_prepared(ray, k, a, b, c) } else { None };
+                    let lane_hit = (hits.mask >> lane & 1 == 1).then(|| (hits.t[lane], hits.u[lane], hits.v[lane]));
+                    let bits = |h: Option<(f32, f32, f32)>| h.map(|(t, u, v)| (t.to_bits(), u.to_bits(), v.to_bits()));
+                    assert_eq!(bits(lane_hit), bits(scalar), "lane {lane} of {ray:?} against {tri:?}");
+                }
+            }
+            for (lane, (ray, k)) in rays.iter().zip(&k).enumerate() {
+                hit_lanes += usize::from(active >> lane & 1 == 1 && intersect_watertight_prepared(ray, k, a, b, c).is_some());
+                let [a, b, c] = tri.map(|p| p - ray.origin);
+                let sheared = |p: Vec3| (p[k.kx] - k.sx * p[k.kz], p[k.ky] - k.sy * p[k.kz]);
+                let ((ax, ay), (bx, by), (cx, cy)) = (sheared(a), sheared(b), sheared(c));
+                edge_lanes += usize::from(cx * by - cy * bx == 0.0 || ax * cy - ay * cx == 0.0 || bx * ay - by * ax == 0.0);
+            }
+        }
+        // The cases meant to be covered were: many hits, many lanes on the double path.
+        assert!(hit_lanes > 3_000 && edge_lanes > 1_000, "{hit_lanes} hits, {edge_lanes} lanes with a zero");
     }
 
     #[test]
