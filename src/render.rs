@@ -17,12 +17,12 @@ use crate::film::Film;
 use crate::geometry::Hit;
 use crate::integrator::{Integrator, RayCounts};
 use crate::math::Ray;
+use crate::sampling::digital_net::{Generator, ScrambledNet};
 use crate::sampling::dimensions::{
     LENS, LENS_PERMUTATION, PIXEL_JITTER, PIXEL_KEY_SAMPLE, PMJ02_LENS, PMJ02_PIXEL, PMJ02_TIME, SHUTTER_REJECTION, SOBOL_5D, SOBOL_LENS,
     SOBOL_PIXEL, SOBOL_TIME, STREAM_PRIMARY, TIME, TIME_PERMUTATION,
 };
 use crate::sampling::pmj02::{Pmj02Stream, ShuffledPmj02};
-use crate::sampling::sobol::{self, Sobol5};
 use crate::sampling::warp::{jittered_grid, permute, Sobol02};
 use crate::sampling::{SampleKey, Sampler5d};
 use crate::scene::Scene;
@@ -127,7 +127,12 @@ fn sample_uniform<A: Accelerator>(
     let settings = &integrator.scene.settings;
     if settings.raytrace5d {
         match settings.sampler_5d {
-            Sampler5d::Sobol => sample_batch_5d_sobol(integrator, x, y, settings.samples_5d, counts, estimate),
+            Sampler5d::Net => {
+                let generator =
+                    Generator::for_effects(integrator.scene.camera.has_lens(), settings.motion_blur.is_some(), settings.samples_5d);
+                sample_batch_5d_net(integrator, x, y, settings.samples_5d, generator, counts, estimate);
+            }
+            Sampler5d::Sobol => sample_batch_5d_net(integrator, x, y, settings.samples_5d, Generator::Sobol, counts, estimate),
             Sampler5d::Padded => sample_batch_5d_progressive(integrator, x, y, settings.samples_5d, 0, counts, estimate),
             Sampler5d::Pmj02 => sample_batch_5d_pmj02(integrator, x, y, settings.samples_5d, counts, estimate),
             Sampler5d::Permuted => sample_batch_5d(integrator, x, y, settings.samples_5d, counts, estimate),
@@ -346,30 +351,35 @@ fn sample_batch_5d<A: Accelerator>(
     packet.finish(integrator, counts);
 }
 
-/// The uniform 5-D pixel by [`Sampler5d::Sobol`]: the first `n` points of the pixel's
-/// Owen-scrambled 5-D Sobol sequence (seeded by the pixel's own key), dimensions 0–1 the pixel
-/// offset (a (0, 2)-sequence), 2–3 the lens point, 4 the time.
-fn sample_batch_5d_sobol<A: Accelerator>(
+/// The uniform 5-D pixel by [`Sampler5d::Net`] and [`Sampler5d::Sobol`]: the first `n`
+/// points of the pixel's Owen-scrambled digital sequence from `generator` (seeded by the
+/// pixel's own key), dimensions 0–1 the pixel offset, 2–3 the lens point, 4 the time.
+fn sample_batch_5d_net<A: Accelerator>(
     integrator: &Integrator<'_, A>,
     x: u32,
     y: u32,
     n: u32,
+    generator: Generator,
     counts: &mut RayCounts,
     estimate: &mut impl PrimarySink,
 ) {
     let settings = &integrator.scene.settings;
     let pixel_key = SampleKey::new(settings.seed, x, y, PIXEL_KEY_SAMPLE);
-    let sequence =
-        Sobol5 { shuffle: pixel_key.bits(SOBOL_5D), scrambles: std::array::from_fn(|d| pixel_key.bits(SOBOL_5D + 1 + d as u32)) };
+    let sequence = ScrambledNet {
+        generator,
+        shuffle: pixel_key.bits(SOBOL_5D),
+        scrambles: std::array::from_fn(|d| pixel_key.bits(SOBOL_5D + 1 + d as u32)),
+    };
     // Pixel offset only, + lens point, + time: trace_5d ignores the coordinates of effects the
     // scene does not use.
     let used = if settings.motion_blur.is_some() {
-        sobol::DIMENSIONS
+        5
     } else if integrator.scene.camera.has_lens() {
         4
     } else {
         2
     };
+    debug_assert!(used <= generator.dimensions(), "{generator:?} has fewer than the {used} dimensions the scene uses");
     let mut packet = PrimaryPacket::new(estimate);
     for i in 0..n {
         let key = SampleKey::new(settings.seed, x, y, i);

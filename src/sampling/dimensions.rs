@@ -22,7 +22,7 @@
 //! | [`SOBOL_PIXEL`], + 1, + 2 | shuffle, x and y scrambles of the pixel-offset (0, 2)-sequence (adaptive 5-D) |
 //! | [`SOBOL_LENS`], + 1, + 2 | the same for the lens points |
 //! | [`SOBOL_TIME`], + 1, + 2 | the same for the times (first coordinate) |
-//! | [`SOBOL_5D`], + 1 … + 5 | shuffle and the five scrambles of the 5-D Sobol sequence (uniform 5-D, the default sampler) |
+//! | [`SOBOL_5D`], + 1 … + 5 | shuffle and the five scrambles of the 5-D digital sequence (uniform 5-D, samplers `net` and `sobol`) |
 //! | [`PMJ02_PIXEL`], + 1, + 2, + 3 | set, x and y digital shifts and order of the pixel-offset pmj02 sequence (uniform 5-D, `pmj02`) |
 //! | [`PMJ02_LENS`], + 1, + 2, + 3 | the same for the lens points |
 //! | [`PMJ02_TIME`], + 1, + 2, + 3 | the same for the times (first coordinate) |

@@ -5,7 +5,9 @@
 //! or threads, so tile order and thread count cannot change an image. [`dimensions`] states
 //! which dimension of which key each decision takes.
 
+pub mod digital_net;
 pub mod dimensions;
+pub mod niederreiter_xing;
 pub mod pmj02;
 pub mod sobol;
 pub mod warp;
@@ -66,9 +68,15 @@ pub fn mix64(mut z: u64) -> u64 {
 /// `<Render sampler>`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum Sampler5d {
-    /// `sobol`: one Owen-scrambled Sobol sequence in five dimensions per pixel, so offsets,
-    /// lens points and times are stratified jointly.
+    /// `net`: one Owen-scrambled digital sequence per pixel, offsets, lens points and times
+    /// stratified jointly, from the generator of least t in the dimensions the scene uses
+    /// ([`digital_net::Generator::for_effects`]): with a lens and at least
+    /// [`digital_net::NIEDERREITER_XING_MIN_SAMPLES`] samples, Niederreiter and Xing's (1, 4)-
+    /// or, with motion blur too, (2, 5)-sequence; otherwise as `sobol`.
     #[default]
+    Net,
+    /// `sobol`: one Owen-scrambled Sobol sequence in five dimensions per pixel (the offsets a
+    /// (0, 2)-sequence, offsets and lens point a (3, 4)-sequence).
     Sobol,
     /// `padded`: padded Sobol, one Owen-scrambled (0, 2)-sequence for the offsets, one for
     /// the lens points and the first coordinate of a third for the times, each pixel's three
@@ -91,12 +99,13 @@ pub enum Sampler5d {
 
 impl Sampler5d {
     /// Every sampler, in the order of the format's documentation.
-    pub const ALL: [Self; 4] = [Self::Sobol, Self::Padded, Self::Pmj02, Self::Permuted];
+    pub const ALL: [Self; 5] = [Self::Net, Self::Sobol, Self::Padded, Self::Pmj02, Self::Permuted];
 
     /// The name in `<Render sampler>`.
     #[must_use]
     pub fn name(self) -> &'static str {
         match self {
+            Self::Net => "net",
             Self::Sobol => "sobol",
             Self::Padded => "padded",
             Self::Pmj02 => "pmj02",

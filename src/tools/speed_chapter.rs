@@ -563,7 +563,7 @@ fn groups(options: &SpeedChapterOptions) -> Vec<Group> {
         // same RMSE, at half the width; with the default sampler, then the thesis' (strata
         // paired by permutations).
         dof_5d_group(
-            Sampler5d::Sobol,
+            Sampler5d::Net,
             "AA 4×4 + DOF 32 nested (512 rays) → 5D {samples} rays at equal RMSE (+ soft 9; half width)",
             "3.75× faster (5D 128 rays)",
             Some(Target { speedup: 3.0, max_rmse_increase: None }),

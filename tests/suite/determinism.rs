@@ -75,10 +75,8 @@ fn every_5d_sampler_gives_the_same_image_on_one_and_two_threads_and_differs_from
     use turboray::sampling::Sampler5d;
     let mut images = Vec::new();
     for sampler in Sampler5d::ALL {
-        let mut scene = billiard(48, false, 5);
-        scene.settings.raytrace5d = true;
-        scene.settings.samples_5d = 16;
-        scene.settings.sampler_5d = sampler;
+        // A lens and 64 samples: where the default sampler leaves Sobol's sequence.
+        let scene = billiard_5d(sampler, 64, true);
         let (one, _) = common::render_list(&scene, 1);
         let (two, _) = common::render_list(&scene, 2);
         assert_eq!(one, two, "{sampler:?}");
@@ -89,6 +87,31 @@ fn every_5d_sampler_gives_the_same_image_on_one_and_two_threads_and_differs_from
             assert_ne!(a, b, "the samplers place their samples differently");
         }
     }
+}
+
+/// `net` is `sobol` without a lens, and below 64 samples (Niederreiter and Xing's sequences
+/// only from there on).
+#[test]
+fn the_default_5d_sampler_is_sobols_without_a_lens_and_below_64_samples() {
+    use turboray::sampling::Sampler5d;
+    for (samples, lens) in [(64, false), (63, true), (16, true)] {
+        let (net, _) = common::render_list(&billiard_5d(Sampler5d::Net, samples, lens), 2);
+        let (sobol, _) = common::render_list(&billiard_5d(Sampler5d::Sobol, samples, lens), 2);
+        assert_eq!(net, sobol, "{samples} samples, lens {lens}");
+    }
+}
+
+/// `billiard.ray` at 40 × 30 in 5-D mode with `samples` rays a pixel placed by `sampler`,
+/// through a lens when `lens`.
+fn billiard_5d(sampler: turboray::sampling::Sampler5d, samples: u32, lens: bool) -> Scene {
+    let mut scene = billiard(40, false, 5);
+    scene.settings.raytrace5d = true;
+    scene.settings.samples_5d = samples;
+    scene.settings.sampler_5d = sampler;
+    if lens {
+        scene.camera.lens = Some(turboray::camera::Lens { radius: 2.0, focus_distance: 100.0 });
+    }
+    scene
 }
 
 #[test]
