@@ -108,10 +108,16 @@ impl Generator {
     #[must_use]
     #[inline]
     pub fn bits(self, index: u32, dimension: usize) -> u32 {
-        let tables = &self.tables()[dimension];
-        let [b0, b1, b2, b3] = index.to_le_bytes();
-        tables[0][usize::from(b0)] ^ tables[1][usize::from(b1)] ^ tables[2][usize::from(b2)] ^ tables[3][usize::from(b3)]
+        multiply(&self.tables()[dimension], index)
     }
+}
+
+/// One generator matrix, as [`byte_tables`], times the bits of `index`: four lookups.
+#[must_use]
+#[inline]
+fn multiply(tables: &[[u32; 256]; 4], index: u32) -> u32 {
+    let [b0, b1, b2, b3] = index.to_le_bytes();
+    tables[0][usize::from(b0)] ^ tables[1][usize::from(b1)] ^ tables[2][usize::from(b2)] ^ tables[3][usize::from(b3)]
 }
 
 /// One Owen-scrambled digital sequence: the generator, the index shuffle and each dimension's
@@ -137,10 +143,8 @@ impl ScrambledNet {
         let shuffled = nested_uniform_scramble(index, self.shuffle);
         let tables = &self.generator.tables()[..count];
         let mut out = [0.0; DIMENSIONS];
-        for (d, (value, table)) in out.iter_mut().zip(tables).enumerate() {
-            let [b0, b1, b2, b3] = shuffled.to_le_bytes();
-            let bits = table[0][usize::from(b0)] ^ table[1][usize::from(b1)] ^ table[2][usize::from(b2)] ^ table[3][usize::from(b3)];
-            *value = unit_fraction(nested_uniform_scramble(bits, self.scrambles[d]));
+        for ((value, table), &scramble) in out.iter_mut().zip(tables).zip(&self.scrambles) {
+            *value = unit_fraction(nested_uniform_scramble(multiply(table, shuffled), scramble));
         }
         out
     }

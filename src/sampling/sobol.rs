@@ -6,7 +6,7 @@
 //! (3, 2, 1 1 1)). Dimensions 0–1 are a (0, 2)-sequence; all five, a (5, 5)-sequence (the first
 //! four, a (3, 4)-sequence). [`super::digital_net`] scrambles them.
 
-use super::digital_net::byte_tables;
+use super::digital_net::{byte_tables, Generator};
 
 /// The dimensions of the sequence.
 pub const DIMENSIONS: usize = 5;
@@ -55,18 +55,15 @@ const fn directions() -> [[u32; 32]; DIMENSIONS] {
 /// ([`byte_tables`]).
 pub(super) static BYTE_TABLES: [[[u32; 256]; 4]; DIMENSIONS] = byte_tables(&DIRECTIONS);
 
-/// Coordinate `dimension` of point `index` of the (unscrambled) sequence, a 32-bit fraction:
-/// the generator matrix times the index's bits, by four table lookups (no branch on the
-/// index's bits, which a shuffled index makes unpredictable).
+/// Coordinate `dimension` of point `index` of the (unscrambled) sequence, a 32-bit fraction
+/// ([`Generator::bits`]).
 ///
 /// # Panics
 /// If `dimension >= DIMENSIONS`.
 #[must_use]
 #[inline]
 pub fn sobol_bits(index: u32, dimension: usize) -> u32 {
-    let tables = &BYTE_TABLES[dimension];
-    let [b0, b1, b2, b3] = index.to_le_bytes();
-    tables[0][usize::from(b0)] ^ tables[1][usize::from(b1)] ^ tables[2][usize::from(b2)] ^ tables[3][usize::from(b3)]
+    Generator::Sobol.bits(index, dimension)
 }
 
 #[cfg(test)]
