@@ -17,7 +17,7 @@ use crate::film::Film;
 use crate::geometry::Hit;
 use crate::integrator::{Integrator, RayCounts};
 use crate::math::Ray;
-use crate::sampling::digital_net::{Generator, ScrambledNet};
+use crate::sampling::digital_net::{self, Generator, ScrambledNet};
 use crate::sampling::dimensions::{
     LENS, LENS_PERMUTATION, PIXEL_JITTER, PIXEL_KEY_SAMPLE, PMJ02_LENS, PMJ02_PIXEL, PMJ02_TIME, SHUTTER_REJECTION, SOBOL_5D, SOBOL_LENS,
     SOBOL_PIXEL, SOBOL_TIME, STREAM_PRIMARY, TIME, TIME_PERMUTATION,
@@ -373,7 +373,7 @@ fn sample_batch_5d_net<A: Accelerator>(
     // Pixel offset only, + lens point, + time: trace_5d ignores the coordinates of effects the
     // scene does not use.
     let used = if settings.motion_blur.is_some() {
-        5
+        digital_net::DIMENSIONS
     } else if integrator.scene.camera.has_lens() {
         4
     } else {

@@ -169,7 +169,8 @@ mod tests {
         let mut index = 0x9e37_79b9u32;
         for generator in GENERATORS {
             let directions = directions(generator);
-            for i in 0..5_000u32 {
+            for i in 0..20_000u32 {
+                // Small indices, every single bit, and a pseudo-random walk over all 32 bits.
                 index = index.wrapping_mul(0x2c1b_3c6d).wrapping_add(0x297a_2d39);
                 for candidate in [i, 1 << (i % 32), index, u32::MAX - i] {
                     for (d, column) in directions.iter().enumerate() {

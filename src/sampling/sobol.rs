@@ -70,35 +70,6 @@ pub fn sobol_bits(index: u32, dimension: usize) -> u32 {
 mod tests {
     use super::*;
 
-    /// The generator matrix times the index, column by column: what the byte tables must
-    /// equal.
-    fn sobol_bits_by_columns(mut index: u32, dimension: usize) -> u32 {
-        let mut bits = 0;
-        let mut k = 0;
-        while index != 0 {
-            if index & 1 != 0 {
-                bits ^= DIRECTIONS[dimension][k];
-            }
-            index >>= 1;
-            k += 1;
-        }
-        bits
-    }
-
-    #[test]
-    fn the_byte_tables_multiply_by_the_generator_matrix() {
-        let mut index = 0x9e37_79b9u32;
-        for i in 0..20_000u32 {
-            // Small indices, every single bit, and a pseudo-random walk over all 32 bits.
-            index = index.wrapping_mul(0x2c1b_3c6d).wrapping_add(0x297a_2d39);
-            for candidate in [i, 1 << (i % 32), index, u32::MAX - i] {
-                for d in 0..DIMENSIONS {
-                    assert_eq!(sobol_bits(candidate, d), sobol_bits_by_columns(candidate, d), "index {candidate:#x}, dimension {d}");
-                }
-            }
-        }
-    }
-
     /// The first points of Sobol's sequence in these dimensions, in binary (not Gray-code)
     /// order: Joe and Kuo's generator lists (0.5, …), (0.75, 0.25, 0.25), (0.25, 0.75, 0.75),
     /// (0.375, 0.375, 0.625) for indices 1, 3, 2, 6.
