@@ -287,8 +287,16 @@ impl SampleBlock {
     /// Computes every lane's point on the light, `visible` and `term`: bit for bit what the
     /// one-sample code computes (the same operations in the same order, lane by lane), the
     /// sample point of stratum (row, column) from the sample's own random numbers and the
-    /// terms of [`Shading::unshadowed`].
+    /// terms of [`Shading::unshadowed`]. Runs [`evaluate_block`], compiled for AVX2 too.
+    #[inline]
     fn evaluate(&mut self, bundle: &Bundle<'_>) {
+        evaluate_block(self, bundle);
+    }
+
+    /// [`Self::evaluate`] for the instruction set of its caller (inlined into each of
+    /// [`evaluate_block`]'s versions).
+    #[inline(always)]
+    fn evaluate_lanes(&mut self, bundle: &Bundle<'_>) {
         let len = self.len;
         for lane in 0..len {
             let k = bundle.key.child(bundle.stream, self.index[lane]);
@@ -358,6 +366,15 @@ impl SampleBlock {
             self.clear();
         }
     }
+}
+
+/// [`SampleBlock::evaluate`]: compiled for the baseline instruction set and for AVX2, the
+/// version chosen at run time by the processor. The lanes' loops are the same operations in
+/// either (no fused multiply-add: Rust never contracts), so both give the same bits; AVX2
+/// doubles their width (the README's "Soft shadows" figures).
+#[multiversion::multiversion(targets("x86_64+avx2"))]
+fn evaluate_block<'a>(block: &mut SampleBlock, bundle: &Bundle<'a>) {
+    block.evaluate_lanes(bundle);
 }
 
 /// Calls `body(i, row, column)` for each sample `i` of an `n`-sample bundle on `grid`, in
@@ -738,6 +755,7 @@ impl<'a, A: Accelerator> Integrator<'a, A> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::light::{Light, LightShape};
 
     /// The probes of [`for_each_stratum`]: `probe_count` strata, the rest their complement,
     /// in every row, in every column at the thesis' fractions, a checkerboard at one half.
@@ -774,5 +792,97 @@ mod tests {
         }
         // 24 of 48 (6 × 8): a checkerboard.
         for_each_stratum(JitteredGrid::new(48), 48, 24, true, |_, row, column| assert_eq!((row + column) % 2, 0));
+    }
+
+    /// [`evaluate_block`], in the version the processor runs (AVX2 where it has it), gives
+    /// the bits of the lanes' loops compiled for the baseline instruction set (this test's
+    /// own code), and both the bits of the one-sample [`Shading::unshadowed`] and
+    /// [`LightSampler::point`]: every light shape, lights beside, behind and at the point,
+    /// specular exponents 0, 1 and 90, full and partial blocks.
+    #[test]
+    fn the_block_evaluation_gives_the_same_bits_in_every_version() {
+        let material = |specular: f32, exponent: f32| Material {
+            name: String::new(),
+            ambient: Vec3::ZERO,
+            diffuse: Vec3::new(0.8, 0.5, 0.2),
+            specular: Vec3::splat(specular),
+            exponent,
+            reflection: Vec3::ZERO,
+            reflection_highlight: 0.0,
+            reflection_samples: 1,
+            reflection_dispersion: 0.0,
+            refraction: Vec3::ZERO,
+            refraction_highlight: 0.0,
+            refraction_samples: 1,
+            refraction_dispersion: 0.0,
+            index: 1.0,
+            texture: None,
+        };
+        let shapes = [
+            LightShape::Sphere { radius: 1.5 },
+            LightShape::Square { size: 2.0 },
+            LightShape::Rectangle {
+                corner: Vec3::new(-1.0, 4.0, -1.0),
+                edge_x: Vec3::new(2.0, 0.0, 0.0),
+                edge_y: Vec3::new(0.0, 0.5, 2.0),
+            },
+            LightShape::Point,
+        ];
+        let positions = [Vec3::new(0.3, 5.0, -0.2), Vec3::new(4.0, 0.2, 0.0), Vec3::new(0.0, -3.0, 0.0), Vec3::ZERO];
+        let (mut lanes_checked, mut specular_lanes) = (0, 0);
+        for (case, (&shape, &position)) in shapes.iter().cycle().zip(positions.iter().cycle().take(12)).enumerate() {
+            let light = Light { shape, color: Vec3::ONE, position, samples: 36, motion: None };
+            let sampler = light.sampler(Vec3::ZERO, 0.0);
+            for (specular, exponent) in [(0.0, 0.0), (0.6, 0.0), (0.6, 1.0), (0.6, 90.0)] {
+                let material = material(specular, exponent);
+                let normal = Vec3::new(0.1, 1.0, -0.2).normalize();
+                let shading = Shading {
+                    point: Vec3::ZERO,
+                    normal,
+                    view: Vec3::new(0.3, 0.8, 0.5).normalize(),
+                    diffuse: material.diffuse,
+                    material: &material,
+                };
+                let key = SampleKey::new(7, 3, case as u32, 11);
+                let grid = JitteredGrid::new(36);
+                let bundle = Bundle { key: &key, stream: STREAM_SHADOW, grid, sampler: &sampler, shading: &shading };
+                for len in [ShadowBatch::CHUNK, 36, 5] {
+                    let (mut dispatched, mut baseline) = (SampleBlock::new(), SampleBlock::new());
+                    for i in 0..len as u32 {
+                        let (row, column) = (i % 36 / grid.columns(), i % 36 % grid.columns());
+                        dispatched.push(i, row, column);
+                        baseline.push(i, row, column);
+                    }
+                    evaluate_block(&mut dispatched, &bundle);
+                    baseline.evaluate_lanes(&bundle);
+                    for lane in 0..len {
+                        let bits = |b: &SampleBlock| {
+                            (b.target(lane).to_array().map(f32::to_bits), b.visible[lane], b.term(lane).to_array().map(f32::to_bits))
+                        };
+                        assert_eq!(bits(&dispatched), bits(&baseline), "case {case}, exponent {exponent}, lane {lane} of {len}");
+                        let k = key.child(STREAM_SHADOW, lane as u32);
+                        let u = grid.sample_in(
+                            baseline.row[lane],
+                            baseline.column[lane],
+                            Vec2::new(k.get(BUNDLE_POINT), k.get(BUNDLE_POINT + 1)),
+                        );
+                        let target = sampler.point(u);
+                        assert_eq!(baseline.target(lane).to_array().map(f32::to_bits), target.to_array().map(f32::to_bits));
+                        let one = shading.unshadowed(target);
+                        assert_eq!(one.is_some(), baseline.visible[lane]);
+                        if let Some(term) = one {
+                            assert_eq!(
+                                term.to_array().map(f32::to_bits),
+                                baseline.term(lane).to_array().map(f32::to_bits),
+                                "case {case}, lane {lane}"
+                            );
+                            specular_lanes += usize::from(specular > 0.0 && baseline.r_dot_v[lane] > 0.0);
+                        }
+                        lanes_checked += 1;
+                    }
+                }
+            }
+        }
+        assert!(lanes_checked > 3000 && specular_lanes > 100, "{lanes_checked} lanes, {specular_lanes} with a highlight");
     }
 }

@@ -137,6 +137,7 @@ impl LightSampler {
     ///
     /// # Panics
     /// When the slices differ in length.
+    #[inline(always)]
     pub fn points(&self, u_x: &[f32], u_y: &[f32], x: &mut [f32], y: &mut [f32], z: &mut [f32]) {
         let n = u_x.len();
         assert!(u_y.len() == n && x.len() == n && y.len() == n && z.len() == n, "points: lanes of different lengths");
