@@ -105,3 +105,144 @@ impl Camera {
         }
     }
 }
+
+/// The number of lanes of [`Camera::lens_rays`].
+pub const LENS_RAY_LANES: usize = 8;
+
+/// [`LENS_RAY_LANES`] rays through a thin lens as structure-of-arrays lanes: lane `i`'s origin
+/// is `(origin[0][i], origin[1][i], origin[2][i])`, its direction likewise.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LensRays {
+    pub origin: [[f32; LENS_RAY_LANES]; 3],
+    pub direction: [[f32; LENS_RAY_LANES]; 3],
+}
+
+impl LensRays {
+    /// Lane `lane` as a ray (unbounded, at time 0, as [`Camera::lens_ray`] makes it).
+    #[must_use]
+    #[inline]
+    pub fn ray(&self, lane: usize) -> Ray {
+        let [ox, oy, oz] = self.origin;
+        let [dx, dy, dz] = self.direction;
+        Ray::new(Vec3::new(ox[lane], oy[lane], oz[lane]), Vec3::new(dx[lane], dy[lane], dz[lane]))
+    }
+}
+
+impl Camera {
+    /// [`Camera::lens_ray`] for [`LENS_RAY_LANES`] film positions (`x[i]`, `y[i]`) and lens
+    /// samples (`u[i]`, `v[i]`) at once, the same rays bit for bit: one loop over the lanes
+    /// without calls or branches, compiled for AVX2 as well and chosen at run time. The camera
+    /// must have a lens ([`Camera::has_lens`]); without one it returns `None`.
+    #[must_use]
+    #[inline]
+    pub fn lens_rays(
+        &self,
+        x: &[f32; LENS_RAY_LANES],
+        y: &[f32; LENS_RAY_LANES],
+        u: &[f32; LENS_RAY_LANES],
+        v: &[f32; LENS_RAY_LANES],
+    ) -> Option<LensRays> {
+        let lens = self.lens.filter(|lens| lens.radius > 0.0)?;
+        Some(lens_ray_lanes(self, lens, [x, y, u, v]))
+    }
+}
+
+/// [`Camera::lens_rays`]: each lane the single-precision operations of [`Camera::lens_ray`]
+/// in glam's order (`a + s·b` component by component; `normalize` as × 1/√((x·x + y·y) +
+/// z·z)), so every version gives the same bits.
+#[multiversion::multiversion(targets("x86_64+avx2"))]
+fn lens_ray_lanes(camera: &Camera, lens: Lens, samples: [&[f32; LENS_RAY_LANES]; 4]) -> LensRays {
+    let [x, y, u, v] = samples;
+    let Camera { position: p, right: r, up, forward: f, half_width, half_height, .. } = *camera;
+    let (width, height) = (camera.width as f32, camera.height as f32);
+    let mut out = LensRays::default();
+    for lane in 0..LENS_RAY_LANES {
+        // `direction`: the film point, normalised.
+        let sx = (2.0 * x[lane] / width - 1.0) * half_width;
+        let sy = (1.0 - 2.0 * y[lane] / height) * half_height;
+        let (fx, fy, fz) = (f.x + sx * r.x + sy * up.x, f.y + sx * r.y + sy * up.y, f.z + sx * r.z + sy * up.z);
+        let reciprocal = 1.0 / (fx * fx + fy * fy + fz * fz).sqrt();
+        let (dx, dy, dz) = (fx * reciprocal, fy * reciprocal, fz * reciprocal);
+        // The focus point.
+        let scale = lens.focus_distance / (dx * f.x + dy * f.y + dz * f.z);
+        let (cx, cy, cz) = (p.x + dx * scale, p.y + dy * scale, p.z + dz * scale);
+        // The lens point.
+        let (sin, cos) = crate::sampling::warp::sin_cos_turns(u[lane]);
+        let d = lens.radius * v[lane].sqrt();
+        let (along_right, along_up) = (d * sin, d * cos);
+        let (ox, oy, oz) = (
+            p.x + along_right * r.x + along_up * up.x,
+            p.y + along_right * r.y + along_up * up.y,
+            p.z + along_right * r.z + along_up * up.z,
+        );
+        let (ex, ey, ez) = (cx - ox, cy - oy, cz - oz);
+        let reciprocal = 1.0 / (ex * ex + ey * ey + ez * ez).sqrt();
+        (out.origin[0][lane], out.origin[1][lane], out.origin[2][lane]) = (ox, oy, oz);
+        (out.direction[0][lane], out.direction[1][lane], out.direction[2][lane]) = (ex * reciprocal, ey * reciprocal, ez * reciprocal);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::format::CameraDescription;
+
+    /// [`Camera::lens_rays`] (in the version the processor runs, AVX2 where it has it) gives
+    /// [`Camera::lens_ray`]'s rays bit for bit: cameras looking along and across the axes,
+    /// narrow and wide, film positions over and beyond the image, lens samples at 0, 1 and
+    /// the quarter turns; a pinhole gives `None`.
+    #[test]
+    fn lens_ray_lanes_are_the_lens_rays_one_by_one() {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut random = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let views = [
+            (Vec3::new(0.0, 2.0, -10.0), Vec3::ZERO, 40.0),
+            (Vec3::new(34.0, 5.0, -38.0), Vec3::new(0.0, 3.0, 2.0), 90.0),
+            (Vec3::new(-3.0, 80.0, 1.0), Vec3::new(0.5, 0.0, 0.2), 8.0),
+        ];
+        let mut checked = 0;
+        for (position, look_at, fov) in views {
+            let description = CameraDescription { position, look_at, up: Vec3::Y, fov, ..CameraDescription::default() };
+            let pinhole = Camera::new(&description, 320, 240);
+            let lanes = [0.0f32; LENS_RAY_LANES];
+            assert_eq!(pinhole.lens_rays(&lanes, &lanes, &lanes, &lanes), None);
+            for (radius, focus_distance) in [(0.9, 41.0), (0.05, 3.0), (12.0, 300.0)] {
+                let camera = Camera { lens: Some(Lens { radius, focus_distance }), ..pinhole };
+                for round in 0..200 {
+                    let edges = [0.0, 1.0, 0.25, 0.5, 0.75, 1.0 - f32::EPSILON / 2.0];
+                    let x: [f32; LENS_RAY_LANES] = std::array::from_fn(|_| random() * 340.0 - 10.0);
+                    let y: [f32; LENS_RAY_LANES] = std::array::from_fn(|_| random() * 260.0 - 10.0);
+                    let u: [f32; LENS_RAY_LANES] =
+                        std::array::from_fn(|lane| if round % 4 == 0 { edges[lane % edges.len()] } else { random() });
+                    let v: [f32; LENS_RAY_LANES] =
+                        std::array::from_fn(|lane| if round % 4 == 1 { edges[(lane + 1) % edges.len()] } else { random() });
+                    let rays = camera.lens_rays(&x, &y, &u, &v).expect("a lens");
+                    for lane in 0..LENS_RAY_LANES {
+                        let one = camera.lens_ray(x[lane], y[lane], glam::Vec2::new(u[lane], v[lane]));
+                        let lanes = rays.ray(lane);
+                        let bits = |r: &Ray| {
+                            (r.origin.to_array().map(f32::to_bits), r.direction.to_array().map(f32::to_bits), r.t_min, r.t_max, r.time)
+                        };
+                        assert_eq!(
+                            bits(&lanes),
+                            bits(&one),
+                            "fov {fov}, lens {radius}, film ({}, {}), lens sample ({}, {})",
+                            x[lane],
+                            y[lane],
+                            u[lane],
+                            v[lane]
+                        );
+                        checked += 1;
+                    }
+                }
+            }
+        }
+        assert_eq!(checked, 3 * 3 * 200 * LENS_RAY_LANES);
+    }
+}

@@ -371,7 +371,7 @@ impl SampleBlock {
 /// [`SampleBlock::evaluate`]: compiled for the baseline instruction set and for AVX2, the
 /// version chosen at run time by the processor. The lanes' loops are the same operations in
 /// either (no fused multiply-add: Rust never contracts), so both give the same bits; AVX2
-/// doubles their width (the README's "Soft shadows" figures).
+/// doubles their width.
 #[multiversion::multiversion(targets("x86_64+avx2"))]
 fn evaluate_block<'a>(block: &mut SampleBlock, bundle: &Bundle<'a>) {
     block.evaluate_lanes(bundle);

@@ -13,6 +13,7 @@ use arrayvec::ArrayVec;
 
 use crate::accel::{Accelerator, PACKET_LANES};
 use crate::aov::{AovAccumulator, AovImages, AovPixel};
+use crate::camera::LENS_RAY_LANES;
 use crate::film::Film;
 use crate::geometry::Hit;
 use crate::integrator::{Integrator, RayCounts};
@@ -23,7 +24,7 @@ use crate::sampling::dimensions::{
     SOBOL_PIXEL, SOBOL_TIME, STREAM_PRIMARY, TIME, TIME_PERMUTATION,
 };
 use crate::sampling::pmj02::{Pmj02Stream, ShuffledPmj02};
-use crate::sampling::warp::{jittered_grid, permute, Sobol02};
+use crate::sampling::warp::{jittered_grid, permute, JitteredGrid, Sobol02};
 use crate::sampling::{SampleKey, Sampler5d};
 use crate::scene::Scene;
 
@@ -370,21 +371,38 @@ fn sample_batch_5d_net<A: Accelerator>(
         shuffle: pixel_key.bits(SOBOL_5D),
         scrambles: std::array::from_fn(|d| pixel_key.bits(SOBOL_5D + 1 + d as u32)),
     };
+    let has_lens = integrator.scene.camera.has_lens();
     // Pixel offset only, + lens point, + time: trace_5d ignores the coordinates of effects the
     // scene does not use.
+    let time_dimension = digital_net::DIMENSIONS - 1;
     let used = if settings.motion_blur.is_some() {
         digital_net::DIMENSIONS
-    } else if integrator.scene.camera.has_lens() {
+    } else if has_lens {
         4
     } else {
         2
     };
     debug_assert!(used <= generator.dimensions(), "{generator:?} has fewer than the {used} dimensions the scene uses");
+    let camera = &integrator.scene.camera;
     let mut packet = PrimaryPacket::new(estimate);
-    for i in 0..n {
-        let key = SampleKey::new(settings.seed, x, y, i);
-        let p = sequence.leading_coordinates(i, used);
-        trace_5d(integrator, x, y, [Vec2::new(p[0], p[1]), Vec2::new(p[2], p[3])], p[4], &key, counts, &mut packet);
+    // A chunk of points at a time, and with a lens their rays too ([`Camera::lens_rays`]): the
+    // same rays as `trace_5d`'s, in the same order.
+    for first in (0..n).step_by(LENS_RAY_LANES) {
+        let lanes = (n - first).min(LENS_RAY_LANES as u32) as usize;
+        let p = sequence.leading_coordinates_of::<LENS_RAY_LANES>(first, used);
+        let key = |lane: usize| SampleKey::new(settings.seed, x, y, first + lane as u32);
+        if has_lens {
+            let film = |axis: usize, pixel: u32| std::array::from_fn(|lane| pixel as f32 + p[axis][lane]);
+            let rays = camera.lens_rays(&film(0, x), &film(1, y), &p[2], &p[3]).expect("the camera has a lens");
+            for (lane, &u) in p[time_dimension].iter().enumerate().take(lanes) {
+                let time = settings.motion_blur.map_or(0.0, |(_, shutter)| shutter.sample_inverse(u));
+                packet.push(integrator, rays.ray(lane).at_time(time), key(lane).child(STREAM_PRIMARY, 0), counts);
+            }
+        } else {
+            for (lane, ((&offset_x, &offset_y), &u)) in p[0].iter().zip(&p[1]).zip(&p[time_dimension]).enumerate().take(lanes) {
+                trace_5d(integrator, x, y, [Vec2::new(offset_x, offset_y), Vec2::ZERO], u, &key(lane), counts, &mut packet);
+            }
+        }
     }
     packet.finish(integrator, counts);
 }
@@ -530,16 +548,28 @@ fn sample_bundle_nested<A: Accelerator>(
                 }
                 None => 0.0,
             };
-            for lens_index in 0..lenses {
-                let index = first + (cell * times + time_index) * lenses + lens_index;
-                let key = SampleKey::new(seed, x, y, index);
-                let ray = if has_lens {
-                    let lens = jittered_grid(lens_index, lenses, Vec2::new(key.get(LENS), key.get(LENS + 1)));
-                    camera.lens_ray(fx, fy, lens)
-                } else {
-                    camera.primary_ray(fx, fy)
-                };
-                packet.push(integrator, ray.at_time(time), key.child(STREAM_PRIMARY, 0), counts);
+            let bundle_first = first + (cell * times + time_index) * lenses;
+            if has_lens {
+                // The lens bundle a chunk at a time ([`Camera::lens_rays`]; the rays of
+                // `Camera::lens_ray`, in the same order).
+                let grid = JitteredGrid::new(lenses);
+                for chunk in (0..lenses).step_by(LENS_RAY_LANES) {
+                    let lanes = (lenses - chunk).min(LENS_RAY_LANES as u32) as usize;
+                    let key = |lane: usize| SampleKey::new(seed, x, y, bundle_first + chunk + lane as u32);
+                    let (mut u, mut v) = ([0.0; LENS_RAY_LANES], [0.0; LENS_RAY_LANES]);
+                    for lane in 0..lanes {
+                        let key = key(lane);
+                        let point = grid.sample(chunk + lane as u32, Vec2::new(key.get(LENS), key.get(LENS + 1)));
+                        (u[lane], v[lane]) = (point.x, point.y);
+                    }
+                    let rays = camera.lens_rays(&[fx; LENS_RAY_LANES], &[fy; LENS_RAY_LANES], &u, &v).expect("the camera has a lens");
+                    for lane in 0..lanes {
+                        packet.push(integrator, rays.ray(lane).at_time(time), key(lane).child(STREAM_PRIMARY, 0), counts);
+                    }
+                }
+            } else {
+                let key = SampleKey::new(seed, x, y, bundle_first);
+                packet.push(integrator, camera.primary_ray(fx, fy).at_time(time), key.child(STREAM_PRIMARY, 0), counts);
             }
         }
     }

@@ -148,6 +148,37 @@ impl ScrambledNet {
         }
         out
     }
+
+    /// [`Self::leading_coordinates`] of the `N` points `first .. first + N`, coordinate `d` of
+    /// point `first + i` in `[d][i]` (the others 0): the same values, computed lane by lane in
+    /// one loop per dimension, compiled for AVX2 as well (its byte shuffles reverse the bits
+    /// of eight lanes at once, which the baseline instruction set does with many) and chosen at
+    /// run time.
+    ///
+    /// # Panics
+    /// If `count` exceeds the generator's dimensions.
+    #[must_use]
+    #[inline]
+    pub fn leading_coordinates_of<const N: usize>(&self, first: u32, count: usize) -> [[f32; N]; DIMENSIONS] {
+        let mut out = [[0.0; N]; DIMENSIONS];
+        coordinate_lanes(self, first, &mut out[..count]);
+        out
+    }
+}
+
+/// [`ScrambledNet::leading_coordinates_of`] into `out`, one row per leading dimension.
+#[multiversion::multiversion(targets("x86_64+avx2"))]
+fn coordinate_lanes<const N: usize>(sequence: &ScrambledNet, first: u32, out: &mut [[f32; N]]) {
+    let mut shuffled = [0u32; N];
+    for (lane, shuffled) in shuffled.iter_mut().enumerate() {
+        *shuffled = nested_uniform_scramble(first.wrapping_add(lane as u32), sequence.shuffle);
+    }
+    let tables = &sequence.generator.tables()[..out.len()];
+    for ((row, table), &scramble) in out.iter_mut().zip(tables).zip(&sequence.scrambles) {
+        for (value, &index) in row.iter_mut().zip(&shuffled) {
+            *value = unit_fraction(nested_uniform_scramble(multiply(table, index), scramble));
+        }
+    }
 }
 
 #[cfg(test)]
@@ -176,6 +207,35 @@ mod tests {
                     for (d, column) in directions.iter().enumerate() {
                         let by_columns = (0..32).filter(|k| candidate >> k & 1 == 1).fold(0, |bits, k| bits ^ column[k]);
                         assert_eq!(generator.bits(candidate, d), by_columns, "{generator:?}, index {candidate:#x}, dimension {d}");
+                    }
+                }
+            }
+        }
+    }
+
+    /// The chunked coordinates (in the version the processor runs, AVX2 where it has it) are
+    /// the one-point ones bit for bit: every generator, every leading count, chunks at 0, in
+    /// the middle and at the end of the index range (wrapping).
+    #[test]
+    fn chunks_of_points_are_the_points_one_by_one() {
+        for generator in GENERATORS {
+            for (seed, first) in [(1u32, 0u32), (2, 8), (3, 1_000_003), (4, u32::MAX - 3)] {
+                let net = ScrambledNet {
+                    generator,
+                    shuffle: seed.wrapping_mul(0x9e37_79b9),
+                    scrambles: std::array::from_fn(|d| seed ^ (d as u32 * 0x85eb_ca6b)),
+                };
+                for count in 1..=generator.dimensions() {
+                    let chunk = net.leading_coordinates_of::<8>(first, count);
+                    for lane in 0..8u32 {
+                        let one = net.leading_coordinates(first.wrapping_add(lane), count);
+                        for d in 0..DIMENSIONS {
+                            assert_eq!(
+                                chunk[d][lane as usize].to_bits(),
+                                one[d].to_bits(),
+                                "{generator:?}, point {first} + {lane}, dimension {d} of {count}"
+                            );
+                        }
                     }
                 }
             }
