@@ -223,7 +223,7 @@ mod tests {
                 let net = ScrambledNet {
                     generator,
                     shuffle: seed.wrapping_mul(0x9e37_79b9),
-                    scrambles: std::array::from_fn(|d| seed ^ (d as u32 * 0x85eb_ca6b)),
+                    scrambles: std::array::from_fn(|d| seed ^ (d as u32).wrapping_mul(0x85eb_ca6b)),
                 };
                 for count in 1..=generator.dimensions() {
                     let chunk = net.leading_coordinates_of::<8>(first, count);
