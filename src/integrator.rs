@@ -3,7 +3,7 @@
 use arrayvec::ArrayVec;
 use glam::{Vec2, Vec3};
 
-use crate::accel::{Accelerator, Prediction};
+use crate::accel::{Accelerator, BundleShape, Prediction, BUNDLE_RAYS};
 use crate::aov::AovAccumulator;
 use crate::geometry::{Hit, SurfacePoint};
 use crate::light::LightSampler;
@@ -129,7 +129,7 @@ struct ShadowBatch<'o> {
 }
 
 impl<'o> ShadowBatch<'o> {
-    const CHUNK: usize = 64;
+    const CHUNK: usize = BUNDLE_RAYS;
 
     fn new(origins: &'o ShadowRayOrigins, light: (Vec3, f32)) -> Self {
         Self { origins, light, pending: ArrayVec::new(), sum: Vec3::ZERO, lit: 0, blocked: 0 }
@@ -561,18 +561,41 @@ impl<'a, A: Accelerator> Integrator<'a, A> {
             for_each_stratum(bundle.grid, n, probe_count, false, |i, row, column| block.push(i, row, column));
         }
         block.evaluate(bundle);
-        let mut rays: ArrayVec<Ray, { ShadowBatch::CHUNK }> = ArrayVec::new();
-        let mut terms: ArrayVec<Vec3, { ShadowBatch::CHUNK }> = ArrayVec::new();
-        let mut probe_rays = 0;
+        // The rays' shape first (their origins are the two offset points): when nothing can
+        // be in their way, the rays are never made.
+        let (mut ray_count, mut probe_rays, mut behind) = (0, 0, 0);
         for lane in 0..block.len {
-            if block.visible[lane] {
+            let visible = usize::from(block.visible[lane]);
+            ray_count += visible;
+            probe_rays += visible & usize::from(lane < probe_lanes);
+            behind += visible & usize::from(origins.is_behind(block.target(lane)));
+        }
+        let first_behind = match behind {
+            0 => false,
+            b if b == ray_count => true,
+            _ => (0..block.len).find(|&lane| block.visible[lane]).is_some_and(|lane| origins.is_behind(block.target(lane))),
+        };
+        let first_origin = origins.origin(first_behind);
+        // As the kd-tree's `fold(0.0, f32::max)` of every ray's distance to the first origin.
+        let spread =
+            if behind == 0 || behind == ray_count { 0.0 } else { 0.0f32.max((origins.origin(!first_behind) - first_origin).length()) };
+        let shape = BundleShape { origin: first_origin, spread, rays: ray_count, light: bundle.sampler.bounding_ball() };
+        let mut terms: ArrayVec<Vec3, BUNDLE_RAYS> = ArrayVec::new();
+        let mut make_rays = |rays: &mut ArrayVec<Ray, BUNDLE_RAYS>| {
+            for lane in (0..block.len).filter(|&lane| block.visible[lane]) {
                 rays.push(origins.ray_to(block.target(lane)));
                 terms.push(block.term(lane));
-                probe_rays += usize::from(lane < probe_lanes);
             }
-        }
-        let mut occluded = [false; ShadowBatch::CHUNK];
-        match self.accelerator.occluded_bundle_predicted(&rays, probe_rays, bundle.sampler.bounding_ball(), &mut occluded) {
+        };
+        let mut occluded = [false; BUNDLE_RAYS];
+        let Some(prediction) = self.accelerator.occluded_bundle_deferred(shape, probe_rays, &mut make_rays, &mut occluded) else {
+            // Nothing in the way: every visible sample counts, as when the rays are traced
+            // (and counted as they would be: the probes when they would have agreed).
+            let predicted = probe_rays > 0 && ray_count > probe_rays;
+            counts.shadow += if predicted { probe_rays } else { ray_count } as u64;
+            return (0..block.len).filter(|&lane| block.visible[lane]).fold(Vec3::ZERO, |sum, lane| sum + block.term(lane));
+        };
+        match prediction {
             Prediction::Shadowed => {
                 counts.shadow += probe_rays as u64;
                 Vec3::ZERO
@@ -584,7 +607,7 @@ impl<'a, A: Accelerator> Integrator<'a, A> {
                 terms.iter().fold(Vec3::ZERO, |sum, &term| sum + term)
             }
             Prediction::Traced => {
-                counts.shadow += rays.len() as u64;
+                counts.shadow += ray_count as u64;
                 terms.iter().zip(&occluded).filter(|(_, &blocked)| !blocked).fold(Vec3::ZERO, |sum, (&term, _)| sum + term)
             }
         }

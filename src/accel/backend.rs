@@ -1,10 +1,12 @@
 //! Building any backend by its kind, behind one enum, for the tools that compare backends
 //! (`turboray compare`, `turboray bench`) and for the command line's choice.
 
+use arrayvec::ArrayVec;
+
 use crate::accel::kdtree::{KdTree, KdTreeOptions};
 use crate::accel::list::ListAccelerator;
 use crate::accel::with_motion::WithMotion;
-use crate::accel::{Accelerator, AcceleratorKind, Prediction};
+use crate::accel::{Accelerator, AcceleratorKind, BundleShape, Prediction, BUNDLE_RAYS};
 use crate::geometry::{Geometry, Hit};
 use crate::math::{Ray, Vec3};
 
@@ -120,6 +122,21 @@ impl Accelerator for Backend<'_> {
             Backend::KdTree(a) => a.occluded_bundle_predicted(rays, probes, light, occluded),
             #[cfg(any(feature = "embree", feature = "embree4"))]
             Backend::Embree(a) => a.occluded_bundle_predicted(rays, probes, light, occluded),
+        }
+    }
+
+    fn occluded_bundle_deferred(
+        &self,
+        shape: BundleShape,
+        probes: usize,
+        make_rays: &mut dyn FnMut(&mut ArrayVec<Ray, BUNDLE_RAYS>),
+        occluded: &mut [bool],
+    ) -> Option<Prediction> {
+        match self {
+            Backend::List(a) => a.occluded_bundle_deferred(shape, probes, make_rays, occluded),
+            Backend::KdTree(a) => a.occluded_bundle_deferred(shape, probes, make_rays, occluded),
+            #[cfg(any(feature = "embree", feature = "embree4"))]
+            Backend::Embree(a) => a.occluded_bundle_deferred(shape, probes, make_rays, occluded),
         }
     }
 }

@@ -13,6 +13,8 @@ pub mod kdtree;
 pub mod list;
 pub mod with_motion;
 
+use arrayvec::ArrayVec;
+
 use crate::error::sentence;
 pub use crate::geometry::{Hit, PrimitiveId};
 use crate::math::{Ray, Vec3};
@@ -20,6 +22,24 @@ use crate::math::{Ray, Vec3};
 /// The most rays [`Accelerator::intersect_packet`] and [`Accelerator::occluded_packet`] trace
 /// together (as many as an AVX2 register holds `f32`s, and Embree's `rtcIntersect8`).
 pub const PACKET_LANES: usize = 8;
+
+/// The most rays one call of [`Accelerator::occluded_bundle_deferred`] takes.
+pub const BUNDLE_RAYS: usize = 64;
+
+/// Where the rays of a shadow bundle run, known before they are made
+/// ([`Accelerator::occluded_bundle_deferred`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BundleShape {
+    /// The first ray's origin.
+    pub origin: Vec3,
+    /// The largest distance from `origin` to another ray's origin, as
+    /// `(ray.origin - origin).length()` computes it.
+    pub spread: f32,
+    /// How many rays the bundle has (at most [`BUNDLE_RAYS`]).
+    pub rays: usize,
+    /// The light's bounding ball (centre, radius), which holds every ray's target.
+    pub light: (Vec3, f32),
+}
 
 /// Answers the two ray queries the integrator asks. Implementations must agree on every hit.
 pub trait Accelerator: Send + Sync {
@@ -99,6 +119,42 @@ pub trait Accelerator: Send + Sync {
     fn occluded_bundle_predicted(&self, rays: &[Ray], probes: usize, light: (Vec3, f32), occluded: &mut [bool]) -> Prediction {
         predict_in_two_bundles(self, rays, probes, light, occluded)
     }
+
+    /// [`Accelerator::occluded_bundle_predicted`] for a bundle whose rays are made only when
+    /// they are needed. A backend that can tell from `shape` alone that nothing is in the way
+    /// of any ray the shape allows returns `None` without calling `make_rays`: every ray of
+    /// the bundle is unoccluded, none was traced. Otherwise it calls `make_rays` once, which
+    /// must push the bundle's `shape.rays` rays (probes first, as `shape` says), and returns
+    /// `Some` of [`Accelerator::occluded_bundle_predicted`]'s answer for them, with the same
+    /// `occluded`. The default always makes the rays; the kd-tree answers `None` when the
+    /// walk of the bundle's hull finds no primitive.
+    ///
+    /// # Panics
+    /// When `occluded` is shorter than the rays or `probes` exceeds their number, or `make_rays`
+    /// pushes more than [`BUNDLE_RAYS`].
+    fn occluded_bundle_deferred(
+        &self,
+        shape: BundleShape,
+        probes: usize,
+        make_rays: &mut dyn FnMut(&mut ArrayVec<Ray, BUNDLE_RAYS>),
+        occluded: &mut [bool],
+    ) -> Option<Prediction> {
+        Some(predict_made_rays(self, shape, probes, make_rays, occluded))
+    }
+}
+
+/// [`Accelerator::occluded_bundle_deferred`] that always makes the rays (the trait's default):
+/// [`Accelerator::occluded_bundle_predicted`] on them.
+pub fn predict_made_rays<A: Accelerator + ?Sized>(
+    accelerator: &A,
+    shape: BundleShape,
+    probes: usize,
+    make_rays: &mut dyn FnMut(&mut ArrayVec<Ray, BUNDLE_RAYS>),
+    occluded: &mut [bool],
+) -> Prediction {
+    let mut rays = ArrayVec::new();
+    make_rays(&mut rays);
+    accelerator.occluded_bundle_predicted(&rays, probes, shape.light, occluded)
 }
 
 /// [`Accelerator::occluded_bundle_predicted`] as two calls of

@@ -8,7 +8,9 @@
 //! parameters, so `t` is the same in both frames and the hits compare directly with the
 //! `list` backend's. A scene where nothing moves pays one empty-list check per ray.
 
-use crate::accel::{predict_in_two_bundles, Accelerator, Prediction};
+use arrayvec::ArrayVec;
+
+use crate::accel::{predict_in_two_bundles, predict_made_rays, Accelerator, BundleShape, Prediction, BUNDLE_RAYS};
 use crate::geometry::{Geometry, Hit, Mesh, Motion, PrimitiveId, Shape};
 use crate::math::{Aabb, Ray, Vec3};
 
@@ -162,5 +164,20 @@ impl<A: Accelerator> Accelerator for WithMotion<A> {
             return self.static_part.occluded_bundle_predicted(rays, probes, light, occluded);
         }
         predict_in_two_bundles(self, rays, probes, light, occluded)
+    }
+
+    /// The static part's when nothing moves; otherwise the rays are made and predicted
+    /// ([`predict_made_rays`]).
+    fn occluded_bundle_deferred(
+        &self,
+        shape: BundleShape,
+        probes: usize,
+        make_rays: &mut dyn FnMut(&mut ArrayVec<Ray, BUNDLE_RAYS>),
+        occluded: &mut [bool],
+    ) -> Option<Prediction> {
+        if self.moving.is_empty() {
+            return self.static_part.occluded_bundle_deferred(shape, probes, make_rays, occluded);
+        }
+        Some(predict_made_rays(self, shape, probes, make_rays, occluded))
     }
 }

@@ -88,7 +88,33 @@ impl ShadowRayOrigins {
     #[must_use]
     #[inline]
     pub fn ray_to(&self, target: Vec3) -> Ray {
-        let back = (target - self.point).dot(self.geometric_normal) < 0.0;
-        shadow_ray(if back { self.back } else { self.front }, target, self.time)
+        shadow_ray(self.origin_toward(target), target, self.time)
+    }
+
+    /// The origin of [`ShadowRayOrigins::ray_to`]'s ray: the point offset to the side of the
+    /// surface `target` is on.
+    #[must_use]
+    #[inline]
+    pub fn origin_toward(&self, target: Vec3) -> Vec3 {
+        self.origin(self.is_behind(target))
+    }
+
+    /// Whether `target` is behind the surface (against its geometric normal), where
+    /// [`ShadowRayOrigins::ray_to`]'s ray leaves from the back origin.
+    #[must_use]
+    #[inline]
+    pub fn is_behind(&self, target: Vec3) -> bool {
+        (target - self.point).dot(self.geometric_normal) < 0.0
+    }
+
+    /// The origin offset behind the surface (`behind`) or in front of it.
+    #[must_use]
+    #[inline]
+    pub fn origin(&self, behind: bool) -> Vec3 {
+        if behind {
+            self.back
+        } else {
+            self.front
+        }
     }
 }

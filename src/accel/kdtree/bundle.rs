@@ -20,7 +20,7 @@ use arrayvec::ArrayVec;
 use glam::{DVec3, Vec3};
 
 use super::{KdTree, MovingRayCache, TriangleTest, MAX_DEPTH};
-use crate::accel::Prediction;
+use crate::accel::{BundleShape, Prediction, BUNDLE_RAYS};
 use crate::geometry::plane::{Plane, Segment};
 use crate::geometry::triangle::{self, WatertightRay};
 use crate::math::{Aabb, Ray};
@@ -141,7 +141,52 @@ impl Hull {
         let margin = self.endpoint_margin;
         let above = da - self.radius_a > margin && db - radius_b > margin;
         let below = da + self.radius_a < -margin && db + radius_b < -margin;
-        (!(above || below)).then_some(plane)
+        if above || below || self.leaves_plane(&plane, da, db - radius_b, db + radius_b) {
+            return None;
+        }
+        Some(plane)
+    }
+
+    /// Whether every ray of a bundle from the single origin `a` (`radius_a` 0) is refused by
+    /// [`Plane::misses_segment`] for `plane`, which `a` lies on or just off (a bundle leaving
+    /// the triangle it starts on): `a` is farther from the plane than that test's rounding, and
+    /// the light's ball, whose near and far distances are `near` and `far`, is on the same
+    /// side by more than the rounding plus the margin of a ray's end point. Then each ray's
+    /// segment starts at `a` and ends at 0.9999 of the way to a target in the ball, on the
+    /// same side: the triangle need not be a candidate.
+    fn leaves_plane(&self, plane: &Plane, da: f64, near: f64, far: f64) -> bool {
+        if self.radius_a != 0.0 {
+            return false;
+        }
+        let b = self.a + self.axis * self.length;
+        // At least `misses_segment`'s rounding: its scale is a segment's largest start and end
+        // coordinates, the end within the ball (and the end-point margin) of `b`.
+        let radius_b = self.radius_a + self.slope * self.length;
+        let rounding = 2e-9 * (plane.offset.abs() + self.a.abs().max_element() + b.abs().max_element() + radius_b + self.endpoint_margin);
+        // A ray's end is at t = 1 − 1e-4 (in single precision) of its way to the target.
+        let reach = 0.999;
+        (da > rounding && reach * near - self.endpoint_margin > rounding)
+            || (da < -rounding && reach * far + self.endpoint_margin < -rounding)
+    }
+
+    /// Whether the sphere (`center`, `radius`) lies wholly on the far side of a plane from a
+    /// bundle from the single origin `a` (`radius_a` 0) outside it: the plane at `radius` from
+    /// `center` facing `a`, with the light's ball beyond it by more than both margins. Every
+    /// ray's segment (from `a` to 0.9999 of the way to a target in the ball) then stays beyond
+    /// the plane and cannot meet the sphere: a bundle leaving a sphere toward a light above its
+    /// horizon there has no need of that sphere.
+    fn leaves_sphere(&self, center: DVec3, radius: f64) -> bool {
+        if self.radius_a != 0.0 {
+            return false;
+        }
+        let outward = self.a - center;
+        let distance = outward.length();
+        if !(distance > radius) {
+            return false;
+        }
+        let b = self.a + self.axis * self.length;
+        let radius_b = self.radius_a + self.slope * self.length;
+        (outward / distance).dot(b - center) - radius_b - radius > self.margin + self.endpoint_margin
     }
 
     /// Whether the box may come within the margin of the hull: it overlaps the hull's box
@@ -229,7 +274,8 @@ impl KdTree {
                     hull.triangle_plane(self.corners[s])
                 } else if s - triangle_count < self.spheres.len() {
                     let (center, radius) = self.spheres[s - triangle_count];
-                    hull.may_touch_ball(center.as_dvec3(), f64::from(radius)).then_some(Plane::NONE)
+                    let (center, radius) = (center.as_dvec3(), f64::from(radius));
+                    (hull.may_touch_ball(center, radius) && !hull.leaves_sphere(center, radius)).then_some(Plane::NONE)
                 } else {
                     // A moving primitive: its box over the shutter interval.
                     let (_, _, bounds) = self.moving[s - triangle_count - self.spheres.len()];
@@ -288,9 +334,15 @@ impl KdTree {
         if rays.len() < MINIMUM_RAYS {
             return None;
         }
-        let origin = rays[0].origin;
-        let spread = rays.iter().map(|r| (r.origin - origin).length()).fold(0.0f32, f32::max);
-        Hull::new(origin, spread, light.0, light.1).and_then(|hull| self.bundle_candidates(&hull))
+        self.candidates_of_shape(&shape_of(rays, light))
+    }
+
+    /// [`KdTree::candidates_of`] for the rays `shape` describes, before they are made.
+    fn candidates_of_shape(&self, shape: &BundleShape) -> Option<ArrayVec<(u32, Plane), MAXIMUM_CANDIDATES>> {
+        if shape.rays < MINIMUM_RAYS {
+            return None;
+        }
+        Hull::new(shape.origin, shape.spread, shape.light.0, shape.light.1).and_then(|hull| self.bundle_candidates(&hull))
     }
 
     /// Whether `ray` is occluded, among `candidates` when the bundle has them, else by
@@ -323,26 +375,147 @@ impl KdTree {
         light: (Vec3, f32),
         occluded: &mut [bool],
     ) -> Prediction {
+        let candidates = self.candidates_of(rays, light);
+        self.predicted_among(rays, probes, candidates.as_deref(), occluded)
+    }
+
+    /// [`Accelerator::occluded_bundle_deferred`](crate::accel::Accelerator::occluded_bundle_deferred)
+    /// for the kd-tree: the walk of the hull `shape` describes comes first, and when it finds
+    /// no primitive the rays are not made; otherwise
+    /// [`KdTree::occluded_bundle_predicted_impl`] with the candidates found.
+    pub(super) fn occluded_bundle_deferred_impl(
+        &self,
+        shape: BundleShape,
+        probes: usize,
+        make_rays: &mut dyn FnMut(&mut ArrayVec<Ray, BUNDLE_RAYS>),
+        occluded: &mut [bool],
+    ) -> Option<Prediction> {
+        let candidates = self.candidates_of_shape(&shape);
+        if candidates.as_ref().is_some_and(ArrayVec::is_empty) {
+            return None;
+        }
+        let mut rays = ArrayVec::new();
+        make_rays(&mut rays);
+        debug_assert!(
+            rays.len() == shape.rays && (rays.is_empty() || same_bits(&shape_of(&rays, shape.light), &shape)),
+            "{shape:?} is not the shape of its rays"
+        );
+        Some(self.predicted_among(&rays, probes, candidates.as_deref(), occluded))
+    }
+
+    /// The probes `rays[..probes]`, then if they disagree the others, among `candidates` (see
+    /// [`KdTree::bundle_answer`]).
+    fn predicted_among(&self, rays: &[Ray], probes: usize, candidates: Option<&[(u32, Plane)]>, occluded: &mut [bool]) -> Prediction {
         let (probe_rays, others) = rays.split_at(probes);
         let (probe_answers, other_answers) = occluded[..rays.len()].split_at_mut(probes);
-        let candidates = self.candidates_of(rays, light);
         for (ray, out) in probe_rays.iter().zip(probe_answers.iter_mut()) {
-            *out = self.bundle_answer(ray, candidates.as_deref());
+            *out = self.bundle_answer(ray, candidates);
         }
         if let Some(agreed) = Prediction::agreement(probe_answers, others.len()) {
             return agreed;
         }
         for (ray, out) in others.iter().zip(other_answers.iter_mut()) {
-            *out = self.bundle_answer(ray, candidates.as_deref());
+            *out = self.bundle_answer(ray, candidates);
         }
         Prediction::Traced
     }
 }
 
+/// Whether two shapes are the same bits (NaN origins included).
+fn same_bits(a: &BundleShape, b: &BundleShape) -> bool {
+    let bits = |s: &BundleShape| {
+        (s.origin.to_array().map(f32::to_bits), s.spread.to_bits(), s.rays, s.light.0.to_array().map(f32::to_bits), s.light.1.to_bits())
+    };
+    bits(a) == bits(b)
+}
+
+/// The shape of a bundle of at least one ray ([`BundleShape`]).
+fn shape_of(rays: &[Ray], light: (Vec3, f32)) -> BundleShape {
+    let origin = rays[0].origin;
+    let spread = rays.iter().map(|r| (r.origin - origin).length()).fold(0.0f32, f32::max);
+    BundleShape { origin, spread, rays: rays.len(), light }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::accel::kdtree::KdTreeOptions;
+    use crate::accel::Accelerator;
+    use crate::geometry::{Shape, Sphere};
+    use crate::math::{RigidTransform, ShadowRayOrigins};
     use crate::sampling::mix64;
+    use crate::testkit::scenes;
+
+    /// A bundle leaving the floor, or a sphere, toward a light above that surface's horizon has
+    /// no candidate (its own surface is culled by its plane or tangent plane), so
+    /// [`Accelerator::occluded_bundle_deferred`] never makes its rays; a bundle under the
+    /// sphere, or toward a light below the horizon, keeps its candidates and answers as ray
+    /// by ray. At scales 1e-3 to 1e4 and far from the origin, under a near light and a far
+    /// one.
+    #[test]
+    fn bundles_leaving_a_surface_toward_the_open_sky_make_no_rays() {
+        for (scale, offset) in [
+            (1.0f32, Vec3::ZERO),
+            (1e-3, Vec3::ZERO),
+            (1e4, Vec3::ZERO),
+            (1.0, Vec3::new(3e4, -2e4, 1e4)),
+            (100.0, Vec3::new(1e5, -1e5, 5e4)),
+        ] {
+            let at = |p: Vec3| p * scale + offset;
+            let corners =
+                [Vec3::new(-50.0, 0.0, -50.0), Vec3::new(-50.0, 0.0, 50.0), Vec3::new(50.0, 0.0, 50.0), Vec3::new(50.0, 0.0, -50.0)];
+            let mut geometry = scenes::geometry_from_meshes(vec![scenes::mesh(corners.map(at).to_vec(), vec![[0, 1, 2], [0, 2, 3]])]);
+            let (center, radius) = (at(Vec3::new(0.0, 3.0, 0.0)), 3.0 * scale);
+            let sphere = Sphere { center, radius, world_from_object: RigidTransform::IDENTITY };
+            geometry.objects.push(scenes::object(Shape::Sphere(sphere)));
+            let tree = KdTree::build(&geometry, &KdTreeOptions::default());
+            let magnitude = (offset.abs().max_element() + 50.0 * scale).max(f32::MIN_POSITIVE);
+            // A near light, and a far one (a sun), where the distance culls' margin outgrows
+            // the floor's offset origins.
+            for light in [(at(Vec3::new(-20.0, 40.0, -15.0)), 4.0 * scale), (at(Vec3::new(-400.0, 1500.0, -300.0)), 60.0 * scale)] {
+                // (surface point, geometric normal, whether the walk must find nothing).
+                let floor_point = at(Vec3::new(20.0, 0.0, 7.0));
+                let top = center + Vec3::new(0.0, radius, 0.0);
+                let side = center + Vec3::new(-radius, 0.0, 0.0) * 0.6 + Vec3::new(0.0, 0.0, -radius) * 0.8;
+                let under = at(Vec3::new(1.0, 0.0, 1.0));
+                let cases = [
+                    (floor_point, Vec3::Y, true),
+                    (top, Vec3::Y, true),
+                    (side, (side - center).normalize(), true),
+                    (under, Vec3::Y, false),
+                ];
+                for (point, normal, open) in cases {
+                    let origins = ShadowRayOrigins::new(point, normal, magnitude, 0.0);
+                    let mut state = 5u64;
+                    let rays: Vec<Ray> = (0..36)
+                        .map(|_| {
+                            let u = DVec3::new(unit(&mut state), unit(&mut state), unit(&mut state)) * 2.0 - DVec3::ONE;
+                            origins.ray_to(light.0 + (u.normalize_or_zero() * f64::from(light.1) * 0.99).as_vec3())
+                        })
+                        .collect();
+                    let shape = shape_of(&rays, light);
+                    let mut made = false;
+                    let mut make_rays = |out: &mut ArrayVec<Ray, BUNDLE_RAYS>| {
+                        made = true;
+                        out.extend(rays.iter().copied());
+                    };
+                    let mut occluded = [false; BUNDLE_RAYS];
+                    let answer = tree.occluded_bundle_deferred(shape, rays.len(), &mut make_rays, &mut occluded);
+                    let one_by_one: Vec<bool> = rays.iter().map(|ray| tree.occluded(ray)).collect();
+                    let case = format!("scale {scale}, offset {offset}, light {light:?}, point {point}");
+                    if open {
+                        assert_eq!(answer, None, "{case}: the walk found candidates");
+                        assert!(!made, "{case}");
+                        assert!(one_by_one.iter().all(|&o| !o), "{case}: a ray is occluded");
+                    } else {
+                        assert_eq!(answer, Some(Prediction::Traced), "{case}");
+                        assert_eq!(&occluded[..rays.len()], &one_by_one[..], "{case}");
+                        assert!(one_by_one.iter().any(|&o| o), "{case}: the sphere shadows no ray");
+                    }
+                }
+            }
+        }
+    }
 
     fn unit(state: &mut u64) -> f64 {
         *state = mix64(*state);

@@ -968,6 +968,16 @@ impl Accelerator for KdTree {
     ) -> crate::accel::Prediction {
         self.occluded_bundle_predicted_impl(rays, probes, light, occluded)
     }
+
+    fn occluded_bundle_deferred(
+        &self,
+        shape: crate::accel::BundleShape,
+        probes: usize,
+        make_rays: &mut dyn FnMut(&mut arrayvec::ArrayVec<Ray, { crate::accel::BUNDLE_RAYS }>),
+        occluded: &mut [bool],
+    ) -> Option<crate::accel::Prediction> {
+        self.occluded_bundle_deferred_impl(shape, probes, make_rays, occluded)
+    }
 }
 
 #[cfg(test)]
