@@ -236,6 +236,8 @@ struct SampleBlock {
     term_r: [f32; ShadowBatch::CHUNK],
     term_g: [f32; ShadowBatch::CHUNK],
     term_b: [f32; ShadowBatch::CHUNK],
+    /// Scratch: the strata of the samples that are not probes, while the probes are pushed.
+    others: [(u32, u32, u32); ShadowBatch::CHUNK],
 }
 
 impl SampleBlock {
@@ -256,6 +258,7 @@ impl SampleBlock {
             term_r: [0.0; N],
             term_g: [0.0; N],
             term_b: [0.0; N],
+            others: [(0, 0, 0); N],
         }
     }
 
@@ -392,21 +395,32 @@ fn evaluate_block<'a>(block: &mut SampleBlock, bundle: &Bundle<'a>) {
 /// columns wrap around.
 #[inline]
 fn for_each_stratum(grid: JitteredGrid, n: u32, probe_count: u32, probes: bool, mut body: impl FnMut(u32, u32, u32)) {
+    if probe_count == n && !probes {
+        return;
+    }
+    visit_strata(grid, n, probe_count, |i, row, column, probe| {
+        if probe == probes {
+            body(i, row, column);
+        }
+    });
+}
+
+/// Calls `body(i, row, column, probe)` for every sample `i` of the bundle in order, `probe`
+/// saying whether [`for_each_stratum`] counts it as a probe.
+#[inline]
+fn visit_strata(grid: JitteredGrid, n: u32, probe_count: u32, mut body: impl FnMut(u32, u32, u32, bool)) {
     debug_assert!(probe_count >= 1 && probe_count <= n);
+    let columns = grid.columns();
     if probe_count == n {
-        if probes {
-            let columns = grid.columns();
-            let mut i = 0;
-            for row in 0..n / columns {
-                for column in 0..columns {
-                    body(i, row, column);
-                    i += 1;
-                }
+        let mut i = 0;
+        for row in 0..n / columns {
+            for column in 0..columns {
+                body(i, row, column, true);
+                i += 1;
             }
         }
         return;
     }
-    let columns = grid.columns();
     let (n64, p64) = (u64::from(n), u64::from(probe_count));
     let residue = |k: u32| u64::from(k) * p64 % n64;
     let mut i = 0;
@@ -415,9 +429,7 @@ fn for_each_stratum(grid: JitteredGrid, n: u32, probe_count: u32, probes: bool, 
         let mut rotated = row;
         let mut m = residue(row * columns + rotated);
         for column in 0..columns {
-            if (m < p64) == probes {
-                body(i, row, column);
-            }
+            body(i, row, column, m < p64);
             i += 1;
             rotated += 1;
             if rotated == columns {
@@ -555,11 +567,28 @@ impl<'a, A: Accelerator> Integrator<'a, A> {
         counts: &mut RayCounts,
     ) -> Vec3 {
         block.clear();
-        for_each_stratum(bundle.grid, n, probe_count, true, |i, row, column| block.push(i, row, column));
-        let probe_lanes = block.len;
-        if probe_count < n {
-            for_each_stratum(bundle.grid, n, probe_count, false, |i, row, column| block.push(i, row, column));
-        }
+        let probe_lanes = if probe_count == n {
+            for_each_stratum(bundle.grid, n, probe_count, true, |i, row, column| block.push(i, row, column));
+            block.len
+        } else {
+            // The probes then the others, each in sample order ([`for_each_stratum`]), in one
+            // pass without branches: every stratum is written to both lists, and only its own
+            // list's length grows.
+            let mut other_count = 0;
+            visit_strata(bundle.grid, n, probe_count, |i, row, column, probe| {
+                let lane = block.len;
+                (block.index[lane], block.row[lane], block.column[lane]) = (i, row, column);
+                block.len += usize::from(probe);
+                block.others[other_count] = (i, row, column);
+                other_count += usize::from(!probe);
+            });
+            let probe_lanes = block.len;
+            for k in 0..other_count {
+                let (i, row, column) = block.others[k];
+                block.push(i, row, column);
+            }
+            probe_lanes
+        };
         block.evaluate(bundle);
         // The rays' shape first (their origins are the two offset points): when nothing can
         // be in their way, the rays are never made.
