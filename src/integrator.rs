@@ -554,9 +554,10 @@ impl<'a, A: Accelerator> Integrator<'a, A> {
     /// The sum of the visible samples' unshadowed terms of a bundle of `n ≤`
     /// [`ShadowBatch::CHUNK`] samples: every sample is evaluated in one [`SampleBlock`], probes
     /// first, and the rays of those in front of the surface go to
-    /// [`Accelerator::occluded_bundle_predicted`] together (one walk of the kd-tree for the
-    /// probes and, when they disagree, the others). Summed in the order probes then others,
-    /// each in sample order, as [`Self::bundle_in_chunks`] does.
+    /// [`Accelerator::occluded_bundle_deferred`] together, made only if the backend asks (one
+    /// walk of the kd-tree for the probes and, when they disagree, the others; none made when
+    /// the walk finds nothing). Summed in the order probes then others, each in sample order,
+    /// as [`Self::bundle_in_chunks`] does.
     fn bundle_at_once(
         &self,
         bundle: &Bundle<'_>,
