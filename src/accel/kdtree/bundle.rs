@@ -55,6 +55,9 @@ struct Hull {
     slope: f64,
     /// `1 / √(1 − slope²)`.
     secant: f64,
+    /// The far ball as the hull interpolates it: `a + axis·length` and `radius_a + slope·length`.
+    b: DVec3,
+    radius_b: f64,
     /// Absolute margin of the culls by distance.
     margin: f64,
     /// Absolute margin of the cull by a plane.
@@ -85,6 +88,8 @@ impl Hull {
             length,
             slope,
             secant: 1.0 / (1.0 - slope * slope).sqrt(),
+            b: a + (b - a) / length * length,
+            radius_b: radius_a + slope * length,
             margin: MARGIN * scale,
             endpoint_margin: ENDPOINT_MARGIN * scale,
             box_min: (a - DVec3::splat(radius_a)).min(b - DVec3::splat(radius_b)),
@@ -135,8 +140,7 @@ impl Hull {
         if plane == Plane::NONE {
             return Some(Plane::NONE);
         }
-        let b_center = self.a + self.axis * self.length;
-        let radius_b = self.radius_a + self.slope * self.length;
+        let (b_center, radius_b) = (self.b, self.radius_b);
         let (da, db) = (plane.distance(self.a), plane.distance(b_center));
         let margin = self.endpoint_margin;
         let above = da - self.radius_a > margin && db - radius_b > margin;
@@ -158,10 +162,9 @@ impl Hull {
         if self.radius_a != 0.0 {
             return false;
         }
-        let b = self.a + self.axis * self.length;
+        let (b, radius_b) = (self.b, self.radius_b);
         // At least `misses_segment`'s rounding: its scale is a segment's largest start and end
         // coordinates, the end within the ball (and the end-point margin) of `b`.
-        let radius_b = self.radius_a + self.slope * self.length;
         let rounding = 2e-9 * (plane.offset.abs() + self.a.abs().max_element() + b.abs().max_element() + radius_b + self.endpoint_margin);
         // A ray's end is at t = 1 − 1e-4 (in single precision) of its way to the target.
         let reach = 0.999;
@@ -184,9 +187,7 @@ impl Hull {
         if !(distance > radius) {
             return false;
         }
-        let b = self.a + self.axis * self.length;
-        let radius_b = self.radius_a + self.slope * self.length;
-        (outward / distance).dot(b - center) - radius_b - radius > self.margin + self.endpoint_margin
+        (outward / distance).dot(self.b - center) - self.radius_b - radius > self.margin + self.endpoint_margin
     }
 
     /// Whether the box may come within the margin of the hull: it overlaps the hull's box
