@@ -66,6 +66,11 @@ struct Hull {
     /// is farther from the hull too, found without a square root.
     box_min: DVec3,
     box_max: DVec3,
+    /// `box_min − margin` and `box_max + margin`: the box culls' bounds.
+    reach_min: DVec3,
+    reach_max: DVec3,
+    /// The hull's largest radius plus the margin: how far [`Hull::axis_interval`] widens a box.
+    axis_widening: f64,
 }
 
 impl Hull {
@@ -80,6 +85,9 @@ impl Hull {
             return None;
         }
         let scale = a.abs().max_element().max(b.abs().max_element()) + length + radius_a + radius_b;
+        let margin = MARGIN * scale;
+        let box_min = (a - DVec3::splat(radius_a)).min(b - DVec3::splat(radius_b));
+        let box_max = (a + DVec3::splat(radius_a)).max(b + DVec3::splat(radius_b));
         Some(Self {
             a,
             radius_a,
@@ -90,10 +98,13 @@ impl Hull {
             secant: 1.0 / (1.0 - slope * slope).sqrt(),
             b: a + (b - a) / length * length,
             radius_b: radius_a + slope * length,
-            margin: MARGIN * scale,
+            margin,
             endpoint_margin: ENDPOINT_MARGIN * scale,
-            box_min: (a - DVec3::splat(radius_a)).min(b - DVec3::splat(radius_b)),
-            box_max: (a + DVec3::splat(radius_a)).max(b + DVec3::splat(radius_b)),
+            box_min,
+            box_max,
+            reach_min: box_min - DVec3::splat(margin),
+            reach_max: box_max + DVec3::splat(margin),
+            axis_widening: radius_a.max(radius_a + slope * length) + margin,
         })
     }
 
@@ -192,46 +203,93 @@ impl Hull {
 
     /// Whether the box may come within the margin of the hull: it overlaps the hull's box
     /// widened by the margin (comparisons only; the hull lies in its box, so a box apart from
-    /// it by more than the margin is apart from the hull), and its bounding ball comes within
-    /// the margin of the hull.
+    /// it by more than the margin is apart from the hull), the hull's axis meets it widened by
+    /// the hull's radius ([`Hull::axis_interval`]), and its bounding ball comes within the
+    /// margin of the hull.
     fn may_touch_box(&self, cell: &Aabb) -> bool {
-        let (min, max) = (cell.min.as_dvec3(), cell.max.as_dvec3());
-        let margin = DVec3::splat(self.margin);
-        if min.cmpgt(self.box_max + margin).any() || max.cmplt(self.box_min - margin).any() {
-            return false;
-        }
-        self.axis_may_reach(min, max) && self.may_touch_ball((min + max) * 0.5, (max - min).length() * 0.5)
+        self.box_intervals(cell).is_some()
     }
 
-    /// Whether the hull's axis meets the box (`min`, `max`) widened on every side by the
-    /// hull's largest radius and the margin (a slab test; comparisons and products only). The
-    /// hull lies within that radius of its axis, so when the axis misses the widened box (every
-    /// axis point is farther from the box than the radius in some coordinate) the hull is apart
-    /// from the box by more than the margin. Tight for the long cells whose bounding ball is
-    /// loose.
-    fn axis_may_reach(&self, min: DVec3, max: DVec3) -> bool {
-        let widen = DVec3::splat(self.radius_a.max(self.radius_a + self.slope * self.length) + self.margin);
-        let (low, high) = (min - widen, max + widen);
-        let (mut t0, mut t1) = (0.0f64, self.length);
-        for axis in 0..3 {
-            let (origin, direction) = (self.a[axis], self.axis[axis]);
-            if direction == 0.0 {
-                if origin < low[axis] || origin > high[axis] {
-                    return false;
-                }
-                continue;
-            }
-            let inverse = self.inverse_axis[axis];
-            let (near, far) = ((low[axis] - origin) * inverse, (high[axis] - origin) * inverse);
-            let (near, far) = if near <= far { (near, far) } else { (far, near) };
-            t0 = t0.max(near);
-            t1 = t1.min(far);
-            if t0 > t1 {
-                return false;
-            }
+    /// [`Hull::may_touch_box`], with the box's [`CellIntervals`] when it may touch.
+    fn box_intervals(&self, cell: &Aabb) -> Option<CellIntervals> {
+        let (min, max) = (cell.min.as_dvec3(), cell.max.as_dvec3());
+        if min.cmpgt(self.reach_max).any() || max.cmplt(self.reach_min).any() {
+            return None;
         }
-        true
+        let widened = self.axis_interval(min, max, self.axis_widening)?;
+        let inside = self.axis_interval(min, max, 0.0);
+        self.ball_test(cell, inside).then_some(CellIntervals { widened, inside })
     }
+
+    /// [`Hull::box_intervals`] for `child`, a cell split from one with the intervals `parent`
+    /// along `axis` (its other bounds are the parent's): only `axis` is tested again. The
+    /// answer is [`Hull::box_intervals`]'s and the intervals are its intervals, bit for bit:
+    /// the parent passed the other axes' box culls with the same bounds, and a slab's
+    /// parametric interval shrinks with the slab (each end point's `(x − o)·(1/d)` is
+    /// monotonic in `x` under rounding), so the parent's interval clipped by the child's slab
+    /// on `axis` is the child's.
+    fn child_intervals(&self, child: &Aabb, axis: usize, parent: CellIntervals) -> Option<CellIntervals> {
+        let (low, high) = (f64::from(child.min[axis]), f64::from(child.max[axis]));
+        if low > self.reach_max[axis] || high < self.reach_min[axis] {
+            return None;
+        }
+        let widened = self.slab(axis, low, high, self.axis_widening, parent.widened)?;
+        let inside = parent.inside.and_then(|interval| self.slab(axis, low, high, 0.0, interval));
+        self.ball_test(child, inside).then_some(CellIntervals { widened, inside })
+    }
+
+    /// The bounding-ball cull of `cell`, given whether the hull's axis meets the cell itself
+    /// (`inside`). A cell that holds a point of the axis holds a point of the hull, so its
+    /// bounding ball meets the hull and [`Hull::may_touch_ball`] keeps it: its computed
+    /// distance is within rounding of the exact one, far inside the margin (at least 1e-4 of
+    /// the hull's scale and of the ball's radius; the rounding is about 1e-16 of those), and
+    /// an axis point found in the cell by rounding is as far inside it. So that test is only
+    /// made for the other cells, with the same answers (a debug assertion checks it).
+    fn ball_test(&self, cell: &Aabb, inside: Option<(f64, f64)>) -> bool {
+        let (min, max) = (cell.min.as_dvec3(), cell.max.as_dvec3());
+        let ball = || self.may_touch_ball((min + max) * 0.5, (max - min).length() * 0.5);
+        if inside.is_some() {
+            debug_assert!(ball(), "{cell:?} holds a point of the axis but its ball is culled");
+            return true;
+        }
+        ball()
+    }
+
+    /// The interval (within [0, `length`]) where the hull's axis is inside the box (`min`,
+    /// `max`) widened on every side by `widening`, or `None` when it misses (a slab test;
+    /// comparisons and products only). Widened by the hull's largest radius and the margin:
+    /// the hull lies within that radius of its axis, so when the axis misses the widened box
+    /// (every axis point is farther from the box than the radius in some coordinate) the hull
+    /// is apart from the box by more than the margin. Tight for the long cells whose bounding
+    /// ball is loose.
+    fn axis_interval(&self, min: DVec3, max: DVec3, widening: f64) -> Option<(f64, f64)> {
+        (0..3).try_fold((0.0f64, self.length), |interval, axis| self.slab(axis, min[axis], max[axis], widening, interval))
+    }
+
+    /// `interval` clipped to the axis' slab between `low` and `high` along `axis`, widened by
+    /// `widening`, or `None` when nothing is left.
+    #[inline]
+    fn slab(&self, axis: usize, low: f64, high: f64, widening: f64, (t0, t1): (f64, f64)) -> Option<(f64, f64)> {
+        let (low, high) = (low - widening, high + widening);
+        let (origin, direction) = (self.a[axis], self.axis[axis]);
+        if direction == 0.0 {
+            return (!(origin < low || origin > high)).then_some((t0, t1));
+        }
+        let inverse = self.inverse_axis[axis];
+        let (near, far) = ((low - origin) * inverse, (high - origin) * inverse);
+        let (near, far) = if near <= far { (near, far) } else { (far, near) };
+        let (t0, t1) = (t0.max(near), t1.min(far));
+        (t0 <= t1).then_some((t0, t1))
+    }
+}
+
+/// What the walk keeps of a cell that may touch the hull: the interval of the hull's axis in
+/// the cell widened by the hull's radius and the margin ([`Hull::axis_interval`]), and in the
+/// cell itself (`None`: the axis misses it).
+#[derive(Clone, Copy)]
+struct CellIntervals {
+    widened: (f64, f64),
+    inside: Option<(f64, f64)>,
 }
 
 impl KdTree {
@@ -239,15 +297,15 @@ impl KdTree {
     /// [`MAXIMUM_CANDIDATES`] or the walk visits more than [`MAXIMUM_NODES`] nodes.
     fn bundle_candidates(&self, hull: &Hull) -> Option<ArrayVec<(u32, Plane), MAXIMUM_CANDIDATES>> {
         let mut candidates = ArrayVec::new();
-        if self.nodes.is_empty() || !hull.may_touch_box(&self.bounds) {
+        let Some(root) = hull.box_intervals(&self.bounds).filter(|_| !self.nodes.is_empty()) else {
             return Some(candidates);
-        }
-        let mut stack: ArrayVec<(u32, Aabb), { MAX_DEPTH + 4 }> = ArrayVec::new();
-        stack.push((0, self.bounds));
+        };
+        let mut stack: ArrayVec<(u32, Aabb, CellIntervals), { MAX_DEPTH + 4 }> = ArrayVec::new();
+        stack.push((0, self.bounds, root));
         let mut visited = 0usize;
         let triangle_count = self.corners.len();
         let mut rejected: ArrayVec<u32, MAXIMUM_REJECTED> = ArrayVec::new();
-        while let Some((index, cell)) = stack.pop() {
+        while let Some((index, cell, intervals)) = stack.pop() {
             visited += 1;
             if visited > MAXIMUM_NODES {
                 return None;
@@ -259,8 +317,8 @@ impl KdTree {
                 below.max[axis] = split;
                 above.min[axis] = split;
                 for (child, child_cell) in [(node.right_child(), above), (index as usize + 1, below)] {
-                    if hull.may_touch_box(&child_cell) {
-                        stack.push((child as u32, child_cell));
+                    if let Some(child_intervals) = hull.child_intervals(&child_cell, axis, intervals) {
+                        stack.push((child as u32, child_cell, child_intervals));
                     }
                 }
                 continue;
@@ -521,6 +579,66 @@ mod tests {
     fn unit(state: &mut u64) -> f64 {
         *state = mix64(*state);
         (*state >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// A child cell's culls made from its parent's intervals (`Hull::child_intervals`) give
+    /// the answer and the intervals of making them from scratch (`Hull::box_intervals`), bit
+    /// for bit; and every cell the hull's axis meets keeps its bounding ball (so the walk may
+    /// skip that test for them). Hulls along the axes and skew, at scales 1e-3 to 1e3, cells
+    /// around the axis and off it, split two levels deep.
+    #[test]
+    fn child_culls_from_the_parent_are_the_culls_from_scratch() {
+        let mut state = 11u64;
+        let (mut kept, mut inside, mut split) = (0, 0, 0);
+        let bits = |i: Option<CellIntervals>| {
+            i.map(|i| (i.widened.0.to_bits(), i.widened.1.to_bits(), i.inside.map(|(a, b)| (a.to_bits(), b.to_bits()))))
+        };
+        for case in 0..3000 {
+            let scale = [1e-3, 1.0, 1e3][case % 3];
+            let random_point = |s: &mut u64| DVec3::new(unit(s) - 0.5, unit(s) - 0.5, unit(s) - 0.5) * 20.0 * scale;
+            let a = random_point(&mut state);
+            let mut b = random_point(&mut state);
+            if case % 4 == 0 {
+                b = DVec3::new(a.x, a.y, b.z);
+            }
+            let (radius_a, radius_b) = (unit(&mut state) * 0.1 * scale, unit(&mut state) * 3.0 * scale);
+            let Some(hull) = Hull::new(a.as_vec3(), radius_a as f32, b.as_vec3(), radius_b as f32) else {
+                continue;
+            };
+            // A box around a point near the axis (half of them far off it).
+            let along = hull.a + hull.axis * (unit(&mut state) * hull.length);
+            let off = if case % 2 == 0 { 1.0 } else { 6.0 };
+            let center = along + DVec3::new(unit(&mut state) - 0.5, unit(&mut state) - 0.5, unit(&mut state) - 0.5) * off * scale;
+            let extent = DVec3::new(unit(&mut state), unit(&mut state), unit(&mut state)) * 8.0 * scale;
+            let mut cell = Aabb { min: (center - extent * 0.5).as_vec3(), max: (center + extent * 0.5).as_vec3() };
+            let mut parent = hull.box_intervals(&cell);
+            for _ in 0..2 {
+                let Some(intervals) = parent else { break };
+                kept += 1;
+                if intervals.inside.is_some() {
+                    inside += 1;
+                    let (min, max) = (cell.min.as_dvec3(), cell.max.as_dvec3());
+                    assert!(hull.may_touch_ball((min + max) * 0.5, (max - min).length() * 0.5), "case {case}");
+                }
+                let axis = (mix64(state) % 3) as usize;
+                let t = unit(&mut state) as f32;
+                let plane = cell.min[axis] + (cell.max[axis] - cell.min[axis]) * t;
+                let (mut below, mut above) = (cell, cell);
+                below.max[axis] = plane;
+                above.min[axis] = plane;
+                for child in [below, above] {
+                    split += 1;
+                    assert_eq!(
+                        bits(hull.child_intervals(&child, axis, intervals)),
+                        bits(hull.box_intervals(&child)),
+                        "case {case}: {child:?}"
+                    );
+                }
+                cell = if unit(&mut state) < 0.5 { below } else { above };
+                parent = hull.box_intervals(&cell);
+            }
+        }
+        assert!(kept > 1000 && inside > 500 && kept - inside > 300 && split > 2000, "{kept} kept, {inside} on the axis, {split} children");
     }
 
     /// Every box that holds a point of the hull is kept by the box culls, at scales from 1e-3
