@@ -236,8 +236,10 @@ struct SampleBlock {
     term_r: [f32; ShadowBatch::CHUNK],
     term_g: [f32; ShadowBatch::CHUNK],
     term_b: [f32; ShadowBatch::CHUNK],
-    /// Scratch: the strata of the samples that are not probes, while the probes are pushed.
-    others: [(u32, u32, u32); ShadowBatch::CHUNK],
+    /// The probes of the last bundle of [`Integrator::bundle_at_once`] with probes among its
+    /// samples: its sample count, probe count and grid columns, and the mask of its probes
+    /// (bit `i` for sample `i`). Every bundle of a light has the same, so it is kept.
+    probe_pattern: (u32, u32, u32, u64),
 }
 
 impl SampleBlock {
@@ -258,12 +260,25 @@ impl SampleBlock {
             term_r: [0.0; N],
             term_g: [0.0; N],
             term_b: [0.0; N],
-            others: [(0, 0, 0); N],
+            probe_pattern: (0, 0, 0, 0),
         }
     }
 
     fn clear(&mut self) {
         self.len = 0;
+    }
+
+    /// The mask of the probes among the `n ≤` [`ShadowBatch::CHUNK`] samples of a bundle on
+    /// `grid` with `probe_count` probes (bit `i` for sample `i`; [`visit_strata`]'s choice).
+    fn probe_mask(&mut self, grid: JitteredGrid, n: u32, probe_count: u32) -> u64 {
+        let (cached_n, cached_probes, cached_columns, mask) = self.probe_pattern;
+        if (cached_n, cached_probes, cached_columns) == (n, probe_count, grid.columns()) {
+            return mask;
+        }
+        let mut mask = 0u64;
+        visit_strata(grid, n, probe_count, |i, _, _, probe| mask |= u64::from(probe) << i);
+        self.probe_pattern = (n, probe_count, grid.columns(), mask);
+        mask
     }
 
     fn is_full(&self) -> bool {
@@ -403,6 +418,18 @@ fn for_each_stratum(grid: JitteredGrid, n: u32, probe_count: u32, probes: bool, 
             body(i, row, column);
         }
     });
+}
+
+/// The set bits of `mask`, lowest first.
+#[inline]
+fn lanes_of(mut mask: u64) -> impl Iterator<Item = usize> {
+    std::iter::from_fn(move || {
+        (mask != 0).then(|| {
+            let lane = mask.trailing_zeros() as usize;
+            mask &= mask - 1;
+            lane
+        })
+    })
 }
 
 /// Calls `body(i, row, column, probe)` for every sample `i` of the bundle in order, `probe`
@@ -552,8 +579,8 @@ impl<'a, A: Accelerator> Integrator<'a, A> {
     }
 
     /// The sum of the visible samples' unshadowed terms of a bundle of `n ≤`
-    /// [`ShadowBatch::CHUNK`] samples: every sample is evaluated in one [`SampleBlock`], probes
-    /// first, and the rays of those in front of the surface go to
+    /// [`ShadowBatch::CHUNK`] samples: every sample is evaluated in one [`SampleBlock`], in
+    /// sample order, and the rays of those in front of the surface go to
     /// [`Accelerator::occluded_bundle_deferred`] together, made only if the backend asks (one
     /// walk of the kd-tree for the probes and, when they disagree, the others; none made when
     /// the walk finds nothing). Summed in the order probes then others, each in sample order,
@@ -568,42 +595,26 @@ impl<'a, A: Accelerator> Integrator<'a, A> {
         counts: &mut RayCounts,
     ) -> Vec3 {
         block.clear();
-        let probe_lanes = if probe_count == n {
-            for_each_stratum(bundle.grid, n, probe_count, true, |i, row, column| block.push(i, row, column));
-            block.len
-        } else {
-            // The probes then the others, each in sample order ([`for_each_stratum`]), in one
-            // pass without branches: every stratum is written to both lists, and only its own
-            // list's length grows.
-            let mut other_count = 0;
-            visit_strata(bundle.grid, n, probe_count, |i, row, column, probe| {
-                let lane = block.len;
-                (block.index[lane], block.row[lane], block.column[lane]) = (i, row, column);
-                block.len += usize::from(probe);
-                block.others[other_count] = (i, row, column);
-                other_count += usize::from(!probe);
-            });
-            let probe_lanes = block.len;
-            for k in 0..other_count {
-                let (i, row, column) = block.others[k];
-                block.push(i, row, column);
-            }
-            probe_lanes
-        };
+        for_each_stratum(bundle.grid, n, n, true, |i, row, column| block.push(i, row, column));
+        let every_sample = u64::MAX.checked_shr(u64::BITS - n).unwrap_or(0);
+        let probes = if probe_count == n { every_sample } else { block.probe_mask(bundle.grid, n, probe_count) };
         block.evaluate(bundle);
+        let block = &*block;
+        let visible = (0..block.len).fold(0u64, |mask, lane| mask | u64::from(block.visible[lane]) << lane);
+        // The visible lanes, probes first, each in sample order: the order of the rays (the
+        // probes lead) and of the sum.
+        let ordered = || lanes_of(visible & probes).chain(lanes_of(visible & !probes));
         // The rays' shape first (their origins are the two offset points): when nothing can
         // be in their way, the rays are never made.
-        let (mut ray_count, mut probe_rays, mut behind) = (0, 0, 0);
+        let (ray_count, probe_rays) = (visible.count_ones() as usize, (visible & probes).count_ones() as usize);
+        let mut behind = 0;
         for lane in 0..block.len {
-            let visible = usize::from(block.visible[lane]);
-            ray_count += visible;
-            probe_rays += visible & usize::from(lane < probe_lanes);
-            behind += visible & usize::from(origins.is_behind(block.target(lane)));
+            behind += usize::from(block.visible[lane]) & usize::from(origins.is_behind(block.target(lane)));
         }
         let first_behind = match behind {
             0 => false,
             b if b == ray_count => true,
-            _ => (0..block.len).find(|&lane| block.visible[lane]).is_some_and(|lane| origins.is_behind(block.target(lane))),
+            _ => ordered().next().is_some_and(|lane| origins.is_behind(block.target(lane))),
         };
         let first_origin = origins.origin(first_behind);
         // As the kd-tree's `fold(0.0, f32::max)` of every ray's distance to the first origin.
@@ -612,7 +623,7 @@ impl<'a, A: Accelerator> Integrator<'a, A> {
         let shape = BundleShape { origin: first_origin, spread, rays: ray_count, light: bundle.sampler.bounding_ball() };
         let mut terms: ArrayVec<Vec3, BUNDLE_RAYS> = ArrayVec::new();
         let mut make_rays = |rays: &mut ArrayVec<Ray, BUNDLE_RAYS>| {
-            for lane in (0..block.len).filter(|&lane| block.visible[lane]) {
+            for lane in ordered() {
                 rays.push(origins.ray_to(block.target(lane)));
                 terms.push(block.term(lane));
             }
@@ -623,7 +634,7 @@ impl<'a, A: Accelerator> Integrator<'a, A> {
             // (and counted as they would be: the probes when they would have agreed).
             let predicted = probe_rays > 0 && ray_count > probe_rays;
             counts.shadow += if predicted { probe_rays } else { ray_count } as u64;
-            return (0..block.len).filter(|&lane| block.visible[lane]).fold(Vec3::ZERO, |sum, lane| sum + block.term(lane));
+            return ordered().fold(Vec3::ZERO, |sum, lane| sum + block.term(lane));
         };
         match prediction {
             Prediction::Shadowed => {
