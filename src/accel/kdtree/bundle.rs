@@ -4,7 +4,8 @@
 //! the tree collects the few primitives that may meet that hull; each ray is then tested
 //! against those alone, with the exact tests the traversal uses. Most bundles meet no
 //! primitive at all; when the hull holds too many (a light seen through a dense mesh) the
-//! rays are traced one by one.
+//! rays are traced through the tree, eight at a time by its packet walk (each answer the
+//! ray's own).
 //!
 //! The culls by distance are conservative by a relative margin of 1e-4 of the numbers
 //! involved, far above the rounding of the exact tests. The cull by a triangle's plane is
@@ -25,9 +26,9 @@ use crate::geometry::plane::{Plane, Segment};
 use crate::geometry::triangle::{self, WatertightRay};
 use crate::math::{Aabb, Ray};
 
-/// Bundles smaller than this are traced ray by ray: the walk would cost more than it saves.
+/// Bundles smaller than this are traced without the walk: it would cost more than it saves.
 const MINIMUM_RAYS: usize = 4;
-/// At most this many candidate primitives; a bundle that meets more is traced ray by ray.
+/// At most this many candidate primitives; a bundle that meets more is traced without them.
 const MAXIMUM_CANDIDATES: usize = 12;
 /// At most this many rejected primitives remembered by the walk, so as not to test them again
 /// in the next leaf that holds them.
@@ -387,7 +388,7 @@ impl KdTree {
     }
 
     /// The candidates of the hull of `rays` (their origins' ball and `light`), or `None` when
-    /// the bundle is to be traced ray by ray: fewer than [`MINIMUM_RAYS`] rays, no narrow
+    /// the bundle is to be traced without the walk: fewer than [`MINIMUM_RAYS`] rays, no narrow
     /// hull, or too many candidates or nodes.
     fn candidates_of(&self, rays: &[Ray], light: (Vec3, f32)) -> Option<ArrayVec<(u32, Plane), MAXIMUM_CANDIDATES>> {
         if rays.len() < MINIMUM_RAYS {
@@ -404,13 +405,21 @@ impl KdTree {
         Hull::new(shape.origin, shape.spread, shape.light.0, shape.light.1).and_then(|hull| self.bundle_candidates(&hull))
     }
 
-    /// Whether `ray` is occluded, among `candidates` when the bundle has them, else by
-    /// [`KdTree::occluded`](crate::accel::Accelerator::occluded).
+    /// Whether each ray of `rays` is occluded, into `occluded`: among `candidates` when the
+    /// bundle has them, else by [`KdTree::occluded_packet`] (the rays walk the tree together,
+    /// eight at a time; each answer is [`KdTree::occluded`]'s).
+    ///
+    /// [`KdTree::occluded_packet`]: crate::accel::Accelerator::occluded_packet
+    /// [`KdTree::occluded`]: crate::accel::Accelerator::occluded
     #[inline]
-    fn bundle_answer(&self, ray: &Ray, candidates: Option<&[(u32, Plane)]>) -> bool {
+    fn bundle_answers(&self, rays: &[Ray], candidates: Option<&[(u32, Plane)]>, occluded: &mut [bool]) {
         match candidates {
-            Some(candidates) => !candidates.is_empty() && self.occluded_among(ray, candidates),
-            None => crate::accel::Accelerator::occluded(self, ray),
+            Some(candidates) => {
+                for (ray, out) in rays.iter().zip(&mut occluded[..rays.len()]) {
+                    *out = !candidates.is_empty() && self.occluded_among(ray, candidates);
+                }
+            }
+            None => crate::accel::Accelerator::occluded_packet(self, rays, occluded),
         }
     }
 
@@ -418,9 +427,7 @@ impl KdTree {
     /// kd-tree: see the module documentation.
     pub(super) fn occluded_bundle_impl(&self, rays: &[Ray], light: (Vec3, f32), occluded: &mut [bool]) {
         let candidates = self.candidates_of(rays, light);
-        for (ray, out) in rays.iter().zip(&mut occluded[..rays.len()]) {
-            *out = self.bundle_answer(ray, candidates.as_deref());
-        }
+        self.bundle_answers(rays, candidates.as_deref(), occluded);
     }
 
     /// [`Accelerator::occluded_bundle_predicted`](crate::accel::Accelerator::occluded_bundle_predicted)
@@ -463,19 +470,15 @@ impl KdTree {
     }
 
     /// The probes `rays[..probes]`, then if they disagree the others, among `candidates` (see
-    /// [`KdTree::bundle_answer`]).
+    /// [`KdTree::bundle_answers`]).
     fn predicted_among(&self, rays: &[Ray], probes: usize, candidates: Option<&[(u32, Plane)]>, occluded: &mut [bool]) -> Prediction {
         let (probe_rays, others) = rays.split_at(probes);
         let (probe_answers, other_answers) = occluded[..rays.len()].split_at_mut(probes);
-        for (ray, out) in probe_rays.iter().zip(probe_answers.iter_mut()) {
-            *out = self.bundle_answer(ray, candidates);
-        }
+        self.bundle_answers(probe_rays, candidates, probe_answers);
         if let Some(agreed) = Prediction::agreement(probe_answers, others.len()) {
             return agreed;
         }
-        for (ray, out) in others.iter().zip(other_answers.iter_mut()) {
-            *out = self.bundle_answer(ray, candidates);
-        }
+        self.bundle_answers(others, candidates, other_answers);
         Prediction::Traced
     }
 }
