@@ -579,6 +579,21 @@ mod tests {
         }
     }
 
+    /// The scale (1e-3, 1 or 1e3 by `case`) and a random hull at that scale: its ends within
+    /// 10 scales of the origin, every fourth along the z axis (two direction components exactly
+    /// zero), the near radius up to `near_radius` scales and the far one up to 3.
+    fn random_hull(case: usize, near_radius: f64, state: &mut u64) -> (f64, Option<Hull>) {
+        let scale = [1e-3, 1.0, 1e3][case % 3];
+        let random_point = |s: &mut u64| DVec3::new(unit(s) - 0.5, unit(s) - 0.5, unit(s) - 0.5) * 20.0 * scale;
+        let a = random_point(state);
+        let mut b = random_point(state);
+        if case % 4 == 0 {
+            b = DVec3::new(a.x, a.y, b.z);
+        }
+        let (radius_a, radius_b) = (unit(state) * near_radius * scale, unit(state) * 3.0 * scale);
+        (scale, Hull::new(a.as_vec3(), radius_a as f32, b.as_vec3(), radius_b as f32))
+    }
+
     fn unit(state: &mut u64) -> f64 {
         *state = mix64(*state);
         (*state >> 11) as f64 / (1u64 << 53) as f64
@@ -597,15 +612,8 @@ mod tests {
             i.map(|i| (i.widened.0.to_bits(), i.widened.1.to_bits(), i.inside.map(|(a, b)| (a.to_bits(), b.to_bits()))))
         };
         for case in 0..3000 {
-            let scale = [1e-3, 1.0, 1e3][case % 3];
-            let random_point = |s: &mut u64| DVec3::new(unit(s) - 0.5, unit(s) - 0.5, unit(s) - 0.5) * 20.0 * scale;
-            let a = random_point(&mut state);
-            let mut b = random_point(&mut state);
-            if case % 4 == 0 {
-                b = DVec3::new(a.x, a.y, b.z);
-            }
-            let (radius_a, radius_b) = (unit(&mut state) * 0.1 * scale, unit(&mut state) * 3.0 * scale);
-            let Some(hull) = Hull::new(a.as_vec3(), radius_a as f32, b.as_vec3(), radius_b as f32) else {
+            let (scale, hull) = random_hull(case, 0.1, &mut state);
+            let Some(hull) = hull else {
                 continue;
             };
             // A box around a point near the axis (half of them far off it).
@@ -653,16 +661,8 @@ mod tests {
         let mut culled = 0;
         let mut far_boxes = 0;
         for case in 0..4000 {
-            let scale = [1e-3, 1.0, 1e3][case % 3];
-            let random_point = |s: &mut u64| DVec3::new(unit(s) - 0.5, unit(s) - 0.5, unit(s) - 0.5) * 20.0 * scale;
-            let a = random_point(&mut state);
-            let mut b = random_point(&mut state);
-            if case % 4 == 0 {
-                // Along an axis: two direction components exactly zero.
-                b = DVec3::new(a.x, a.y, b.z);
-            }
-            let (radius_a, radius_b) = (unit(&mut state) * scale, unit(&mut state) * 3.0 * scale);
-            let Some(hull) = Hull::new(a.as_vec3(), radius_a as f32, b.as_vec3(), radius_b as f32) else {
+            let (scale, hull) = random_hull(case, 1.0, &mut state);
+            let Some(hull) = hull else {
                 continue;
             };
             // A point of the hull: on the axis, then within the interpolated radius.
@@ -679,7 +679,7 @@ mod tests {
             let cell = Aabb { min: cell.min.min(inside.as_vec3()), max: cell.max.max(inside.as_vec3()) };
             assert!(hull.may_touch_box(&cell), "case {case}: a box holding {inside:?} culled");
             // The same box moved far off the axis, sideways.
-            let side = hull.axis.any_orthonormal_vector() * (hull.radius_a.max(radius_b) + extent.length()) * 3.0;
+            let side = hull.axis.any_orthonormal_vector() * (hull.radius_a.max(hull.radius_b) + extent.length()) * 3.0;
             let far = Aabb { min: cell.min + side.as_vec3(), max: cell.max + side.as_vec3() };
             far_boxes += 1;
             if !hull.may_touch_box(&far) {
