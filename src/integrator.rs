@@ -8,7 +8,7 @@ use crate::aov::AovAccumulator;
 use crate::geometry::{Hit, SurfacePoint};
 use crate::light::LightSampler;
 use crate::material::Material;
-use crate::math::{spawn_ray, Ray, ShadowRayOrigins};
+use crate::math::{set_bits, spawn_ray, Ray, ShadowRayOrigins};
 use crate::sampling::dimensions::{BUNDLE_POINT, BUNDLE_REDRAW, STREAM_REFLECTION, STREAM_REFRACTION, STREAM_SHADOW};
 use crate::sampling::warp::{centred_square, jittered_grid, JitteredGrid};
 use crate::sampling::SampleKey;
@@ -420,18 +420,6 @@ fn for_each_stratum(grid: JitteredGrid, n: u32, probe_count: u32, probes: bool, 
     });
 }
 
-/// The set bits of `mask`, lowest first.
-#[inline]
-fn lanes_of(mut mask: u64) -> impl Iterator<Item = usize> {
-    std::iter::from_fn(move || {
-        (mask != 0).then(|| {
-            let lane = mask.trailing_zeros() as usize;
-            mask &= mask - 1;
-            lane
-        })
-    })
-}
-
 /// Calls `body(i, row, column, probe)` for every sample `i` of the bundle in order, `probe`
 /// saying whether [`for_each_stratum`] counts it as a probe.
 #[inline]
@@ -603,7 +591,7 @@ impl<'a, A: Accelerator> Integrator<'a, A> {
         let visible = (0..block.len).fold(0u64, |mask, lane| mask | u64::from(block.visible[lane]) << lane);
         // The visible lanes, probes first, each in sample order: the order of the rays (the
         // probes lead) and of the sum.
-        let ordered = || lanes_of(visible & probes).chain(lanes_of(visible & !probes));
+        let ordered = || set_bits(visible & probes).chain(set_bits(visible & !probes));
         // The rays' shape first (their origins are the two offset points): when nothing can
         // be in their way, the rays are never made.
         let (ray_count, probe_rays) = (visible.count_ones() as usize, (visible & probes).count_ones() as usize);

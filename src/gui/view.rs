@@ -18,7 +18,7 @@ use crate::camera::Camera;
 use crate::geometry::{sphere, Geometry, Hit, Mesh, PrimitiveId, Shape};
 use crate::integrator::{Integrator, RayCounts};
 use crate::light::LightShape;
-use crate::math::{Ray, RigidTransform};
+use crate::math::{set_bits, Ray, RigidTransform};
 use crate::sampling::dimensions::PIXEL_JITTER;
 use crate::sampling::SampleKey;
 use crate::scene::Scene;
@@ -117,7 +117,7 @@ impl Accelerator for PlayAccelerator {
     fn intersect(&self, ray: &Ray) -> Option<Hit> {
         if !self.camera.ball_masks.is_empty() {
             if let Some(cell) = self.camera.room.cell_from_apex(ray) {
-                let balls = bits(self.camera.ball_masks[cell as usize]).map(|i| &self.balls[i]);
+                let balls = set_bits(u64::from(self.camera.ball_masks[cell as usize])).map(|i| &self.balls[i]);
                 return nearer_ball(ray, self.camera.room.intersect_in_cell(ray, cell), balls);
             }
         }
@@ -131,20 +131,9 @@ impl Accelerator for PlayAccelerator {
     fn occluded_toward_light(&self, ray: &Ray, light: usize) -> bool {
         let Some(shadows) = self.lights.get(light).filter(|s| !s.ball_masks.is_empty()) else { return self.occluded(ray) };
         let Some(cell) = shadows.room.cell_toward_apex(ray) else { return self.occluded(ray) };
-        let balls = bits(shadows.ball_masks[cell as usize]).map(|i| &self.balls[i]);
+        let balls = set_bits(u64::from(shadows.ball_masks[cell as usize])).map(|i| &self.balls[i]);
         any_ball_occludes(ray, balls) || shadows.room.occluded_in_cell(ray, cell)
     }
-}
-
-/// The indices of the bits set in `mask`, lowest first.
-fn bits(mut mask: u32) -> impl Iterator<Item = usize> {
-    std::iter::from_fn(move || {
-        (mask != 0).then(|| {
-            let bit = mask.trailing_zeros() as usize;
-            mask &= mask - 1;
-            bit
-        })
-    })
 }
 
 /// Whether one of the visible `balls` blocks `ray`.

@@ -43,6 +43,18 @@ pub fn next_down(x: f32) -> f32 {
     -next_up(-x)
 }
 
+/// The indices of the bits set in `mask`, lowest first.
+#[inline]
+pub fn set_bits(mut mask: u64) -> impl Iterator<Item = usize> {
+    std::iter::from_fn(move || {
+        (mask != 0).then(|| {
+            let bit = mask.trailing_zeros() as usize;
+            mask &= mask - 1;
+            bit
+        })
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::{next_down, next_up};
